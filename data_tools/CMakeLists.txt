@@ -1,0 +1,22 @@
+# data_tools: importers, factory generator, package writer, check, VDB bake
+# (DESIGN §6, §9). ssdf-data is a thin main over this library.
+
+# Pitfall (DESIGN §8): Debian's OpenSubdivConfig.cmake names static libraries
+# it does not ship, so find the CPU library directly.
+find_path(OSD_INCLUDE_DIR opensubdiv/far/topologyRefiner.h REQUIRED)
+find_library(OSD_CPU_LIBRARY osdCPU REQUIRED)
+
+add_library(data_tools
+  src/package_writer.cpp
+  src/check.cpp
+  src/import.cpp
+  src/factory.cpp
+)
+add_library(data_tools::data_tools ALIAS data_tools)
+target_include_directories(data_tools PUBLIC include PRIVATE ${OSD_INCLUDE_DIR})
+target_link_libraries(data_tools
+  PUBLIC vgr::vgr
+  PRIVATE nlohmann_json::nlohmann_json ${OSD_CPU_LIBRARY} Threads::Threads)
+
+add_executable(ssdf-data tools/ssdf_data_main.cpp)
+target_link_libraries(ssdf-data PRIVATE data_tools nlohmann_json::nlohmann_json)

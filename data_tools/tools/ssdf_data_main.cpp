@@ -1,0 +1,154 @@
+// ssdf-data: import models, generate factory scenes, check and describe
+// packages (DESIGN §9). Exit codes: 0 success, 2 bad usage, 1 failed job
+// with a one-line reason on stderr.
+#include <data_tools/check.hpp>
+#include <data_tools/factory.hpp>
+#include <data_tools/import.hpp>
+
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Progress on stderr, at most a few lines per second, so stdout stays clean
+// for --json.
+struct Progress {
+  Clock::time_point start = Clock::now();
+  Clock::time_point last{};
+  bool quiet = false;
+  void line(const std::string& msg, bool force = false) {
+    if (quiet) return;
+    auto now = Clock::now();
+    if (!force && now - last < std::chrono::milliseconds(500)) return;
+    last = now;
+    std::fprintf(stderr, "[%7.1fs] %s\n", seconds_since(start), msg.c_str());
+  }
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"ssdf-data — scene packages for the SSDF server: import, generate, check, info"};
+  app.require_subcommand(1);
+  bool quiet = false;
+  app.add_flag("-q,--quiet", quiet, "No progress lines on stderr");
+
+  // import
+  std::vector<std::string> inputs;
+  std::string out_dir;
+  uint32_t chunk_triangles = 32768;
+  double max_error_mm = 0.1;
+  bool force = false;
+  auto* import_cmd = app.add_subcommand("import", "Import glTF/GLB/OBJ/PLY/STL files into a package");
+  import_cmd->add_option("inputs", inputs, "Input files (.gltf .glb .obj .ply .stl)")->required()->check(CLI::ExistingFile);
+  import_cmd->add_option("--out", out_dir, "Package directory to create")->required();
+  import_cmd->add_option("--chunk-triangles", chunk_triangles, "Target triangles per chunk")
+      ->check(CLI::Range(256u, 1u << 20))->capture_default_str();
+  import_cmd->add_option("--max-error-mm", max_error_mm, "Bound on Draco quantisation error (mm)")
+      ->check(CLI::Range(1e-4, 1e4))->capture_default_str();
+  import_cmd->add_flag("--force", force, "Replace an existing package at --out");
+
+  // generate-factory
+  uint64_t triangles = 200000;
+  uint64_t seed = 1;
+  auto* gen_cmd = app.add_subcommand("generate-factory", "Generate a deterministic factory scene");
+  gen_cmd->add_option("--out", out_dir, "Package directory to create")->required();
+  gen_cmd->add_option("--triangles", triangles, "At least this many triangles")
+      ->check(CLI::Range(uint64_t(1000), uint64_t(2000000000)))->capture_default_str();
+  gen_cmd->add_option("--seed", seed, "Random seed (same seed => identical package)")->capture_default_str();
+  gen_cmd->add_option("--chunk-triangles", chunk_triangles, "Target triangles per chunk")
+      ->check(CLI::Range(256u, 1u << 20))->capture_default_str();
+  gen_cmd->add_option("--max-error-mm", max_error_mm, "Bound on Draco quantisation error (mm)")
+      ->check(CLI::Range(1e-4, 1e4))->capture_default_str();
+  gen_cmd->add_flag("--force", force, "Replace an existing package at --out");
+
+  // check
+  std::string pkg_dir;
+  auto* check_cmd = app.add_subcommand("check", "Validate a package: manifest, every chunk decoded and verified");
+  check_cmd->add_option("dir", pkg_dir, "Package directory")->required();
+
+  // info
+  bool as_json = false;
+  auto* info_cmd = app.add_subcommand("info", "Describe a package");
+  info_cmd->add_option("dir", pkg_dir, "Package directory")->required();
+  info_cmd->add_flag("--json", as_json, "Print the JSON document (DESIGN §9)");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);  // prints help, 0
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return 2;
+  }
+
+  Progress progress;
+  progress.quiet = quiet;
+  data_tools::WriterOptions writer;
+  writer.chunk_triangles = chunk_triangles;
+  writer.max_error_m = float(max_error_mm * 1e-3);
+  writer.overwrite = force;
+
+  try {
+    if (*import_cmd) {
+      data_tools::ImportOptions opt;
+      opt.writer = writer;
+      std::vector<std::filesystem::path> paths(inputs.begin(), inputs.end());
+      auto t0 = Clock::now();
+      data_tools::ImportReport r =
+          data_tools::import_files(paths, out_dir, opt, [&](const std::string& m) { progress.line(m); });
+      double s = seconds_since(t0);
+      std::printf("imported %u objects, %llu triangles (%llu degenerate dropped) into %u chunks in %.2f s "
+                  "(%.0f triangles/s) -> %s\n",
+                  r.objects, (unsigned long long)r.triangles_written, (unsigned long long)r.dropped_degenerate,
+                  r.chunks, s, s > 0 ? double(r.triangles_in) / s : 0.0, out_dir.c_str());
+    } else if (*gen_cmd) {
+      data_tools::FactoryOptions opt;
+      opt.target_triangles = triangles;
+      opt.seed = seed;
+      opt.writer = writer;
+      opt.writer.generator = "ssdf-data generate-factory --seed " + std::to_string(seed);
+      auto t0 = Clock::now();
+      data_tools::FactoryReport r =
+          data_tools::generate_factory(out_dir, opt, [&](const std::string& m) { progress.line(m); });
+      double s = seconds_since(t0);
+      std::printf("generated %u objects, %llu triangles in %u chunks in %.2f s (%.0f triangles/s) -> %s\n", r.objects,
+                  (unsigned long long)r.triangles, r.chunks, s, s > 0 ? double(r.triangles) / s : 0.0,
+                  out_dir.c_str());
+    } else if (*check_cmd) {
+      auto t0 = Clock::now();
+      data_tools::CheckReport r = data_tools::check_package(pkg_dir, [&](uint32_t done, uint32_t total) {
+        progress.line("checked " + std::to_string(done) + "/" + std::to_string(total) + " chunks", done == total);
+      });
+      std::printf("ok: %llu chunks, %llu triangles, %.2f MB of chunks, %llu extra files, decoded in %.2f s\n",
+                  (unsigned long long)r.chunks, (unsigned long long)r.triangles, double(r.bytes) / 1e6,
+                  (unsigned long long)r.extra_files, seconds_since(t0));
+    } else if (*info_cmd) {
+      vgr::Package pkg = vgr::Package::open(pkg_dir);
+      const vgr::Manifest& m = pkg.manifest();
+      if (as_json) {
+        std::cout << data_tools::info_json(m) << "\n";
+      } else {
+        std::printf("%s: %zu objects, %zu chunks, %llu triangles, bounds [%.3f %.3f %.3f]..[%.3f %.3f %.3f] m\n",
+                    pkg_dir.c_str(), m.objects.size(), m.chunks.size(), (unsigned long long)m.triangles,
+                    m.bounds.min.x, m.bounds.min.y, m.bounds.min.z, m.bounds.max.x, m.bounds.max.y, m.bounds.max.z);
+        for (const vgr::ObjectInfo& o : m.objects)
+          std::printf("  %4u %-10s %10llu tris  %s\n", o.id, vgr::to_string(o.kind), (unsigned long long)o.triangles,
+                      o.name.c_str());
+      }
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "ssdf-data: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

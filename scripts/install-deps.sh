@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Installs every Debian package the project needs (Debian 12). Idempotent:
+# apt-get skips what is already installed. Run as root (CI) or via sudo.
+set -euo pipefail
+export DEBIAN_FRONTEND=noninteractive
+
+packages=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config git ca-certificates
+  # geometry / rendering stack (DESIGN §8)
+  libosd-dev libopenvdb-dev libboost-iostreams-dev libtbb-dev
+  libembree-dev libglfw3-dev libglm-dev
+  libegl-dev libegl1-mesa-dev libgl1-mesa-dri libepoxy-dev
+  libdraco-dev libtinygltf-dev libstb-dev libmeshoptimizer-dev
+  # protocol / server / tools
+  libflatbuffers-dev flatbuffers-compiler libasio-dev
+  libcli11-dev nlohmann-json3-dev libspdlog-dev
+  # tests, benchmarks, viewer CI
+  libgtest-dev libbenchmark-dev xvfb xauth
+  # real third-party test data
+  assimp-testmodels
+  # peak-memory figures in benchmarks (/usr/bin/time -v)
+  time
+)
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]} == 0)); then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+echo "install-deps: installing ${#missing[@]} packages: ${missing[*]}"
+$SUDO apt-get update -q
+$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

@@ -1,0 +1,22 @@
+# ssdf: headless EGL context, GL wrappers, A-buffer, SSDF kernels, colour
+# maps, Embree ground truth (DESIGN §2-4). Must not include server/ or protocol/.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
+find_package(embree 3 REQUIRED)
+
+file(GLOB SSDF_SHADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.comp
+     ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.vert ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.frag
+     ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
+
+add_library(ssdf
+  src/gl_context.cpp
+  src/gl.cpp
+)
+add_library(ssdf::ssdf ALIAS ssdf)
+target_include_directories(ssdf PUBLIC include)
+target_link_libraries(ssdf
+  PUBLIC glm::glm PkgConfig::EPOXY
+  PRIVATE embree nlohmann_json::nlohmann_json Threads::Threads)
+if(SSDF_SHADERS)
+  ssdf_embed_files(TARGET ssdf NAMESPACE ssdf::shaders FILES ${SSDF_SHADERS})
+endif()

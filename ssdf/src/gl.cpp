@@ -1,0 +1,133 @@
+#include <ssdf/gl.hpp>
+
+#include <cstdio>
+#include <vector>
+
+namespace ssdf::gl {
+
+Buffer make_buffer() {
+  GLuint id = 0;
+  glCreateBuffers(1, &id);
+  return Buffer(id);
+}
+
+Buffer make_buffer(GLsizeiptr bytes, const void* data, GLbitfield flags) {
+  Buffer b = make_buffer();
+  glNamedBufferStorage(b.id(), bytes > 0 ? bytes : 4, data, flags);
+  return b;
+}
+
+Texture make_texture(GLenum target) {
+  GLuint id = 0;
+  glCreateTextures(target, 1, &id);
+  return Texture(id);
+}
+
+Framebuffer make_framebuffer() {
+  GLuint id = 0;
+  glCreateFramebuffers(1, &id);
+  return Framebuffer(id);
+}
+
+Renderbuffer make_renderbuffer() {
+  GLuint id = 0;
+  glCreateRenderbuffers(1, &id);
+  return Renderbuffer(id);
+}
+
+VertexArray make_vertex_array() {
+  GLuint id = 0;
+  glCreateVertexArrays(1, &id);
+  return VertexArray(id);
+}
+
+Query make_query(GLenum target) {
+  GLuint id = 0;
+  glCreateQueries(target, 1, &id);
+  return Query(id);
+}
+
+namespace {
+
+const char* stage_name(GLenum type) {
+  switch (type) {
+    case GL_VERTEX_SHADER: return "vertex";
+    case GL_FRAGMENT_SHADER: return "fragment";
+    case GL_GEOMETRY_SHADER: return "geometry";
+    case GL_COMPUTE_SHADER: return "compute";
+    default: return "shader";
+  }
+}
+
+// Inserts `defines` after the #version line (which must stay first).
+std::string with_defines(std::string_view source, std::string_view defines) {
+  std::string s(source);
+  if (defines.empty()) return s;
+  size_t pos = 0;
+  if (s.rfind("#version", 0) == 0) pos = s.find('\n') + 1;
+  s.insert(pos, std::string(defines) + "\n#line 2\n");
+  return s;
+}
+
+}  // namespace
+
+Program::Program(std::string name, std::span<const Stage> stages, std::string_view defines) : name_(std::move(name)) {
+  ProgramHandle program(glCreateProgram());
+  std::vector<GLuint> shaders;
+  auto cleanup = [&] {
+    for (GLuint s : shaders) glDeleteShader(s);
+  };
+  for (const Stage& st : stages) {
+    GLuint sh = glCreateShader(st.type);
+    shaders.push_back(sh);
+    std::string text = with_defines(st.source, defines);
+    const char* src = text.c_str();
+    glShaderSource(sh, 1, &src, nullptr);
+    glCompileShader(sh);
+    GLint ok = 0;
+    glGetShaderiv(sh, GL_COMPILE_STATUS, &ok);
+    if (!ok) {
+      GLint len = 0;
+      glGetShaderiv(sh, GL_INFO_LOG_LENGTH, &len);
+      std::string log(size_t(std::max(len, 1)), '\0');
+      glGetShaderInfoLog(sh, len, nullptr, log.data());
+      cleanup();
+      throw std::runtime_error(name_ + ": " + stage_name(st.type) + " compile failed:\n" + log);
+    }
+    glAttachShader(program.id(), sh);
+  }
+  glLinkProgram(program.id());
+  cleanup();
+  GLint ok = 0;
+  glGetProgramiv(program.id(), GL_LINK_STATUS, &ok);
+  if (!ok) {
+    GLint len = 0;
+    glGetProgramiv(program.id(), GL_INFO_LOG_LENGTH, &len);
+    std::string log(size_t(std::max(len, 1)), '\0');
+    glGetProgramInfoLog(program.id(), len, nullptr, log.data());
+    throw std::runtime_error(name_ + ": link failed:\n" + log);
+  }
+  handle_ = std::move(program);
+}
+
+Program Program::compute(std::string name, std::string_view source, std::string_view defines) {
+  Stage st[] = {{GL_COMPUTE_SHADER, source}};
+  return Program(std::move(name), st, defines);
+}
+
+Program Program::graphics(std::string name, std::string_view vertex, std::string_view fragment,
+                          std::string_view defines) {
+  Stage st[] = {{GL_VERTEX_SHADER, vertex}, {GL_FRAGMENT_SHADER, fragment}};
+  return Program(std::move(name), st, defines);
+}
+
+void check_error(const char* what) {
+  GLenum e = glGetError();
+  if (e != GL_NO_ERROR) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%s: GL error 0x%04x", what, static_cast<unsigned>(e));
+    throw std::runtime_error(buf);
+  }
+}
+
+}  // namespace ssdf::gl
