@@ -6,12 +6,8 @@
 find_path(OSD_INCLUDE_DIR opensubdiv/far/topologyRefiner.h REQUIRED)
 find_library(OSD_CPU_LIBRARY osdCPU REQUIRED)
 
-add_library(data_tools
-  src/package_writer.cpp
-  src/check.cpp
-  src/import.cpp
-  src/factory.cpp
-)
+file(GLOB DATA_TOOLS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(data_tools ${DATA_TOOLS_SOURCES})
 add_library(data_tools::data_tools ALIAS data_tools)
 target_include_directories(data_tools PUBLIC include PRIVATE ${OSD_INCLUDE_DIR})
 target_link_libraries(data_tools

@@ -8,10 +8,8 @@ file(GLOB SSDF_SHADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.c
      ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.vert ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.frag
      ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
 
-add_library(ssdf
-  src/gl_context.cpp
-  src/gl.cpp
-)
+file(GLOB SSDF_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(ssdf ${SSDF_SOURCES})
 add_library(ssdf::ssdf ALIAS ssdf)
 target_include_directories(ssdf PUBLIC include)
 target_link_libraries(ssdf
@@ -19,4 +17,10 @@ target_link_libraries(ssdf
   PRIVATE embree nlohmann_json::nlohmann_json Threads::Threads)
 if(SSDF_SHADERS)
   ssdf_embed_files(TARGET ssdf NAMESPACE ssdf::shaders FILES ${SSDF_SHADERS})
+endif()
+
+# Offline renderer (DESIGN §9): thin main over ssdf + vgr.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/ssdf_render_main.cpp)
+  add_executable(ssdf-render tools/ssdf_render_main.cpp)
+  target_link_libraries(ssdf-render PRIVATE ssdf vgr::vgr nlohmann_json::nlohmann_json)
 endif()

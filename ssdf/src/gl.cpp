@@ -59,13 +59,14 @@ const char* stage_name(GLenum type) {
   }
 }
 
-// Inserts `defines` after the #version line (which must stay first).
-std::string with_defines(std::string_view source, std::string_view defines) {
-  std::string s(source);
-  if (defines.empty()) return s;
-  size_t pos = 0;
-  if (s.rfind("#version", 0) == 0) pos = s.find('\n') + 1;
-  s.insert(pos, std::string(defines) + "\n#line 2\n");
+std::string assemble(const std::vector<std::string_view>& sources, std::string_view defines) {
+  std::string s = "#version 450 core\n";
+  s += defines;
+  s += "\n";
+  for (std::string_view src : sources) {
+    s += src;
+    s += "\n";
+  }
   return s;
 }
 
@@ -80,7 +81,7 @@ Program::Program(std::string name, std::span<const Stage> stages, std::string_vi
   for (const Stage& st : stages) {
     GLuint sh = glCreateShader(st.type);
     shaders.push_back(sh);
-    std::string text = with_defines(st.source, defines);
+    std::string text = assemble(st.sources, defines);
     const char* src = text.c_str();
     glShaderSource(sh, 1, &src, nullptr);
     glCompileShader(sh);
@@ -110,14 +111,14 @@ Program::Program(std::string name, std::span<const Stage> stages, std::string_vi
   handle_ = std::move(program);
 }
 
-Program Program::compute(std::string name, std::string_view source, std::string_view defines) {
-  Stage st[] = {{GL_COMPUTE_SHADER, source}};
+Program Program::compute(std::string name, std::vector<std::string_view> sources, std::string_view defines) {
+  Stage st[] = {{GL_COMPUTE_SHADER, std::move(sources)}};
   return Program(std::move(name), st, defines);
 }
 
-Program Program::graphics(std::string name, std::string_view vertex, std::string_view fragment,
-                          std::string_view defines) {
-  Stage st[] = {{GL_VERTEX_SHADER, vertex}, {GL_FRAGMENT_SHADER, fragment}};
+Program Program::graphics(std::string name, std::vector<std::string_view> vertex,
+                          std::vector<std::string_view> fragment, std::string_view defines) {
+  Stage st[] = {{GL_VERTEX_SHADER, std::move(vertex)}, {GL_FRAGMENT_SHADER, std::move(fragment)}};
   return Program(std::move(name), st, defines);
 }
 

@@ -13,6 +13,7 @@
 #include <string>
 #include <string_view>
 #include <utility>
+#include <vector>
 
 namespace ssdf::gl {
 
@@ -70,19 +71,22 @@ Renderbuffer make_renderbuffer();
 VertexArray make_vertex_array();
 Query make_query(GLenum target);
 
-// A linked program. Throws std::runtime_error("<name>: <stage> compile
-// failed:\n<info log>") or "... link failed" with the driver's log.
+// A linked program. Shader files (ssdf/shaders/) carry no #version line: the
+// builder emits "#version 450 core", then `defines`, then the stage's sources
+// in order (shared snippets such as common.glsl first), so snippets are
+// included by listing them. Throws std::runtime_error("<name>: <stage>
+// compile failed:\n<info log>") or "<name>: link failed:\n<log>".
 class Program {
  public:
   struct Stage {
-    GLenum type;               // GL_VERTEX_SHADER, GL_COMPUTE_SHADER, ...
-    std::string_view source;   // embedded at build time (cmake/Embed.cmake)
+    GLenum type;                                  // GL_VERTEX_SHADER, GL_COMPUTE_SHADER, ...
+    std::vector<std::string_view> sources;        // embedded at build time (cmake/Embed.cmake)
   };
   Program() = default;
   Program(std::string name, std::span<const Stage> stages, std::string_view defines = {});
-  static Program compute(std::string name, std::string_view source, std::string_view defines = {});
-  static Program graphics(std::string name, std::string_view vertex, std::string_view fragment,
-                          std::string_view defines = {});
+  static Program compute(std::string name, std::vector<std::string_view> sources, std::string_view defines = {});
+  static Program graphics(std::string name, std::vector<std::string_view> vertex,
+                          std::vector<std::string_view> fragment, std::string_view defines = {});
 
   GLuint id() const { return handle_.id(); }
   explicit operator bool() const { return bool(handle_); }

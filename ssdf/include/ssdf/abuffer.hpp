@@ -1,0 +1,70 @@
+// ssdf/abuffer.hpp — capture of every fragment per pixel (DESIGN §3).
+//
+// Three interchangeable modes behind one interface; each leaves the same
+// per-pixel fragment sets in a FragmentBuffer (ssdf/fragment_buffer.hpp):
+//   StencilRouted  Myers & Bavoil 2007 (the paper): K = min(8, GL_MAX_SAMPLES)
+//                  samples per pass, routing values 2 + s + i*K, overflow by
+//                  occlusion query, passes until no pixel overflows (<= 254
+//                  fragments per pixel with an 8-bit stencil).
+//   LinkedList     Yang et al. 2010: head pointers + node pool + atomic
+//                  counter; pool grown and pass re-drawn on overflow.
+//   TwoPass        count -> prefix sum -> fill: contiguous, exact memory.
+// Also renders the visible surface (depth-tested: nearest depth, id, normal).
+// Thread affinity: the render thread (GL).
+#pragma once
+
+#include <ssdf/camera.hpp>
+#include <ssdf/fragment_buffer.hpp>
+#include <ssdf/gl_context.hpp>
+#include <ssdf/gpu_mesh.hpp>
+
+#include <memory>
+
+#include <string>
+
+namespace ssdf {
+
+enum class ABufferMode { StencilRouted, LinkedList, TwoPass };
+const char* to_string(ABufferMode mode);
+ABufferMode abuffer_mode_from_string(const std::string& name);  // "stencil" | "list" | "two-pass"
+
+struct ABufferStats {
+  ABufferMode mode = ABufferMode::LinkedList;
+  int passes = 0;                  // geometry passes (stencil: ceil(N/K); list: 1 + re-draws)
+  int samples_per_pass = 0;        // stencil K
+  uint64_t fragments = 0;
+  uint32_t max_depth_complexity = 0;
+  uint64_t dropped_fragments = 0;  // > 0 only if a hard cap was hit (stencil 254): result flagged
+  uint64_t overflow_pixels = 0;    // pixels still overflowing after the last pass
+  bool stencil_exact = true;       // start-up self-test of stencil routing on this driver
+  uint64_t misrouted_pixels = 0;   // stencil: pixels whose count disagrees with an exact count
+  double visible_ms = 0.0;         // visible-surface pass
+  double capture_ms = 0.0;         // all capture passes + compaction
+  double ms_per_pass = 0.0;
+};
+
+struct ABufferOptions {
+  ABufferMode mode = ABufferMode::LinkedList;
+  uint32_t initial_pool_fragments = 1u << 22;  // list mode start size; grows on overflow
+  int max_stencil_passes = 32;                 // 32 * 8 > 254
+};
+
+class ABuffer {
+ public:
+  explicit ABuffer(const GlContext& context, ABufferOptions options = {});
+  ~ABuffer();
+  ABuffer(ABuffer&&) noexcept;
+  ABuffer& operator=(ABuffer&&) noexcept;
+
+  // Renders `draws` (in order, each pass identically) for `view` into the
+  // fragment buffer: buffer_width() x buffer_height() pixels.
+  const FragmentBuffer& capture(const ViewParams& view, DrawList draws);
+  const FragmentBuffer& result() const;
+  const ABufferStats& stats() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ssdf

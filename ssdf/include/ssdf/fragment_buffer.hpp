@@ -1,0 +1,75 @@
+// ssdf/fragment_buffer.hpp — what every A-buffer mode produces and every
+// kernel reads (DESIGN §3-4): one contiguous layout, whatever the capture mode.
+//
+// For a buffer of W x H pixels (the guarded size, ViewParams::buffer_*):
+//  * offsets: SSBO of W*H + 1 uint32; the fragments of pixel p = j*W + i
+//    (GL row order, j = 0 bottom) are fragments[offsets[p] .. offsets[p+1]).
+//  * fragments: Fragment records, unsorted (no kernel needs order), spread
+//    over up to kMaxFragmentBindings SSBOs of at most
+//    GL_MAX_SHADER_STORAGE_BLOCK_SIZE bytes each (llvmpipe: 128 MiB), each
+//    holding `fragments_per_binding` records (the last one fewer). GLSL twin:
+//    load_fragment() in shaders/common.glsl.
+//  * visible surface (the nearest fragment per pixel, from a depth-tested
+//    pass with the same vertex transform): depth R32F (linear view depth,
+//    +inf where no surface), id R32UI (0 = no surface), normal RGBA32F
+//    (view-space unit face normal facing the camera, w unused).
+#pragma once
+
+#include <ssdf/gl.hpp>
+
+#include <cstdint>
+#include <vector>
+
+namespace ssdf {
+
+// std430 twin: struct Fragment in shaders/common.glsl.
+struct Fragment {
+  float depth;        // linear view depth, metres
+  uint32_t id_flags;  // object id in bits 0..30, bit 31 = front-facing
+};
+static_assert(sizeof(Fragment) == 8);
+inline constexpr uint32_t kFrontFacingBit = 0x80000000u;
+inline constexpr uint32_t kObjectIdMask = 0x7fffffffu;
+inline constexpr int kMaxFragmentBindings = 4;
+
+// SSBO binding points shared by all passes (GLSL twins in common.glsl).
+inline constexpr GLuint kBindingOffsets = 0;
+inline constexpr GLuint kBindingFragments0 = 1;  // .. +kMaxFragmentBindings-1
+
+struct FragmentBuffer {
+  int width = 0, height = 0;              // guarded buffer size
+  gl::Buffer offsets;                     // W*H+1 uint32
+  gl::Buffer fragments[kMaxFragmentBindings];
+  int fragment_bindings = 0;              // how many of fragments[] are used
+  uint32_t fragments_per_binding = 0;     // records per SSBO (power of two)
+  uint64_t fragment_count = 0;
+  uint32_t max_depth_complexity = 0;      // most fragments on one pixel
+  gl::Texture visible_depth;              // R32F
+  gl::Texture visible_id;                 // R32UI
+  gl::Texture visible_normal;             // RGBA32F
+
+  // Binds offsets + fragment SSBOs at their binding points (unused fragment
+  // bindings get the first buffer so every declared block is backed).
+  void bind() const;
+};
+
+// CPU copy, for tests and for building a buffer from known fragments.
+struct FragmentBufferData {
+  int width = 0, height = 0;
+  std::vector<uint32_t> offsets;          // W*H+1
+  std::vector<Fragment> fragments;
+  std::vector<float> visible_depth;       // W*H, +inf = none
+  std::vector<uint32_t> visible_id;       // W*H, 0 = none
+  std::vector<glm::vec4> visible_normal;  // W*H
+};
+
+// Uploads a CPU description (tests build analytic buffers this way).
+// max_binding_bytes: split point between SSBOs (0 = the driver's limit).
+FragmentBuffer upload_fragment_buffer(const FragmentBufferData& data, long long max_binding_bytes = 0);
+FragmentBufferData download_fragment_buffer(const FragmentBuffer& buffer);
+
+// Fills the visible-surface fields of `data` from its fragments (nearest
+// fragment per pixel; normal left as (0,0,1,0) — tests set it themselves).
+void derive_visible_surface(FragmentBufferData& data);
+
+}  // namespace ssdf

@@ -1,0 +1,76 @@
+// ssdf/kernels.hpp — screen-space distance kernels (DESIGN §2, §4).
+//
+// Inputs: a FragmentBuffer (any A-buffer mode) and the ViewParams it was
+// captured with. Outputs, width x height camera pixels (guard band cropped),
+// GL row order (row 0 = bottom; writers flip):
+//   distance  R32F  metres; +inf = clear (>= D); NaN = no surface, or the
+//                   visible object is not in the query set
+//   nearest   R32UI object id of the minimising fragment, 0 = none
+//   color     RGBA8 colour map (red 0 -> blue D, grey background, clear and
+//                   threshold colours); legend added on the CPU (colormap.hpp)
+// Definitions: d(x) = min |P(f) - p(x)| over fragments f with id(f) != A(x)
+// (and id(f) in the environment set, if given), P(f) the view-space point of f.
+#pragma once
+
+#include <ssdf/camera.hpp>
+#include <ssdf/fragment_buffer.hpp>
+#include <ssdf/gl_context.hpp>
+
+#include <memory>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace ssdf {
+
+enum class KernelType { Random, Halton, ExactImage, Grid, Directed, XRay, XRayBack };
+const char* to_string(KernelType kernel);
+KernelType kernel_from_string(const std::string& name);  // random halton exact-image grid directed xray xray-back
+
+struct KernelParams {
+  KernelType kernel = KernelType::Grid;
+  int samples = 128;                    // random/halton: per pixel per frame; directed cone: directions
+  float radius_m = 1.0f;                // domain radius D
+  uint32_t frame = 0;                   // RNG seed / Halton sequence offset
+  std::vector<uint32_t> query_set;      // empty = every visible object
+  std::vector<uint32_t> environment_set;// empty = every other object
+  bool directed_cone = false;           // false: along the normal ("1 Vector")
+  float cone_half_angle_deg = 30.0f;
+  float threshold_m = 0.0f;             // colour: pixels below it in the warning colour (0 = off)
+};
+
+struct KernelStats {
+  double ms = 0.0;                      // GPU time of the kernel (glFinish-bounded)
+  double build_ms = 0.0;                // grid: binning
+  uint64_t accumulated_samples = 0;     // with refinement, samples per pixel so far
+  int frames_accumulated = 0;
+};
+
+class DistanceKernels {
+ public:
+  explicit DistanceKernels(const GlContext& context);  // compiles every program once
+  ~DistanceKernels();
+  DistanceKernels(DistanceKernels&&) noexcept;
+  DistanceKernels& operator=(DistanceKernels&&) noexcept;
+
+  // Runs one frame. refine = min-combine with the previous frame's image
+  // (the caller guarantees camera, scene and parameters are unchanged).
+  void run(const FragmentBuffer& fragments, const ViewParams& view, const KernelParams& params, bool refine);
+
+  const gl::Texture& distance() const;
+  const gl::Texture& nearest_id() const;
+  const gl::Texture& color() const;
+  const KernelStats& stats() const;
+
+  // Read-backs in GL row order (row 0 = bottom), width*height values.
+  std::vector<float> read_distance() const;
+  std::vector<uint32_t> read_nearest_id() const;
+  std::vector<uint8_t> read_color() const;  // RGBA8
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ssdf

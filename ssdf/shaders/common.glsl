@@ -1,0 +1,56 @@
+// common.glsl — shared by every A-buffer and kernel shader. Twins on the C++
+// side: ssdf/fragment_buffer.hpp (layout, bindings) and ssdf/camera.hpp
+// (ViewParams::view_position). No #version: gl::Program emits it.
+
+struct Fragment {
+  float depth;      // linear view depth (metres)
+  uint id_flags;    // id in bits 0..30, bit 31 front-facing
+};
+
+const uint kFrontFacingBit = 0x80000000u;
+const uint kObjectIdMask = 0x7fffffffu;
+
+layout(std430, binding = 0) readonly buffer FragmentOffsets { uint frag_offsets[]; };
+layout(std430, binding = 1) readonly buffer Fragments0 { Fragment frags0[]; };
+layout(std430, binding = 2) readonly buffer Fragments1 { Fragment frags1[]; };
+layout(std430, binding = 3) readonly buffer Fragments2 { Fragment frags2[]; };
+layout(std430, binding = 4) readonly buffer Fragments3 { Fragment frags3[]; };
+
+// log2 of records per binding (FragmentBuffer::fragments_per_binding).
+uniform uint u_frag_binding_shift;
+
+// The pool may span several SSBOs (one binding is capped at
+// GL_MAX_SHADER_STORAGE_BLOCK_SIZE); each branch names one block, which is
+// legal for non-uniform indices, unlike an array of blocks.
+Fragment load_fragment(uint i) {
+  uint b = i >> u_frag_binding_shift;
+  uint k = i & ((1u << u_frag_binding_shift) - 1u);
+  if (b == 0u) return frags0[k];
+  if (b == 1u) return frags1[k];
+  if (b == 2u) return frags2[k];
+  return frags3[k];
+}
+
+// View reconstruction (ViewParams::view_position).
+uniform ivec2 u_size;          // camera pixels (width, height)
+uniform int u_guard;           // guard band in pixels
+uniform ivec2 u_buffer_size;   // guarded buffer size
+uniform float u_tan_half_fov_y;
+uniform float u_aspect;
+
+vec3 view_position(vec2 pixel, float z) {
+  vec2 ndc = (pixel + 0.5 - float(u_guard)) / vec2(u_size) * 2.0 - 1.0;
+  return vec3(ndc.x * z * u_tan_half_fov_y * u_aspect, ndc.y * z * u_tan_half_fov_y, -z);
+}
+
+// Pixel (fractional, buffer coordinates) where view-space point v lands.
+vec2 project_to_pixel(vec3 v) {
+  float z = -v.z;
+  vec2 ndc = vec2(v.x / (z * u_tan_half_fov_y * u_aspect), v.y / (z * u_tan_half_fov_y));
+  return (ndc + 1.0) * 0.5 * vec2(u_size) - 0.5 + float(u_guard);
+}
+
+// Pixels per metre at linear depth z (projected size of 1 m seen face-on).
+float pixels_per_metre(float z) { return 0.5 * float(u_size.y) / (z * u_tan_half_fov_y); }
+
+uint pixel_index(ivec2 p) { return uint(p.y * u_buffer_size.x + p.x); }
