@@ -17,6 +17,8 @@
 
 #include <ssdf/gl.hpp>
 
+#include <glm/glm.hpp>
+
 #include <cstdint>
 #include <vector>
 
