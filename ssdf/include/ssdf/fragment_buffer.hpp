@@ -70,6 +70,10 @@ struct FragmentBufferData {
 FragmentBuffer upload_fragment_buffer(const FragmentBufferData& data, long long max_binding_bytes = 0);
 FragmentBufferData download_fragment_buffer(const FragmentBuffer& buffer);
 
+// Visible object id per camera pixel (guard band cropped), GL row order
+// (row 0 = bottom), width*height values; 0 = no surface. (readback.cpp)
+std::vector<uint32_t> read_visible_ids(const FragmentBuffer& buffer, int width, int height, int guard_px);
+
 // Fills the visible-surface fields of `data` from its fragments (nearest
 // fragment per pixel; normal left as (0,0,1,0) — tests set it themselves).
 void derive_visible_surface(FragmentBufferData& data);
