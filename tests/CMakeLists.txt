@@ -17,7 +17,9 @@ function(ssdf_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
 endfunction()
 
-ssdf_add_test(test_vgr SOURCES vgr/test_package.cpp LIBS vgr::vgr data_tools::data_tools)
+# Every tests/<area>/test_*.cpp joins its area's executable.
+file(GLOB VGR_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vgr/test_*.cpp)
+ssdf_add_test(test_vgr SOURCES ${VGR_TESTS} LIBS vgr::vgr data_tools::data_tools)
 file(GLOB DATA_TOOLS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data_tools/test_*.cpp)
 if(DATA_TOOLS_TESTS)
   ssdf_add_test(test_data_tools SOURCES ${DATA_TOOLS_TESTS} LIBS data_tools::data_tools nlohmann_json::nlohmann_json)
