@@ -1,13 +1,17 @@
-# vgr: scene package reader, chunk hierarchy, culling, streaming (DESIGN §5-6).
+# vgr: scene package reader, chunk hierarchy, culling, streaming, dynamic and
+# deformable objects (DESIGN §5-6).
 find_package(draco REQUIRED)
+# Pitfall (DESIGN §8): Debian's OpenSubdivConfig.cmake names static libraries
+# it does not ship, so find the CPU library directly.
+find_path(OSD_INCLUDE_DIR opensubdiv/far/topologyRefiner.h REQUIRED)
+find_library(OSD_CPU_LIBRARY osdCPU REQUIRED)
 
-add_library(vgr
-  src/package.cpp
-  src/chunk_codec.cpp
-  src/scene_renderer.cpp
-)
+# Every src/*.cpp (package, codec, dynamics, culling, residency, streaming,
+# render path).
+file(GLOB VGR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(vgr ${VGR_SOURCES})
 add_library(vgr::vgr ALIAS vgr)
-target_include_directories(vgr PUBLIC include)
+target_include_directories(vgr PUBLIC include PRIVATE ${OSD_INCLUDE_DIR})
 target_link_libraries(vgr
   PUBLIC glm::glm ssdf::ssdf
-  PRIVATE nlohmann_json::nlohmann_json draco::draco)
+  PRIVATE nlohmann_json::nlohmann_json draco::draco ${OSD_CPU_LIBRARY})
