@@ -1,0 +1,344 @@
+// Messages: encode/decode round trips and the value checks of every decoder.
+#include <protocol/frame.hpp>
+#include <protocol/messages.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+using namespace protocol;
+
+namespace {
+
+Frame to_frame(const std::vector<uint8_t>& bytes, bool blobs = true) {
+  FrameDecoder dec(FrameLimits{1 << 24, 1 << 26, blobs});
+  dec.feed(bytes);
+  auto f = dec.next();
+  EXPECT_TRUE(f.has_value()) << (dec.error() ? dec.error()->message : "incomplete");
+  return f ? std::move(*f) : Frame{};
+}
+
+RenderRequest good_request() {
+  RenderRequest r;
+  r.camera.position = {0, 1, 6};
+  r.camera.target = {0, 0, 0};
+  r.camera.width = 64;
+  r.camera.height = 64;
+  r.kernel = "grid";
+  r.radius_m = 0.5f;
+  return r;
+}
+
+ErrorCode render_error(const RenderRequest& r, const Limits& limits = {}) {
+  auto d = decode_render_request(to_frame(encode(1, r)), limits);
+  return d.ok() ? ErrorCode::None : d.error().code;
+}
+
+}  // namespace
+
+TEST(Messages, HelloWelcomeRoundTrip) {
+  auto h = decode_hello(to_frame(encode(5, Hello{1, 3, "tok", "me"})));
+  ASSERT_TRUE(h.ok());
+  EXPECT_EQ(h.value().min_version, 1);
+  EXPECT_EQ(h.value().max_version, 3);
+  EXPECT_EQ(h.value().token, "tok");
+  Welcome w;
+  w.session_id = 77;
+  w.max_width = 1024;
+  w.server_name = "ssdfd";
+  auto wd = decode_welcome(to_frame(encode(5, w)));
+  ASSERT_TRUE(wd.ok());
+  EXPECT_EQ(wd.value().session_id, 77u);
+  EXPECT_EQ(wd.value().max_width, 1024);
+  EXPECT_EQ(wd.value().server_name, "ssdfd");
+}
+
+TEST(Messages, HelloWithEmptyVersionRangeRejected) {
+  auto h = decode_hello(to_frame(encode(5, Hello{3, 2, "", ""})));
+  ASSERT_FALSE(h.ok());
+  EXPECT_EQ(h.error().code, ErrorCode::InvalidValue);
+}
+
+TEST(Messages, ErrorRoundTrip) {
+  auto e = decode_error(to_frame(encode(3, ProtocolError{ErrorCode::Superseded, "newer render 4"})));
+  ASSERT_TRUE(e.ok());
+  EXPECT_EQ(e.value().code, ErrorCode::Superseded);
+  EXPECT_EQ(e.value().message, "newer render 4");
+}
+
+TEST(Messages, RenderRequestRoundTrip) {
+  RenderRequest r = good_request();
+  r.kernel = "directed";
+  r.samples = 17;
+  r.query_set = {4, 5};
+  r.environment_set = {1};
+  r.outputs = kOutDistance | kOutColor;
+  r.refine = true;
+  r.progressive = true;
+  r.deadline_ms = 250;
+  r.abuffer = "two-pass";
+  r.frames = 3;
+  r.guard_px = 8;
+  r.threshold_m = 0.05f;
+  r.directed_cone = true;
+  r.cone_half_angle_deg = 20.0f;
+  auto d = decode_render_request(to_frame(encode(11, r)));
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  const RenderRequest& b = d.value();
+  EXPECT_EQ(b.camera.position, r.camera.position);
+  EXPECT_EQ(b.camera.width, 64);
+  EXPECT_EQ(b.kernel, "directed");
+  EXPECT_EQ(b.samples, 17);
+  EXPECT_EQ(b.query_set, r.query_set);
+  EXPECT_EQ(b.environment_set, r.environment_set);
+  EXPECT_EQ(b.outputs, r.outputs);
+  EXPECT_TRUE(b.refine);
+  EXPECT_TRUE(b.progressive);
+  EXPECT_EQ(b.deadline_ms, 250u);
+  EXPECT_EQ(b.abuffer, "two-pass");
+  EXPECT_EQ(b.frames, 3);
+  EXPECT_EQ(b.guard_px, 8);
+  EXPECT_FLOAT_EQ(b.threshold_m, 0.05f);
+  EXPECT_TRUE(b.directed_cone);
+  EXPECT_FLOAT_EQ(b.cone_half_angle_deg, 20.0f);
+}
+
+TEST(Messages, RenderRequestValuesValidated) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  RenderRequest r = good_request();
+  EXPECT_EQ(render_error(r), ErrorCode::None);
+  r.camera.position[1] = nan;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.camera.target[2] = inf;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.camera.target = r.camera.position;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.camera.up = {0, 0, -1};  // parallel to the view direction... not quite: view dir is (0,-1,-6)
+  EXPECT_EQ(render_error(r), ErrorCode::None);
+  r.camera.position = {0, 5, 0};
+  r.camera.up = {0, 1, 0};  // looking straight down with up = Y
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.camera.width = 0;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.camera.height = 100000;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.camera.width = -5;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.camera.fov_y_deg = 180.0f;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.camera.near = 0.0f;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.camera.far = r.camera.near;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.samples = 0;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r.samples = 5000;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  Limits tight;
+  tight.max_samples = 16;
+  r.samples = 17;
+  EXPECT_EQ(render_error(r, tight), ErrorCode::InvalidValue);
+  r = good_request();
+  r.radius_m = nan;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r.radius_m = -1;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.kernel = "teapot";
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.abuffer = "deep";
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.query_set = {0};
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.outputs = 8;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.frames = 0;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+  r = good_request();
+  r.guard_px = -1;
+  EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
+}
+
+TEST(Messages, RenderRequestMissingCameraRejected) {
+  // A RenderRequest table without a camera: built by hand (a SceneInfoRequest
+  // payload is a valid, empty table of another type).
+  auto f = to_frame(encode(1, SceneInfoRequest{}));
+  f.header.type = uint16_t(MessageType::RenderRequest);
+  auto d = decode_render_request(f);
+  ASSERT_FALSE(d.ok());
+  EXPECT_EQ(d.error().code, ErrorCode::InvalidValue);
+}
+
+TEST(Messages, PayloadThatFailsTheVerifierRejected) {
+  auto bytes = encode(1, good_request());
+  // Point the root offset far outside the buffer.
+  bytes[kHeaderSize + 0] = 0xF0;
+  bytes[kHeaderSize + 1] = 0xFF;
+  bytes[kHeaderSize + 2] = 0xFF;
+  bytes[kHeaderSize + 3] = 0x7F;
+  auto d = decode_render_request(to_frame(bytes));
+  ASSERT_FALSE(d.ok());
+  EXPECT_EQ(d.error().code, ErrorCode::VerifierFailed);
+  // Random bytes as payload.
+  std::vector<uint8_t> junk(64);
+  for (size_t i = 0; i < junk.size(); ++i) junk[i] = uint8_t(i * 37 + 11);
+  auto jf = to_frame(encode_frame(MessageType::RenderRequest, 2, junk));
+  auto jd = decode_render_request(jf);
+  ASSERT_FALSE(jd.ok());
+  EXPECT_EQ(jd.error().code, ErrorCode::VerifierFailed);
+  // Empty payload.
+  auto ef = to_frame(encode_frame(MessageType::StatsRequest, 3, {}));
+  EXPECT_EQ(decode_stats_request(ef).error().code, ErrorCode::VerifierFailed);
+}
+
+TEST(Messages, DecoderForTheWrongTypeRejects) {
+  auto f = to_frame(encode(1, StatsRequest{}));
+  auto d = decode_render_request(f);
+  ASSERT_FALSE(d.ok());
+  EXPECT_EQ(d.error().code, ErrorCode::UnknownMessage);
+}
+
+TEST(Messages, RenderResultRoundTripWithBlobs) {
+  RenderResult r;
+  r.width = 3;
+  r.height = 2;
+  r.color_height = 2;
+  r.outputs = kOutAll;
+  r.distance = {0.1f, std::numeric_limits<float>::infinity(), std::numeric_limits<float>::quiet_NaN(), 0.0f, 2.5f,
+                1e-7f};
+  r.nearest_id = {1, 0, 0, 2, 0xFFFFFFFFu, 7};
+  r.color_png = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 1, 2, 3};
+  r.refined = true;
+  r.frames_accumulated = 4;
+  r.accumulated_samples = 512;
+  r.stats_json = "{\"x\":1}";
+  auto bytes = encode(42, r);
+  Frame f = to_frame(bytes);
+  EXPECT_EQ(f.header.blob_length[kBlobDistance], 24u);
+  EXPECT_EQ(f.header.blob_length[kBlobNearestId], 24u);
+  EXPECT_EQ(f.header.blob_length[kBlobColorPng], 11u);
+  // float32 little-endian on the wire: 0.1f = 0x3DCCCCCD.
+  const uint8_t* d0 = bytes.data() + kHeaderSize + f.header.payload_length;
+  EXPECT_EQ(d0[0], 0xCD);
+  EXPECT_EQ(d0[3], 0x3D);
+  auto d = decode_render_result(f);
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  const RenderResult& b = d.value();
+  ASSERT_EQ(b.distance.size(), 6u);
+  EXPECT_EQ(b.distance[0], 0.1f);
+  EXPECT_TRUE(std::isinf(b.distance[1]));
+  EXPECT_TRUE(std::isnan(b.distance[2]));
+  EXPECT_EQ(b.nearest_id, r.nearest_id);
+  EXPECT_EQ(b.color_png, r.color_png);
+  EXPECT_TRUE(b.refined);
+  EXPECT_EQ(b.frames_accumulated, 4);
+  EXPECT_EQ(b.accumulated_samples, 512u);
+  EXPECT_EQ(b.stats_json, r.stats_json);
+}
+
+TEST(Messages, RenderResultBlobSizesChecked) {
+  RenderResult r;
+  r.width = 3;
+  r.height = 2;
+  r.outputs = kOutDistance;
+  r.distance.assign(5, 1.0f);  // one short
+  auto d = decode_render_result(to_frame(encode(1, r)));
+  ASSERT_FALSE(d.ok());
+  EXPECT_EQ(d.error().code, ErrorCode::InvalidValue);
+  r.distance.assign(6, 1.0f);
+  r.outputs = kOutDistance | kOutColor;
+  r.color_png = {1, 2, 3, 4, 5, 6, 7, 8, 9};  // not a PNG
+  EXPECT_FALSE(decode_render_result(to_frame(encode(1, r))).ok());
+}
+
+TEST(Messages, SceneInfoRoundTrip) {
+  SceneInfo s;
+  s.objects.push_back(ObjectEntry{1, "floor", "static", 2, {-1, 0, -1}, {1, 0, 1}});
+  s.objects.push_back(ObjectEntry{2, "robot", "dynamic", 1000, {0, 0, 0}, {1, 2, 1}});
+  s.chunks = 3;
+  s.triangles = 1002;
+  s.bounds_min = {-1, 0, -1};
+  s.bounds_max = {1, 2, 1};
+  s.scene_dir = "/tmp/x";
+  auto d = decode_scene_info(to_frame(encode(1, s)));
+  ASSERT_TRUE(d.ok());
+  ASSERT_EQ(d.value().objects.size(), 2u);
+  EXPECT_EQ(d.value().objects[1].name, "robot");
+  EXPECT_EQ(d.value().objects[1].bounds_max, (Vec3{1, 2, 1}));
+  EXPECT_EQ(d.value().triangles, 1002u);
+}
+
+TEST(Messages, DynamicStateAndPointQueryRoundTrip) {
+  SetObjectTransform t{3, {}};
+  for (int i = 0; i < 16; ++i) t.matrix[size_t(i)] = float(i);
+  auto td = decode_set_object_transform(to_frame(encode(1, t)));
+  ASSERT_TRUE(td.ok());
+  EXPECT_EQ(td.value().matrix, t.matrix);
+  t.matrix[5] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(decode_set_object_transform(to_frame(encode(1, t))).error().code, ErrorCode::InvalidValue);
+
+  auto at = decode_set_animation_time(to_frame(encode(1, SetAnimationTime{2.25})));
+  ASSERT_TRUE(at.ok());
+  EXPECT_EQ(at.value().time_s, 2.25);
+  EXPECT_FALSE(decode_set_animation_time(to_frame(encode(1, SetAnimationTime{INFINITY}))).ok());
+
+  PointQuery q{{{1, 2, 3}, {4, 5, 6}}, 3.0f, 2, {1, 3}};
+  auto qd = decode_point_query(to_frame(encode(1, q)));
+  ASSERT_TRUE(qd.ok());
+  EXPECT_EQ(qd.value().points.size(), 2u);
+  EXPECT_EQ(qd.value().points[1], (Vec3{4, 5, 6}));
+  EXPECT_EQ(qd.value().exclude_object, 2u);
+  EXPECT_EQ(qd.value().environment_set, q.environment_set);
+  PointQuery dflt;
+  dflt.points = {{0, 0, 0}};
+  auto dd = decode_point_query(to_frame(encode(1, dflt)));
+  ASSERT_TRUE(dd.ok());
+  EXPECT_TRUE(std::isinf(dd.value().max_distance_m));
+  EXPECT_FALSE(decode_point_query(to_frame(encode(1, PointQuery{}))).ok());  // no points
+  PointQuery nanp;
+  nanp.points = {{0, NAN, 0}};
+  EXPECT_EQ(decode_point_query(to_frame(encode(1, nanp))).error().code, ErrorCode::InvalidValue);
+
+  PointQueryResult pr{{0.5f, INFINITY}, {2, 0}, {{1, 1, 1}, {NAN, NAN, NAN}}};
+  auto prd = decode_point_query_result(to_frame(encode(1, pr)));
+  ASSERT_TRUE(prd.ok());
+  EXPECT_EQ(prd.value().object_id, pr.object_id);
+}
+
+TEST(Messages, CancelAndStatsRoundTrip) {
+  auto c = decode_cancel(to_frame(encode(9, Cancel{8})));
+  ASSERT_TRUE(c.ok());
+  EXPECT_EQ(c.value().target_request_id, 8u);
+  auto cr = decode_cancel_result(to_frame(encode(9, CancelResult{8, true})));
+  ASSERT_TRUE(cr.ok());
+  EXPECT_TRUE(cr.value().cancelled);
+  Stats s;
+  s.sessions = 3;
+  s.queue_depth = 2;
+  s.renders = 99;
+  s.frame_ms_mean = 12.5;
+  s.resident_bytes = 1 << 30;
+  s.json = "{\"sessions\":3}";
+  auto sd = decode_stats(to_frame(encode(1, s)));
+  ASSERT_TRUE(sd.ok());
+  EXPECT_EQ(sd.value().sessions, 3);
+  EXPECT_EQ(sd.value().renders, 99u);
+  EXPECT_EQ(sd.value().resident_bytes, uint64_t(1) << 30);
+  EXPECT_EQ(sd.value().json, s.json);
+}
