@@ -38,12 +38,18 @@ struct KernelParams {
   bool directed_cone = false;           // false: along the normal ("1 Vector")
   float cone_half_angle_deg = 30.0f;
   float threshold_m = 0.0f;             // colour: pixels below it in the warning colour (0 = off)
+  // grid only: cell edge as a fraction of D (0 = the measured default, D/2;
+  // bench_kernels --cell-sweep), and the naive variant (27 cells of edge D,
+  // every fragment read, no id summary) to measure against.
+  float grid_cell_fraction = 0.0f;
+  bool grid_naive = false;
 };
 
 struct KernelStats {
-  double ms = 0.0;                      // GPU time of the kernel (glFinish-bounded)
-  double build_ms = 0.0;                // grid: binning
+  double ms = 0.0;                      // GPU time of the kernel (glFinish-bounded), grid build included
+  double build_ms = 0.0;                // grid: binning (part of ms)
   uint64_t accumulated_samples = 0;     // with refinement, samples per pixel so far
+                                        // (deterministic kernels count 1 per frame)
   int frames_accumulated = 0;
 };
 

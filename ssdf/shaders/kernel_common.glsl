@@ -1,0 +1,147 @@
+// kernel_common.glsl — shared by every distance kernel (listed after
+// common.glsl). Definitions: DESIGN §2. C++ side: ssdf/src/kernels.cpp.
+//
+// Bindings used here (fragment pool: 0..4, common.glsl):
+//   SSBO 5   id sets: query bitset words [0, u_query_words), environment
+//            bitset words [u_env_base, u_env_base + u_env_words)
+//   image 0  distance R32F (camera pixels), image 1 nearest id R32UI
+//   texture units 0/1/2: visible depth R32F / id R32UI / normal RGBA32F
+//            (buffer pixels, guard band included)
+
+layout(std430, binding = 5) readonly buffer IdSets { uint id_sets[]; };
+uniform uint u_query_words;   // 0 = every visible object is queried
+uniform uint u_env_words;     // 0 = every other object is environment
+uniform uint u_env_base;
+
+layout(r32f, binding = 0) uniform image2D u_out_distance;
+layout(r32ui, binding = 1) uniform uimage2D u_out_nearest;
+
+layout(binding = 0) uniform sampler2D u_vis_depth;
+layout(binding = 1) uniform usampler2D u_vis_id;
+layout(binding = 2) uniform sampler2D u_vis_normal;
+
+uniform float u_radius;   // D, metres
+uniform float u_near;     // near plane, metres
+uniform bool u_refine;    // min-combine with what the output images hold
+uniform uint u_frame;     // RNG seed / Halton offset
+uniform int u_samples;    // samples (random, halton) or directions (cone)
+
+const float kInf = uintBitsToFloat(0x7f800000u);
+const float kNaN = uintBitsToFloat(0x7fc00000u);
+
+bool bit_set(uint base, uint words, uint id) {
+  uint w = id >> 5u;
+  return w < words && (id_sets[base + w] & (1u << (id & 31u))) != 0u;
+}
+bool in_query(uint id) { return u_query_words == 0u || bit_set(0u, u_query_words, id); }
+bool in_env(uint id) { return u_env_words == 0u || bit_set(u_env_base, u_env_words, id); }
+
+// P(f): the view-space point of a fragment (pixel centre, linear depth).
+// The same formula as view_position() in common.glsl, written out with
+// `precise` so that every kernel (and the grid's binning pass, which stores
+// P) produces bit-identical points and distances: the exactness contract
+// "grid == exact-image" is checked bit for bit by the tests.
+vec3 frag_point(vec2 pixel, float z) {
+  precise vec2 ndc = (pixel + 0.5 - float(u_guard)) / vec2(u_size) * 2.0 - 1.0;
+  precise vec3 v = vec3(ndc.x * z * u_tan_half_fov_y * u_aspect, ndc.y * z * u_tan_half_fov_y, -z);
+  return v;
+}
+float point_distance(vec3 a, vec3 b) {
+  precise vec3 d = a - b;
+  precise float l = sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+  return l;
+}
+
+// The running minimum. Ties on the distance go to the smaller id so the
+// result does not depend on the order fragments are visited in (grid vs
+// exact-image). best starts at D: a candidate must be strictly nearer.
+struct Best {
+  float d;
+  uint id;
+};
+Best best_init() { return Best(u_radius, 0u); }
+void consider(inout Best b, float d, uint id) {
+  if (d < b.d || (d == b.d && id < b.id)) {
+    b.d = d;
+    b.id = id;
+  }
+}
+
+// The visible point of output pixel o (buffer pixel o + guard). Writes the
+// NaN result itself and returns false when there is nothing to compute.
+struct Visible {
+  ivec2 pix;  // buffer pixel
+  float z;    // linear depth
+  uint id;    // A(x)
+  vec3 p;     // p(x), view space
+};
+bool begin_pixel(ivec2 o, out Visible v) {
+  v.pix = o + ivec2(u_guard);
+  v.z = texelFetch(u_vis_depth, v.pix, 0).r;
+  v.id = texelFetch(u_vis_id, v.pix, 0).r;
+  v.p = vec3(0.0);
+  if (v.id == 0u || !(v.z < kInf) || !in_query(v.id)) {
+    imageStore(u_out_distance, o, vec4(kNaN));
+    imageStore(u_out_nearest, o, uvec4(0u));
+    return false;
+  }
+  v.p = frag_point(vec2(v.pix), v.z);
+  return true;
+}
+
+// Writes d (+inf if nothing nearer than D) and its id; with refinement the
+// previous frame's value is kept where it is smaller (same tie rule).
+void finish_pixel(ivec2 o, Best b) {
+  if (!(b.d < u_radius)) {
+    b.d = kInf;
+    b.id = 0u;
+  }
+  if (u_refine) {
+    float pd = imageLoad(u_out_distance, o).r;
+    uint pid = imageLoad(u_out_nearest, o).r;
+    if (pd < b.d || (pd == b.d && pid < b.id)) {
+      b.d = pd;
+      b.id = pid;
+    }
+  }
+  imageStore(u_out_distance, o, vec4(b.d));
+  imageStore(u_out_nearest, o, uvec4(b.id));
+}
+
+// Every fragment of buffer pixel q against p: the inner loop of the
+// sampling and image-space kernels.
+void scan_pixel(ivec2 q, vec3 p, uint own_id, inout Best b) {
+  uint i0 = frag_offsets[pixel_index(q)];
+  uint i1 = frag_offsets[pixel_index(q) + 1u];
+  for (uint i = i0; i < i1; ++i) {
+    Fragment f = load_fragment(i);
+    uint id = f.id_flags & kObjectIdMask;
+    if (id == own_id || !in_env(id)) continue;
+    consider(b, point_distance(p, frag_point(vec2(q), f.depth)), id);
+  }
+}
+
+bool inside_buffer(ivec2 q) { return all(greaterThanEqual(q, ivec2(0))) && all(lessThan(q, u_buffer_size)); }
+
+// Hash RNG (PCG, O'Neill 2014; the hash form of Jarzynski & Olano 2020).
+uint pcg_hash(uint v) {
+  uint state = v * 747796405u + 2891336453u;
+  uint word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+  return (word >> 22u) ^ word;
+}
+float rng_unit(inout uint state) {
+  state = pcg_hash(state);
+  return float(state >> 8u) * (1.0 / 16777216.0);  // [0, 1)
+}
+
+// Radical inverse in base 2 and 3 (Halton 1964).
+float radical_inverse2(uint i) { return float(bitfieldReverse(i)) * 2.3283064365386963e-10; }
+float radical_inverse3(uint i) {
+  float f = 1.0, r = 0.0;
+  while (i > 0u) {
+    f /= 3.0;
+    r += f * float(i % 3u);
+    i /= 3u;
+  }
+  return r;
+}

@@ -1,0 +1,480 @@
+// kernels.cpp — ssdf::DistanceKernels (DESIGN §2, §4; paper §3.2).
+//
+// [SECTION] names and parameters
+// [SECTION] programs and GL state
+// [SECTION] grid build (count -> prefix sum -> scatter -> summarise)
+// [SECTION] run
+// [SECTION] read-backs
+//
+// Every kernel is a compute shader over the camera pixels (guard band
+// cropped: output (x, y) reads buffer pixel (x + guard, y + guard)); the
+// sources are ssdf/shaders/kernel_*.comp on top of common.glsl and
+// kernel_common.glsl. Render thread only.
+#include <ssdf/kernels.hpp>
+
+#include "ssdf_embedded.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+namespace ssdf {
+
+// ---------------------------------------------------------------------------
+// [SECTION] names and parameters
+// ---------------------------------------------------------------------------
+
+const char* to_string(KernelType kernel) {
+  switch (kernel) {
+    case KernelType::Random: return "random";
+    case KernelType::Halton: return "halton";
+    case KernelType::ExactImage: return "exact-image";
+    case KernelType::Grid: return "grid";
+    case KernelType::Directed: return "directed";
+    case KernelType::XRay: return "xray";
+    case KernelType::XRayBack: return "xray-back";
+  }
+  return "unknown";
+}
+
+KernelType kernel_from_string(const std::string& name) {
+  for (KernelType k : {KernelType::Random, KernelType::Halton, KernelType::ExactImage, KernelType::Grid,
+                       KernelType::Directed, KernelType::XRay, KernelType::XRayBack})
+    if (name == to_string(k)) return k;
+  throw std::invalid_argument("kernel: unknown name '" + name +
+                              "' (expected random, halton, exact-image, grid, directed, xray or xray-back)");
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+void delete_sampler(GLuint id) { glDeleteSamplers(1, &id); }
+using Sampler = gl::Handle<delete_sampler>;
+
+// CPU twin of pcg_hash() in kernel_common.glsl (for the grid's id mask).
+uint32_t pcg_hash(uint32_t v) {
+  uint32_t state = v * 747796405u + 2891336453u;
+  uint32_t word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+  return (word >> 22u) ^ word;
+}
+uint32_t id_bit(uint32_t id) { return 1u << (pcg_hash(id) & 31u); }
+
+uint32_t next_pow2(uint64_t v) {
+  uint64_t p = 1;
+  while (p < v) p <<= 1;
+  return uint32_t(std::min<uint64_t>(p, 1u << 31));
+}
+
+// Id sets as bitsets (bit id of word id/32). Large ids would make the bitset
+// large: refuse beyond 2^27 (16 MiB) with a message rather than allocate.
+constexpr uint32_t kMaxSetId = 1u << 27;
+std::vector<uint32_t> bitset_words(const std::vector<uint32_t>& ids, const char* what) {
+  if (ids.empty()) return {};
+  uint32_t max_id = 0;
+  for (uint32_t id : ids) {
+    if (id == 0 || id > kMaxSetId)
+      throw std::invalid_argument(std::string(what) + ": object id " + std::to_string(id) + " out of range 1.." +
+                                  std::to_string(kMaxSetId));
+    max_id = std::max(max_id, id);
+  }
+  std::vector<uint32_t> words(max_id / 32 + 1, 0u);
+  for (uint32_t id : ids) words[id / 32] |= 1u << (id % 32);
+  return words;
+}
+
+gl::Texture make_image(GLenum format, int w, int h) {
+  gl::Texture t = gl::make_texture(GL_TEXTURE_2D);
+  glTextureStorage2D(t.id(), 1, format, w, h);
+  glTextureParameteri(t.id(), GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+  glTextureParameteri(t.id(), GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+  return t;
+}
+
+// Default grid cell edge as a fraction of D (measured: bench_kernels
+// --cell-sweep; see the note in kernels.hpp).
+constexpr float kDefaultCellFraction = 0.5f;
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// [SECTION] programs and GL state
+// ---------------------------------------------------------------------------
+
+struct DistanceKernels::Impl {
+  gl::Program random, halton, exact, grid, grid_naive, directed, directed_cone, xray, xray_back, colormap;
+  gl::Program grid_count, grid_scatter, grid_meta, scan_block, scan_add;
+  Sampler nearest;
+  gl::Texture dir_lut;
+  gl::Texture distance, nearest_id, color;
+  int out_w = 0, out_h = 0;
+  bool have_previous = false;
+  KernelStats stats;
+  long long max_block_bytes = 1ll << 27;
+
+  // Grid storage, grown on demand (immutable buffers are re-created).
+  gl::Buffer grid_offsets, grid_meta_buf, grid_entries[4], dummy;
+  uint32_t grid_buckets_cap = 0;
+  uint32_t entries_per_binding = 0;
+  int entry_bindings = 0;
+  uint64_t entries_cap = 0;
+  std::vector<gl::Buffer> scan_sums;
+  std::vector<uint32_t> scan_sums_cap;
+
+  explicit Impl(const GlContext& context) {
+    namespace s = ssdf::shaders;
+    if (context.limits().max_ssbo_block_bytes > 0) max_block_bytes = context.limits().max_ssbo_block_bytes;
+    const std::vector<std::string_view> base = {s::common_glsl, s::kernel_common_glsl};
+    auto with = [&](std::initializer_list<std::string_view> more) {
+      std::vector<std::string_view> v = base;
+      v.insert(v.end(), more);
+      return v;
+    };
+    random = gl::Program::compute("kernel_sample(random)", with({s::kernel_sample_comp}), "#define KERNEL_RANDOM\n");
+    halton = gl::Program::compute("kernel_sample(halton)", with({s::kernel_sample_comp}), "#define KERNEL_HALTON\n");
+    exact = gl::Program::compute("kernel_exact", with({s::kernel_exact_comp}));
+    grid = gl::Program::compute("kernel_grid", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}));
+    grid_naive = gl::Program::compute("kernel_grid(naive)", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}),
+                                      "#define GRID_NAIVE\n");
+    grid_count = gl::Program::compute("kernel_grid_build(count)",
+                                      with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
+                                      "#define GRID_COUNT\n");
+    grid_scatter = gl::Program::compute("kernel_grid_build(scatter)",
+                                        with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
+                                        "#define GRID_SCATTER\n");
+    grid_meta = gl::Program::compute("kernel_grid_build(meta)",
+                                     with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
+                                     "#define GRID_META\n");
+    scan_block = gl::Program::compute("kernel_scan(block)", {s::kernel_scan_comp}, "#define SCAN_BLOCK\n");
+    scan_add = gl::Program::compute("kernel_scan(add)", {s::kernel_scan_comp}, "#define SCAN_ADD\n");
+    directed = gl::Program::compute("kernel_directed", with({s::kernel_directed_comp}));
+    directed_cone = gl::Program::compute("kernel_directed(cone)", with({s::kernel_directed_comp}),
+                                         "#define DIRECTED_CONE\n");
+    xray = gl::Program::compute("kernel_xray", with({s::kernel_xray_comp}));
+    xray_back = gl::Program::compute("kernel_xray(back)", with({s::kernel_xray_comp}), "#define XRAY_BACK\n");
+    colormap = gl::Program::compute("kernel_colormap", with({s::kernel_colormap_comp}));
+
+    // A sampler object decides filtering for the visible-surface textures,
+    // whatever their own parameters (a texture left at the default
+    // mipmapping min filter with one level would be incomplete).
+    GLuint sid = 0;
+    glCreateSamplers(1, &sid);
+    nearest = Sampler(sid);
+    glSamplerParameteri(sid, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glSamplerParameteri(sid, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glSamplerParameteri(sid, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glSamplerParameteri(sid, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+
+    // Latitude-longitude LUT of unit vectors (paper §3.2, DSSDF): texel
+    // (i, j) holds the direction at phi = 2 pi (i + .5) / W, theta = pi (j + .5) / H
+    // about +Z; the cone kernel rotates +Z onto the surface normal.
+    const int lw = 512, lh = 256;
+    std::vector<float> lut(size_t(lw) * lh * 4);
+    for (int j = 0; j < lh; ++j)
+      for (int i = 0; i < lw; ++i) {
+        double phi = 2.0 * M_PI * (i + 0.5) / lw, theta = M_PI * (j + 0.5) / lh;
+        float* t = &lut[(size_t(j) * lw + i) * 4];
+        t[0] = float(std::sin(theta) * std::cos(phi));
+        t[1] = float(std::sin(theta) * std::sin(phi));
+        t[2] = float(std::cos(theta));
+        t[3] = 0.0f;
+      }
+    dir_lut = gl::make_texture(GL_TEXTURE_2D);
+    glTextureStorage2D(dir_lut.id(), 1, GL_RGBA32F, lw, lh);
+    glTextureSubImage2D(dir_lut.id(), 0, 0, 0, lw, lh, GL_RGBA, GL_FLOAT, lut.data());
+    glTextureParameteri(dir_lut.id(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTextureParameteri(dir_lut.id(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_S, GL_REPEAT);
+    glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    dummy = gl::make_buffer(16, nullptr);
+    gl::check_error("DistanceKernels: setup");
+  }
+
+  void ensure_outputs(int w, int h) {
+    if (w == out_w && h == out_h && distance) return;
+    distance = make_image(GL_R32F, w, h);
+    nearest_id = make_image(GL_R32UI, w, h);
+    color = make_image(GL_RGBA8, w, h);
+    out_w = w;
+    out_h = h;
+    have_previous = false;
+  }
+
+  // Uniforms every kernel program reads (common.glsl, kernel_common.glsl).
+  void set_common(const gl::Program& p, const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params,
+                  bool refine, uint32_t query_words, uint32_t env_words) const {
+    GLuint id = p.id();
+    glProgramUniform2i(id, p.uniform("u_size"), view.width, view.height);
+    glProgramUniform1i(id, p.uniform("u_guard"), view.guard_px);
+    glProgramUniform2i(id, p.uniform("u_buffer_size"), view.buffer_width(), view.buffer_height());
+    glProgramUniform1f(id, p.uniform("u_tan_half_fov_y"), view.tan_half_fov_y);
+    glProgramUniform1f(id, p.uniform("u_aspect"), view.aspect);
+    uint32_t per = fb.fragments_per_binding ? fb.fragments_per_binding : 1u;
+    glProgramUniform1ui(id, p.uniform("u_frag_binding_shift"), uint32_t(std::countr_zero(per)));
+    glProgramUniform1ui(id, p.uniform("u_query_words"), query_words);
+    glProgramUniform1ui(id, p.uniform("u_env_words"), env_words);
+    glProgramUniform1ui(id, p.uniform("u_env_base"), query_words);
+    glProgramUniform1f(id, p.uniform("u_radius"), params.radius_m);
+    glProgramUniform1f(id, p.uniform("u_near"), view.near);
+    glProgramUniform1i(id, p.uniform("u_refine"), refine ? 1 : 0);
+    glProgramUniform1ui(id, p.uniform("u_frame"), params.frame);
+    glProgramUniform1i(id, p.uniform("u_samples"), params.samples);
+  }
+
+  static void dispatch_pixels(int w, int h) { glDispatchCompute(GLuint((w + 7) / 8), GLuint((h + 7) / 8), 1); }
+
+  // -------------------------------------------------------------------------
+  // [SECTION] grid build (count -> prefix sum -> scatter -> summarise)
+  // -------------------------------------------------------------------------
+
+  void ensure_grid(uint32_t buckets, uint64_t entries) {
+    if (buckets > grid_buckets_cap) {
+      grid_offsets = gl::make_buffer(GLsizeiptr(buckets + 1) * 4, nullptr);
+      grid_meta_buf = gl::make_buffer(GLsizeiptr(buckets) * 16, nullptr);
+      grid_buckets_cap = buckets;
+      // Block totals of each scan level: n -> ceil(n / 1024) -> ...
+      scan_sums.clear();
+      scan_sums_cap.clear();
+      for (uint64_t n = uint64_t(buckets) + 1; n > 1;) {
+        n = (n + 1023) / 1024;
+        scan_sums.push_back(gl::make_buffer(GLsizeiptr(n) * 4, nullptr));
+        scan_sums_cap.push_back(uint32_t(n));
+      }
+    }
+    if (entries > entries_cap || entries_per_binding == 0) {
+      uint32_t per = 1;
+      while (uint64_t(per) * 2 * 16 <= uint64_t(max_block_bytes) && per < (1u << 30)) per *= 2;
+      uint64_t bindings = std::max<uint64_t>(1, (entries + per - 1) / per);
+      if (bindings > 4)
+        throw std::runtime_error("grid: " + std::to_string(entries) + " fragments need " + std::to_string(bindings) +
+                                 " SSBOs of " + std::to_string(per) + " entries, more than 4");
+      // Leave headroom so a slowly growing scene does not re-allocate each frame.
+      uint64_t cap = std::min<uint64_t>(uint64_t(per) * bindings, std::max<uint64_t>(entries + entries / 8, 1024));
+      for (int b = 0; b < 4; ++b) grid_entries[b].reset();
+      for (uint64_t b = 0; b < bindings; ++b) {
+        uint64_t n = std::min<uint64_t>(per, cap - b * per);
+        grid_entries[b] = gl::make_buffer(GLsizeiptr(std::max<uint64_t>(n, 1)) * 16, nullptr);
+      }
+      entries_per_binding = per;
+      entry_bindings = int(bindings);
+      entries_cap = cap;
+    }
+  }
+
+  void bind_grid() const {
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 8, grid_offsets.id());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 9, grid_meta_buf.id());
+    for (int b = 0; b < 4; ++b)
+      glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 10 + GLuint(b),
+                       (b < entry_bindings ? grid_entries[b] : grid_entries[0]).id());
+  }
+
+  void set_grid_uniforms(const gl::Program& p, float cell, uint32_t buckets) const {
+    glProgramUniform1f(p.id(), p.uniform("u_cell"), cell);
+    glProgramUniform1ui(p.id(), p.uniform("u_hash_mask"), buckets - 1);
+    glProgramUniform1ui(p.id(), p.uniform("u_entry_shift"), uint32_t(std::countr_zero(entries_per_binding)));
+    glProgramUniform1ui(p.id(), p.uniform("u_buckets"), buckets);
+  }
+
+  // Exclusive prefix sum of n uints of `data`, in place (kernel_scan.comp).
+  void scan(GLuint data, uint32_t n, size_t level) {
+    uint32_t blocks = (n + 1023) / 1024;
+    GLuint sums = scan_sums[level].id();
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 14, data);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 15, sums);
+    glProgramUniform1ui(scan_block.id(), scan_block.uniform("u_count"), n);
+    scan_block.use();
+    glDispatchCompute(blocks, 1, 1);
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+    if (blocks > 1) {
+      scan(sums, blocks, level + 1);
+      glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 14, data);
+      glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 15, sums);
+      glProgramUniform1ui(scan_add.id(), scan_add.uniform("u_count"), n);
+      scan_add.use();
+      glDispatchCompute((n + 255) / 256, 1, 1);
+      glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+    }
+  }
+
+  // Bins every fragment of the buffer. Returns the bucket count used.
+  uint32_t build_grid(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, float cell,
+                      uint32_t query_words, uint32_t env_words) {
+    // Buckets: a power of two of about a quarter of the fragment count (a
+    // cell holds many fragments, so the load factor stays low), capped so a
+    // 1-D dispatch over buckets stays under the 32768-group limit.
+    uint32_t buckets = std::clamp<uint32_t>(next_pow2(fb.fragment_count / 4), 1024u, 1u << 22);
+    ensure_grid(buckets, fb.fragment_count);
+    const uint32_t zero = 0;
+    glClearNamedBufferSubData(grid_offsets.id(), GL_R32UI, 0, GLsizeiptr(buckets + 1) * 4, GL_RED_INTEGER,
+                              GL_UNSIGNED_INT, &zero);
+    glClearNamedBufferSubData(grid_meta_buf.id(), GL_R32UI, 0, GLsizeiptr(buckets) * 16, GL_RED_INTEGER,
+                              GL_UNSIGNED_INT, &zero);
+    bind_grid();
+    for (const gl::Program* p : {&grid_count, &grid_scatter, &grid_meta}) {
+      set_common(*p, fb, view, params, false, query_words, env_words);
+      set_grid_uniforms(*p, cell, buckets);
+    }
+    grid_count.use();
+    dispatch_pixels(view.buffer_width(), view.buffer_height());
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+    scan(grid_offsets.id(), buckets + 1, 0);
+    bind_grid();
+    grid_scatter.use();
+    dispatch_pixels(view.buffer_width(), view.buffer_height());
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+    grid_meta.use();
+    glDispatchCompute((buckets + 255) / 256, 1, 1);
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+    return buckets;
+  }
+};
+
+// ---------------------------------------------------------------------------
+// [SECTION] run
+// ---------------------------------------------------------------------------
+
+DistanceKernels::DistanceKernels(const GlContext& context) : impl_(std::make_unique<Impl>(context)) {}
+DistanceKernels::~DistanceKernels() = default;
+DistanceKernels::DistanceKernels(DistanceKernels&&) noexcept = default;
+DistanceKernels& DistanceKernels::operator=(DistanceKernels&&) noexcept = default;
+
+void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, bool refine) {
+  Impl& m = *impl_;
+  if (view.width <= 0 || view.height <= 0) throw std::invalid_argument("DistanceKernels::run: empty view");
+  if (fb.width != view.buffer_width() || fb.height != view.buffer_height() || !fb.offsets || !fb.visible_depth ||
+      !fb.visible_id || !fb.visible_normal)
+    throw std::invalid_argument("DistanceKernels::run: fragment buffer " + std::to_string(fb.width) + "x" +
+                                std::to_string(fb.height) + " does not match the view's guarded buffer " +
+                                std::to_string(view.buffer_width()) + "x" + std::to_string(view.buffer_height()) +
+                                " (or lacks its visible-surface textures)");
+  if (!(params.radius_m > 0.0f) || !std::isfinite(params.radius_m))
+    throw std::invalid_argument("DistanceKernels::run: radius_m must be a positive finite number");
+  const bool sampled = params.kernel == KernelType::Random || params.kernel == KernelType::Halton ||
+                       (params.kernel == KernelType::Directed && params.directed_cone);
+  if (sampled && params.samples < 1) throw std::invalid_argument("DistanceKernels::run: samples must be >= 1");
+  if (params.kernel == KernelType::Directed && params.directed_cone &&
+      !(params.cone_half_angle_deg > 0.0f && params.cone_half_angle_deg <= 180.0f))
+    throw std::invalid_argument("DistanceKernels::run: cone_half_angle_deg must be in (0, 180]");
+  if (params.kernel == KernelType::Grid && params.grid_cell_fraction < 0.0f)
+    throw std::invalid_argument("DistanceKernels::run: grid_cell_fraction must be >= 0");
+
+  m.ensure_outputs(view.width, view.height);
+  const bool combine = refine && m.have_previous;
+
+  // Id sets: query bitset words, then environment bitset words, one SSBO.
+  std::vector<uint32_t> qw = bitset_words(params.query_set, "query_set");
+  std::vector<uint32_t> ew = bitset_words(params.environment_set, "environment_set");
+  std::vector<uint32_t> sets = qw;
+  sets.insert(sets.end(), ew.begin(), ew.end());
+  gl::Buffer set_buf = sets.empty() ? gl::Buffer() : gl::make_buffer(GLsizeiptr(sets.size() * 4), sets.data());
+  uint32_t env_mask = ew.empty() ? 0xffffffffu : 0u;
+  for (uint32_t id : params.environment_set) env_mask |= id_bit(id);
+
+  glFinish();
+  auto t0 = Clock::now();
+  fb.bind();
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, set_buf ? set_buf.id() : m.dummy.id());
+  glBindTextureUnit(0, fb.visible_depth.id());
+  glBindTextureUnit(1, fb.visible_id.id());
+  glBindTextureUnit(2, fb.visible_normal.id());
+  for (GLuint u = 0; u < 3; ++u) glBindSampler(u, m.nearest.id());
+  glBindImageTexture(0, m.distance.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32F);
+  glBindImageTexture(1, m.nearest_id.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
+
+  const gl::Program* prog = nullptr;
+  m.stats.build_ms = 0.0;
+  switch (params.kernel) {
+    case KernelType::Random: prog = &m.random; break;
+    case KernelType::Halton: prog = &m.halton; break;
+    case KernelType::ExactImage: prog = &m.exact; break;
+    case KernelType::XRay: prog = &m.xray; break;
+    case KernelType::XRayBack: prog = &m.xray_back; break;
+    case KernelType::Directed:
+      prog = params.directed_cone ? &m.directed_cone : &m.directed;
+      if (params.directed_cone) {
+        glBindTextureUnit(3, m.dir_lut.id());
+        glBindSampler(3, 0);
+        glProgramUniform1f(prog->id(), prog->uniform("u_cone_cos"),
+                           float(std::cos(params.cone_half_angle_deg * M_PI / 180.0)));
+      }
+      break;
+    case KernelType::Grid: {
+      float fraction = params.grid_naive ? 1.0f
+                       : params.grid_cell_fraction > 0.0f ? params.grid_cell_fraction
+                                                          : kDefaultCellFraction;
+      float cell = params.radius_m * fraction;
+      uint32_t buckets = m.build_grid(fb, view, params, cell, uint32_t(qw.size()), uint32_t(ew.size()));
+      glFinish();
+      m.stats.build_ms = ms_since(t0);
+      prog = params.grid_naive ? &m.grid_naive : &m.grid;
+      m.set_grid_uniforms(*prog, cell, buckets);
+      glProgramUniform1ui(prog->id(), prog->uniform("u_env_mask"), env_mask);
+      m.bind_grid();
+      break;
+    }
+  }
+  m.set_common(*prog, fb, view, params, combine, uint32_t(qw.size()), uint32_t(ew.size()));
+  prog->use();
+  Impl::dispatch_pixels(view.width, view.height);
+  glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_TEXTURE_FETCH_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT);
+  glFinish();
+  m.stats.ms = ms_since(t0);
+
+  // Colour map (not part of the kernel time).
+  m.set_common(m.colormap, fb, view, params, false, uint32_t(qw.size()), uint32_t(ew.size()));
+  glProgramUniform1f(m.colormap.id(), m.colormap.uniform("u_threshold"), params.threshold_m);
+  glBindImageTexture(2, m.color.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
+  m.colormap.use();
+  Impl::dispatch_pixels(view.width, view.height);
+  glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_TEXTURE_FETCH_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT);
+  for (GLuint u = 0; u < 4; ++u) glBindSampler(u, 0);
+  glUseProgram(0);
+  gl::check_error("DistanceKernels::run");
+
+  const uint64_t frame_samples = sampled ? uint64_t(params.samples) : 1u;
+  if (combine) {
+    m.stats.accumulated_samples += frame_samples;
+    m.stats.frames_accumulated += 1;
+  } else {
+    m.stats.accumulated_samples = frame_samples;
+    m.stats.frames_accumulated = 1;
+  }
+  m.have_previous = true;
+}
+
+// ---------------------------------------------------------------------------
+// [SECTION] read-backs
+// ---------------------------------------------------------------------------
+
+const gl::Texture& DistanceKernels::distance() const { return impl_->distance; }
+const gl::Texture& DistanceKernels::nearest_id() const { return impl_->nearest_id; }
+const gl::Texture& DistanceKernels::color() const { return impl_->color; }
+const KernelStats& DistanceKernels::stats() const { return impl_->stats; }
+
+namespace {
+template <class T>
+std::vector<T> read_texture(const gl::Texture& t, int w, int h, int channels, GLenum format, GLenum type) {
+  if (!t) throw std::logic_error("DistanceKernels: read before the first run()");
+  std::vector<T> out(size_t(w) * h * channels);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glGetTextureImage(t.id(), 0, format, type, GLsizei(out.size() * sizeof(T)), out.data());
+  gl::check_error("DistanceKernels: read-back");
+  return out;
+}
+}  // namespace
+
+std::vector<float> DistanceKernels::read_distance() const {
+  return read_texture<float>(impl_->distance, impl_->out_w, impl_->out_h, 1, GL_RED, GL_FLOAT);
+}
+std::vector<uint32_t> DistanceKernels::read_nearest_id() const {
+  return read_texture<uint32_t>(impl_->nearest_id, impl_->out_w, impl_->out_h, 1, GL_RED_INTEGER, GL_UNSIGNED_INT);
+}
+std::vector<uint8_t> DistanceKernels::read_color() const {
+  return read_texture<uint8_t>(impl_->color, impl_->out_w, impl_->out_h, 4, GL_RGBA, GL_UNSIGNED_BYTE);
+}
+
+}  // namespace ssdf
