@@ -38,15 +38,22 @@ struct ABufferStats {
   uint64_t overflow_pixels = 0;    // pixels still overflowing after the last pass
   bool stencil_exact = true;       // start-up self-test of stencil routing on this driver
   uint64_t misrouted_pixels = 0;   // stencil: pixels whose count disagrees with an exact count
+                                   // (or whose fragment checksum does: see abuffer_list_count.comp)
+  uint64_t misrouted_fragments = 0;// stencil: sum over misrouted pixels of |exact - captured| count
   double visible_ms = 0.0;         // visible-surface pass
   double capture_ms = 0.0;         // all capture passes + compaction
-  double ms_per_pass = 0.0;
+  double ms_per_pass = 0.0;        // mean of the geometry passes (stencil: init + draw + query + gather)
+  double verify_ms = 0.0;          // stencil: the exact count pass + comparison (inside capture_ms)
 };
 
 struct ABufferOptions {
   ABufferMode mode = ABufferMode::LinkedList;
   uint32_t initial_pool_fragments = 1u << 22;  // list mode start size; grows on overflow
-  int max_stencil_passes = 32;                 // 32 * 8 > 254
+  int max_stencil_passes = 64;                 // 64 * 4 >= 254 (K = 4 on llvmpipe; 8 on NVIDIA)
+  // Largest SSBO the A-buffer creates for one binding (fragment buffer, node
+  // pool); 0 = the driver's GL_MAX_SHADER_STORAGE_BLOCK_SIZE. Tests lower it
+  // to exercise the multi-binding split.
+  long long max_binding_bytes = 0;
 };
 
 class ABuffer {
@@ -61,6 +68,10 @@ class ABuffer {
   const FragmentBuffer& capture(const ViewParams& view, DrawList draws);
   const FragmentBuffer& result() const;
   const ABufferStats& stats() const;
+  // Stencil mode: what the start-up self-test of stencil routing measured on
+  // this driver (one line; empty in the other modes). stats().stencil_exact
+  // is its verdict.
+  const std::string& self_test_report() const;
 
  private:
   struct Impl;

@@ -1,0 +1,123 @@
+// abuffer_common.glsl — shared by the A-buffer's own shaders (ssdf/src/abuffer*.cpp).
+// Twins on the C++ side: ssdf/src/abuffer_internal.hpp (bindings, Node, Status).
+// The read side for the kernels is shaders/common.glsl; this file has the
+// *write* side of the same fragment layout plus the capture-time structures.
+
+// Guarded buffer size (pixels); pixel p = y * W + x (GL row order).
+uniform ivec2 u_abuf_size;
+uint abuf_pixel(ivec2 p) { return uint(p.y * u_abuf_size.x + p.x); }
+
+// Status words (C++ twin: struct StatusWords).
+#define ABUF_STATUS_BINDING 7
+#define ST_NODE_COUNTER 0   // list/stencil: nodes allocated (may exceed the pool: overflow)
+#define ST_OVERFLOW 1       // writes refused for lack of room (must stay 0)
+#define ST_MISROUTED 2      // stencil verify: pixels whose multiset differs from the exact count
+#define ST_DROPPED 3        // stencil verify: fragments beyond the 254 / pass cap
+#define ST_MAX_COUNT 4      // most fragments on one pixel
+#define ST_MISROUTED_FRAGS 5// stencil verify: |exact - captured| over misrouted pixels
+
+// Order-independent per-pixel checksum term: sum over a pixel's fragments of
+// hash(depth bits, id_flags) mod 2^32 detects a lost fragment that another
+// pixel-local duplicate would hide from a plain count (stencil mis-routing
+// can do exactly that). Finaliser from MurmurHash3 (Appleby).
+uint abuf_fragment_hash(uint depth_bits, uint id_flags) {
+  uint h = depth_bits * 0xcc9e2d51u;
+  h = (h << 15) | (h >> 17);
+  h ^= id_flags * 0x1b873593u + 0x9e3779b9u;
+  h ^= h >> 16;
+  h *= 0x85ebca6bu;
+  h ^= h >> 13;
+  h *= 0xc2b2ae35u;
+  h ^= h >> 16;
+  return h;
+}
+
+#ifdef ABUF_STATUS
+layout(std430, binding = ABUF_STATUS_BINDING) coherent buffer AbufStatus { uint abuf_status[]; };
+#endif
+
+#ifdef ABUF_WRITE_FRAGMENTS
+// The FragmentBuffer fragments, writable: same bindings and split rule as
+// common.glsl's load_fragment() (u_out_shift = log2 records per binding).
+layout(std430, binding = 1) writeonly buffer OutFragments0 { uvec2 out_frags0[]; };
+layout(std430, binding = 2) writeonly buffer OutFragments1 { uvec2 out_frags1[]; };
+layout(std430, binding = 3) writeonly buffer OutFragments2 { uvec2 out_frags2[]; };
+layout(std430, binding = 4) writeonly buffer OutFragments3 { uvec2 out_frags3[]; };
+uniform uint u_out_shift;
+void abuf_store_fragment(uint i, uvec2 f) {  // f = (depth bits, id_flags)
+  uint b = i >> u_out_shift;
+  uint k = i & ((1u << u_out_shift) - 1u);
+  if (b == 0u) out_frags0[k] = f;
+  else if (b == 1u) out_frags1[k] = f;
+  else if (b == 2u) out_frags2[k] = f;
+  else out_frags3[k] = f;
+}
+#endif
+
+#ifdef ABUF_POOL
+// Node pool of the linked lists (Yang et al. 2010), split over up to four
+// SSBOs like the fragment buffer: node i lives in binding 8 + (i >> shift).
+struct Node {
+  float depth;    // linear view depth
+  uint id_flags;  // id | front bit
+  uint next;      // next node index, 0xffffffff = end
+};
+const uint kEndOfList = 0xffffffffu;
+layout(std430, binding = 8) coherent buffer Pool0 { Node pool0[]; };
+layout(std430, binding = 9) coherent buffer Pool1 { Node pool1[]; };
+layout(std430, binding = 10) coherent buffer Pool2 { Node pool2[]; };
+layout(std430, binding = 11) coherent buffer Pool3 { Node pool3[]; };
+uniform uint u_pool_shift;
+uniform uint u_pool_capacity;  // nodes available in total
+void abuf_store_node(uint i, Node n) {
+  uint b = i >> u_pool_shift;
+  uint k = i & ((1u << u_pool_shift) - 1u);
+  if (b == 0u) pool0[k] = n;
+  else if (b == 1u) pool1[k] = n;
+  else if (b == 2u) pool2[k] = n;
+  else pool3[k] = n;
+}
+Node abuf_load_node(uint i) {
+  uint b = i >> u_pool_shift;
+  uint k = i & ((1u << u_pool_shift) - 1u);
+  if (b == 0u) return pool0[k];
+  if (b == 1u) return pool1[k];
+  if (b == 2u) return pool2[k];
+  return pool3[k];
+}
+#endif
+
+#ifdef ABUF_FRAGMENT_STAGE
+flat in vec4 g_plane;       // from abuffer_plane_geom.glsl
+flat in vec2 g_range;
+uniform uint u_object_id;   // 1 .. 2^31-1
+// Camera for the pixel-centre rays (ssdf::ViewParams; same formula as
+// view_position() in common.glsl).
+uniform ivec2 u_cam_size;
+uniform int u_cam_guard;
+uniform float u_cam_tan_half_fov_y;
+uniform float u_cam_aspect;
+
+// View-space ray through the centre of this fragment's pixel, z = -1.
+vec3 abuf_pixel_ray() {
+  vec2 pixel = floor(gl_FragCoord.xy);  // integer pixel, whatever the sample position
+  vec2 ndc = (pixel + 0.5 - float(u_cam_guard)) / vec2(u_cam_size) * 2.0 - 1.0;
+  return vec3(ndc.x * u_cam_tan_half_fov_y * u_cam_aspect, ndc.y * u_cam_tan_half_fov_y, -1.0);
+}
+
+// Linear view depth of this fragment: the pixel-centre ray meets the
+// triangle's plane at z * ray (dot(n, z * ray) = d). Clamped to the
+// triangle's depth range: only grazing triangles or multisample edge
+// fragments whose pixel centre lies outside the triangle reach the clamp.
+float abuf_fragment_depth() {
+  precise vec3 r = abuf_pixel_ray();
+  precise float denom = dot(g_plane.xyz, r);
+  precise float z = g_plane.w / denom;
+  if (!(z >= g_range.x)) z = g_range.x;  // also catches NaN (denom 0)
+  if (z > g_range.y) z = g_range.y;
+  return z;
+}
+uint abuf_fragment_id_flags() {
+  return (u_object_id & 0x7fffffffu) | (gl_FrontFacing ? 0x80000000u : 0u);
+}
+#endif

@@ -1,0 +1,7 @@
+// abuffer_fullscreen.vert — one triangle covering the whole viewport (every
+// sample of every pixel), attribute-less: stencil initialisation per sample
+// and the overflow occlusion query of the stencil-routed mode.
+void main() {
+  vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
+  gl_Position = vec4(p, 0.0, 1.0);
+}
