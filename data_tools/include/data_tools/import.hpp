@@ -4,6 +4,32 @@
 // node transforms and hierarchy applied), .obj, .ply, .stl. Objects: one per
 // glTF node with a mesh, one per OBJ `o`/`g` group, else one per input file;
 // ids from 1 in input order. Geometry is converted to metres, +Y up.
+//
+// Units and axes: glTF is metres, +Y up, right-handed by definition (glTF
+// 2.0 spec §3.4), so its node transforms are applied through the whole
+// hierarchy (matrix or TRS) and the result is stored as is. OBJ, PLY and
+// STL carry no units or up axis: their coordinates are taken as metres,
+// +Y up, unchanged — convert before importing if a file means millimetres.
+//
+// Objects: glTF — one per node with a mesh, in scene order (default scene,
+// else every root node), depth first; a mesh instanced by several nodes
+// becomes several objects, each with its own world-space geometry (object
+// transform = identity). Node name, else mesh name, else "node<N>". Primitive
+// modes TRIANGLES, TRIANGLE_STRIP and TRIANGLE_FAN are imported; POINTS and
+// LINE* primitives are skipped and counted. Without indices a primitive is
+// non-indexed. OBJ — one object per `o`/`g` name (faces of a repeated name
+// join the first object of that name); faces before any group, or a file
+// without groups, give one object named after the file stem. PLY / STL —
+// one object per file, named after the file stem. Polygons (OBJ, PLY) are
+// fan-triangulated.
+//
+// Degenerate triangles (repeated index or zero area) are kept by the parsers
+// and dropped by the PackageWriter, which counts them (package_writer.hpp):
+// triangles_in - dropped_degenerate == triangles_written.
+//
+// Hostile input: every count, offset and index is checked against the bytes
+// present before it is used or allocated from; a defect throws ImportError
+// "<file>: <where>: <defect>", never a crash.
 #pragma once
 
 #include <data_tools/package_writer.hpp>
@@ -32,6 +58,8 @@ struct ImportReport {
   uint64_t triangles_written = 0;  // stored (after dropping degenerate ones)
   uint64_t dropped_degenerate = 0;
   uint32_t chunks = 0;
+  uint64_t skipped_primitives = 0;  // glTF points/lines primitives, OBJ `l`/`p` statements
+  std::vector<std::string> notes;   // "<file>: <what was skipped or tolerated>", one line each
 };
 
 // Imports all inputs into one package at `out`. Throws ImportError (bad

@@ -1,0 +1,130 @@
+// import_internal.hpp — what the format parsers of `ssdf-data import` share
+// (not installed; the tests and tests/fuzz/fuzz_import.cpp include it by
+// relative path to drive the parsers without writing packages).
+//
+// [SECTION] index
+//   ParsedMesh, ImportSink   what a parser hands over, one object at a time
+//   parse_*                  one function per format (import_gltf.cpp, ...)
+//   helpers                  errors, numbers, triangulation, throttled progress
+//
+// Contract of every parse_* function: it reads `bytes` (the whole file, named
+// `file` in messages), validates everything it hands over (indices in range,
+// coordinates finite) and calls sink.add_object() once per object, in the
+// order the ids are to be given. Any defect throws ImportError whose message
+// starts with `file` and names the defect. Counts stored in headers are
+// checked against the bytes actually present before anything is allocated
+// from them, so a header claiming 2^31 vertices costs nothing.
+#pragma once
+
+#include <data_tools/import.hpp>
+
+#include <charconv>
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace data_tools::import_detail {
+
+// One object's triangles in world space (metres, +Y up); indices < vertices.
+struct ParsedMesh {
+  std::vector<float> positions;   // xyz per vertex
+  std::vector<uint32_t> indices;  // 3 per triangle
+  size_t vertex_count() const { return positions.size() / 3; }
+  size_t triangle_count() const { return indices.size() / 3; }
+};
+
+struct ImportSink {
+  // Called once per object; the mesh may be moved from.
+  std::function<void(const std::string& name, ParsedMesh& mesh)> add_object;
+  std::function<void(const std::string&)> progress;  // may be empty
+  uint64_t skipped_primitives = 0;  // points/lines (glTF modes 0-3, OBJ l/p)
+  std::vector<std::string> notes;   // one line each, for the report
+};
+
+// Format parsers. `file` is the name used in messages (the path as given);
+// `path` is where relative references (glTF buffers) are resolved.
+void parse_gltf(const std::string& file, const std::filesystem::path& path, std::span<const uint8_t> bytes,
+                ImportSink& sink);
+void parse_obj(const std::string& file, const std::string& default_name, std::span<const uint8_t> bytes,
+               ImportSink& sink);
+void parse_ply(const std::string& file, const std::string& default_name, std::span<const uint8_t> bytes,
+               ImportSink& sink);
+void parse_stl(const std::string& file, const std::string& default_name, std::span<const uint8_t> bytes,
+               ImportSink& sink);
+
+enum class Format { Gltf, Obj, Ply, Stl, Unknown };
+Format format_from_extension(const std::filesystem::path& path);
+// Parses one file of the given format (reads it from disk).
+void parse_file(const std::filesystem::path& path, Format format, ImportSink& sink);
+
+// ---- helpers --------------------------------------------------------------
+
+[[noreturn]] inline void fail(const std::string& file, const std::string& what) {
+  throw ImportError(file + ": " + what);
+}
+
+// Reads a whole input file; ImportError if it cannot be opened or read.
+std::vector<uint8_t> read_input(const std::filesystem::path& path);
+
+// Parses a whole token as a number: optional sign, digits, '.', exponent,
+// or inf/nan (which the callers then reject as non-finite with a position).
+// No trailing characters allowed.
+inline bool parse_double(std::string_view s, double& out) {
+  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
+  if (s.empty() || s.front() == '+') return false;
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
+  return ec == std::errc() && p == s.data() + s.size();
+}
+inline bool parse_int64(std::string_view s, int64_t& out) {
+  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
+  if (s.empty() || s.front() == '+') return false;
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
+  return ec == std::errc() && p == s.data() + s.size();
+}
+
+// Token for messages: at most 32 printable characters.
+std::string quote_token(std::string_view token);
+
+// Fan triangulation of a convex (or star-shaped around its first vertex)
+// polygon: (v0, v_i, v_i+1). Concave polygons get overlapping triangles;
+// OBJ and PLY exporters overwhelmingly write convex faces, and a distance
+// field only needs the surface covered.
+inline void fan_triangulate(std::span<const uint32_t> polygon, std::vector<uint32_t>& out) {
+  for (size_t i = 1; i + 1 < polygon.size(); ++i) out.insert(out.end(), {polygon[0], polygon[i], polygon[i + 1]});
+}
+
+// Merges bit-identical vertices (after -0 == +0). STL stores a triangle
+// soup; shared vertices let Draco's connectivity coder work (and the chunk
+// is smaller).
+void weld_identical_vertices(ParsedMesh& mesh);
+
+// Throttled progress: at most one line per interval plus the final one.
+class ProgressThrottle {
+ public:
+  explicit ProgressThrottle(const ImportSink& sink, std::chrono::milliseconds interval = std::chrono::milliseconds(100))
+      : sink_(sink), interval_(interval) {}
+  void operator()(const std::string& line, bool force = false) {
+    if (!sink_.progress) return;
+    auto now = std::chrono::steady_clock::now();
+    if (!force && started_ && now - last_ < interval_) return;
+    started_ = true;
+    last_ = now;
+    sink_.progress(line);
+  }
+  // Cheap check so callers can skip building the string.
+  bool due() const {
+    return sink_.progress && (!started_ || std::chrono::steady_clock::now() - last_ >= interval_);
+  }
+
+ private:
+  const ImportSink& sink_;
+  std::chrono::milliseconds interval_;
+  std::chrono::steady_clock::time_point last_{};
+  bool started_ = false;
+};
+
+}  // namespace data_tools::import_detail
