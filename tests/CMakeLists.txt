@@ -22,7 +22,7 @@ file(GLOB VGR_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vgr/test_*.cpp
 ssdf_add_test(test_vgr SOURCES ${VGR_TESTS} LIBS vgr::vgr data_tools::data_tools)
 file(GLOB DATA_TOOLS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data_tools/test_*.cpp)
 if(DATA_TOOLS_TESTS)
-  ssdf_add_test(test_data_tools SOURCES ${DATA_TOOLS_TESTS} LIBS data_tools::data_tools nlohmann_json::nlohmann_json)
+  ssdf_add_test(test_data_tools SOURCES ${DATA_TOOLS_TESTS} LIBS data_tools::data_tools ssdf::ssdf nlohmann_json::nlohmann_json)
   add_dependencies(test_data_tools ssdf-data)
 endif()
 file(GLOB SSDF_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/ssdf/test_*.cpp)

@@ -4,6 +4,7 @@
 #include <data_tools/check.hpp>
 #include <data_tools/factory.hpp>
 #include <data_tools/import.hpp>
+#include <data_tools/vdb_bake.hpp>
 
 #include <CLI/CLI.hpp>
 
@@ -35,7 +36,7 @@ struct Progress {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"ssdf-data — scene packages for the SSDF server: import, generate, check, info"};
+  CLI::App app{"ssdf-data — scene packages for the SSDF server: import, generate, check, info, bake-vdb"};
   app.require_subcommand(1);
   bool quiet = false;
   app.add_flag("-q,--quiet", quiet, "No progress lines on stderr");
@@ -79,6 +80,21 @@ int main(int argc, char** argv) {
   auto* info_cmd = app.add_subcommand("info", "Describe a package");
   info_cmd->add_option("dir", pkg_dir, "Package directory")->required();
   info_cmd->add_flag("--json", as_json, "Print the JSON document (DESIGN §9)");
+
+  // bake-vdb
+  double voxel_mm = 20.0;
+  double band_m = 0.25;
+  std::vector<uint32_t> exclude;
+  uint64_t max_voxels = data_tools::VdbBakeOptions{}.max_voxels;
+  auto* bake_cmd = app.add_subcommand("bake-vdb", "Bake an OpenVDB unsigned distance grid of the static geometry "
+                                                  "into the package (distance.vdb)");
+  bake_cmd->add_option("dir", pkg_dir, "Package directory")->required();
+  bake_cmd->add_option("--voxel-mm", voxel_mm, "Voxel edge (mm)")->check(CLI::Range(0.01, 1e5))->capture_default_str();
+  bake_cmd->add_option("--band-m", band_m, "Narrow band (m): distances below it are stored; use >= the query radius D")
+      ->check(CLI::Range(1e-4, 1e4))->capture_default_str();
+  bake_cmd->add_option("--exclude", exclude, "Object ids to leave out (the moving query object)");
+  bake_cmd->add_option("--max-voxels", max_voxels, "Refuse bakes estimated above this many voxels (0 = no limit)")
+      ->capture_default_str();
 
   try {
     app.parse(argc, argv);
@@ -145,6 +161,21 @@ int main(int argc, char** argv) {
           std::printf("  %4u %-10s %10llu tris  %s\n", o.id, vgr::to_string(o.kind), (unsigned long long)o.triangles,
                       o.name.c_str());
       }
+    } else if (*bake_cmd) {
+      data_tools::VdbBakeOptions opt;
+      opt.voxel_m = float(voxel_mm * 1e-3);
+      opt.band_m = float(band_m);
+      opt.exclude = exclude;
+      opt.max_voxels = max_voxels;
+      data_tools::VdbBakeReport r =
+          data_tools::bake_vdb(pkg_dir, opt, [&](const std::string& m) { progress.line(m); });
+      std::printf("baked %u objects (%u excluded, %u non-static skipped), %llu triangles: %llu active voxels of "
+                  "%.1f mm, band %.3f m, %.1f MB in memory, %.1f MB on disk -> %s\n"
+                  "bake time %.2f s (decode %.2f s, voxelise %.2f s, write %.2f s), peak memory %.1f MB\n",
+                  r.objects_baked, r.objects_excluded, r.objects_skipped, (unsigned long long)r.triangles,
+                  (unsigned long long)r.active_voxels, voxel_mm, band_m, double(r.grid_bytes) / 1e6,
+                  double(r.file_bytes) / 1e6, r.file.c_str(), r.total_s, r.decode_s, r.convert_s, r.write_s,
+                  double(r.peak_rss_bytes) / 1e6);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "ssdf-data: error: %s\n", e.what());
