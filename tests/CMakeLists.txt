@@ -39,6 +39,8 @@ if(SERVER_TESTS)
                 LABELS integration)
   if(TARGET ssdfd)
     add_dependencies(test_server ssdfd)
+    target_link_libraries(test_server PRIVATE vgr::vgr ssdf::ssdf)
+    target_compile_definitions(test_server PRIVATE SSDF_HAVE_SSDFD=1)
   endif()
 endif()
 # libFuzzer target for the frame decoder + verifiers (clang only).

@@ -117,7 +117,7 @@ std::vector<T> from_le_bytes(const std::vector<uint8_t>& b) {
 // ---- names -----------------------------------------------------------------
 bool is_known_kernel(const std::string& k) {
   return k == "random" || k == "halton" || k == "exact-image" || k == "grid" || k == "directed" || k == "xray" ||
-         k == "xray-back";
+         k == "xray-back" || k == "groundtruth";
 }
 bool is_known_abuffer(const std::string& a) { return a.empty() || a == "stencil" || a == "list" || a == "two-pass"; }
 

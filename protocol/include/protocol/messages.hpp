@@ -80,7 +80,7 @@ struct CameraMsg {                  // DESIGN §2 camera
 
 struct RenderRequest {
   CameraMsg camera;
-  std::string kernel = "grid";      // random halton exact-image grid directed xray xray-back
+  std::string kernel = "grid";      // random halton exact-image grid directed xray xray-back groundtruth (Embree)
   int samples = 128;
   float radius_m = 1.0f;
   std::vector<uint32_t> query_set, environment_set;

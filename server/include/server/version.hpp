@@ -1,6 +1,5 @@
-// server/version.hpp — the ssdfd server library (DESIGN §1, §7). Sessions,
-// auth, limits and the render queue arrive with the server issue.
+// server/version.hpp — build identification of the ssdfd server library.
 #pragma once
 namespace server {
-const char* build_info();
+const char* build_info();  // "ssdfd 0.1 (ssdf-protocol/1)"
 }  // namespace server

@@ -1,0 +1,63 @@
+// server/backend.hpp — the seam between the server's session/queue logic and
+// the renderer (after bgfx's RendererContextI: one interface, swappable
+// implementations). The production backend is make_scene_backend()
+// (vgr::SceneRenderer on an EGL context, scene_backend.hpp); tests drive the
+// server with a fake one to exercise queueing, supersede, cancel and limits
+// deterministically.
+//
+// Thread affinity: start(), render(), point_query() and stop() are called on
+// the server's single render thread, in that order of life (start first, stop
+// last); scene_info() and supports_point_query() may be called from any
+// thread once the backend is constructed and must be thread-safe.
+#pragma once
+
+#include <protocol/messages.hpp>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace server {
+
+// One rendered frame (possibly several refinement frames inside the backend).
+struct BackendImage {
+  int width = 0, height = 0;        // camera pixels
+  std::vector<float> distance;      // row 0 = top; metres; +inf clear; NaN no surface
+  std::vector<uint32_t> nearest_id; // row 0 = top; 0 = none
+  std::vector<uint8_t> color_rgba;  // RGBA8 row 0 = top, width x color_height (legend rows below)
+  int color_height = 0;
+  std::string stats_json;           // DESIGN §9 stats.json
+  bool complete = true;             // every relevant chunk was drawn
+};
+
+// Thrown by a backend for a request it cannot serve: the server answers with
+// this code and message (e.g. Unsupported, InvalidValue).
+struct BackendError {
+  protocol::ErrorCode code = protocol::ErrorCode::Internal;
+  std::string message;
+};
+
+class RenderBackend {
+ public:
+  virtual ~RenderBackend() = default;
+
+  // Render thread, once: create the GL context, load the scene. Throws
+  // std::exception with a message naming what failed.
+  virtual void start() = 0;
+  // Render thread: one render. `frame_seed` offsets the kernels' RNG /
+  // Halton index (KernelParams::frame) so that refinement across requests
+  // draws new samples. Throws BackendError or std::exception.
+  virtual BackendImage render(const protocol::RenderRequest& request, uint32_t frame_seed) = 0;
+  // Render thread: world-space closest points. Only called if
+  // supports_point_query(). Throws BackendError or std::exception.
+  virtual protocol::PointQueryResult point_query(const protocol::PointQuery& query) = 0;
+  // Render thread, once, last: release GL objects and the context.
+  virtual void stop() = 0;
+
+  // Any thread.
+  virtual const protocol::SceneInfo& scene_info() const = 0;
+  virtual bool supports_point_query() const = 0;
+  virtual std::string describe() const = 0;  // for logs: renderer, platform
+};
+
+}  // namespace server

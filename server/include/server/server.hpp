@@ -1,0 +1,101 @@
+// server/server.hpp — ssdfd's core: connections, sessions, auth, limits,
+// the bounded render queue and the render thread (DESIGN §7, issue 6).
+//
+// Threads:
+//   * one Asio event-loop thread owns every socket and all session state
+//     (no locks on it);
+//   * one render thread owns the RenderBackend (and so the EGL context) and
+//     pops jobs from the bounded queue; results are posted back to the loop.
+// Only the queue (mutex + condition variable) and the stats counters are
+// shared between them.
+//
+// Semantics (the contract the integration tests check):
+//   * every request gets exactly one answer frame with its request id: its
+//     result or an Error (code + message);
+//   * before a successful Hello only Hello is served (Unauthenticated);
+//     with a token configured, Hello must carry it (constant-time compare;
+//     BadToken closes the connection);
+//   * a session has at most one *queued* render: a newer render supersedes
+//     the queued older one (which gets Error Superseded); the render already
+//     running is never interrupted;
+//   * Cancel(target) removes a queued target (Error Cancelled) or marks a
+//     running one so that its result is replaced by Error Cancelled; the
+//     Cancel itself gets CancelResult{cancelled};
+//   * deadline_ms: a render that cannot start within it gets
+//     DeadlineExceeded (GL work is not pre-empted once started);
+//   * refine = true with the same camera/parameters/scene state as the
+//     session's previous render min-combines the new frame(s) with the
+//     accumulated image (DESIGN §4 refinement);
+//   * back-pressure: while a session's unsent answers exceed
+//     max_write_queue_bytes the server stops reading that socket; other
+//     sessions are unaffected. A session idle (no bytes in or out, nothing
+//     pending) for idle_timeout is closed; so is one whose writes make no
+//     progress for idle_timeout;
+//   * a dropped connection frees the session, its queued jobs and its
+//     refinement state;
+//   * shutdown (SIGTERM/SIGINT or request_shutdown()): stop accepting, refuse
+//     new requests (ShuttingDown), finish what is queued or running, flush,
+//     then exit.
+#pragma once
+
+#include <server/backend.hpp>
+
+#include <protocol/messages.hpp>
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace server {
+
+struct ServerConfig {
+  std::string listen_host = "127.0.0.1";   // "" = no TCP listener
+  int listen_port = 7450;                  // 0 = ephemeral
+  std::string unix_path;                   // "" = no Unix socket
+  std::string token;                       // "" = no token required (loopback only)
+  int max_sessions = 64;
+  int max_queued_per_session = 4;          // pending (queued + running) requests per session
+  int max_queue_total = 256;               // all sessions
+  protocol::Limits limits;                 // resolution, samples, frames, id lists
+  uint32_t max_frame_bytes = 1u << 20;     // incoming frame (requests are small)
+  size_t max_write_queue_bytes = 64u << 20;// per session, unsent answers before reads pause
+  std::chrono::milliseconds idle_timeout{std::chrono::seconds(300)};
+  std::chrono::milliseconds drain_timeout{std::chrono::seconds(30)};  // shutdown
+  bool handle_signals = true;              // SIGTERM/SIGINT start a graceful shutdown
+  std::string server_name = "ssdfd";
+};
+
+// Throws std::invalid_argument if a non-loopback listen address is
+// configured without a token (or the host is not a literal address /
+// "localhost").
+void check_listen_policy(const ServerConfig& config);
+
+class Server {
+ public:
+  Server(ServerConfig config, std::unique_ptr<RenderBackend> backend);
+  ~Server();  // shuts down (waits for the threads)
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  // Starts the render thread (backend->start(), waited for), binds the
+  // listeners and starts the event loop thread. Throws std::runtime_error
+  // (backend failure, bind failure).
+  void start();
+  // Bound TCP port (after start(); useful with port 0), or -1.
+  int port() const;
+  std::string tcp_endpoint() const;   // "127.0.0.1:PORT"
+  // Blocks until the server has shut down (signal or request_shutdown()).
+  void wait();
+  // Starts a graceful shutdown from any thread.
+  void request_shutdown();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Constant-time comparison (the time depends on the lengths only).
+bool constant_time_equal(const std::string& a, const std::string& b);
+
+}  // namespace server

@@ -1,0 +1,146 @@
+// The production backend: vgr::SceneRenderer + ssdf::GroundTruthScene on the
+// render thread (see scene_backend.hpp).
+#include <server/scene_backend.hpp>
+
+#include <server/log.hpp>
+
+#include <vgr/package.hpp>
+#include <vgr/scene_renderer.hpp>
+
+#include <ssdf/gl_context.hpp>
+#include <ssdf/groundtruth.hpp>
+
+#include <chrono>
+#include <optional>
+
+namespace server {
+
+namespace {
+
+glm::vec3 vec(const protocol::Vec3& v) { return {v[0], v[1], v[2]}; }
+protocol::Vec3 vec(const glm::vec3& v) { return {v.x, v.y, v.z}; }
+
+class SceneBackend final : public RenderBackend {
+ public:
+  explicit SceneBackend(const std::filesystem::path& dir) : package_(vgr::Package::open(dir)) {
+    const vgr::Manifest& m = package_.manifest();
+    for (const vgr::ObjectInfo& o : m.objects)
+      info_.objects.push_back(protocol::ObjectEntry{o.id, o.name, vgr::to_string(o.kind), o.triangles,
+                                                    vec(o.bounds.min), vec(o.bounds.max)});
+    info_.chunks = uint32_t(m.chunks.size());
+    info_.triangles = m.triangles;
+    info_.bounds_min = vec(m.bounds.min);
+    info_.bounds_max = vec(m.bounds.max);
+    info_.scene_dir = package_.dir().string();
+  }
+
+  void start() override {
+    const auto t0 = std::chrono::steady_clock::now();
+    context_.emplace();
+    renderer_.emplace(package_, *context_);
+    describe_ = context_->renderer() + " (" + context_->platform() + ")";
+    log_event(LogLevel::Info, "scene_loaded",
+              {{"dir", info_.scene_dir}, {"objects", info_.objects.size()}, {"chunks", info_.chunks},
+               {"triangles", info_.triangles}, {"renderer", describe_},
+               {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
+  }
+
+  BackendImage render(const protocol::RenderRequest& r, uint32_t frame_seed) override {
+    vgr::RenderRequest req;
+    req.camera.position = vec(r.camera.position);
+    req.camera.target = vec(r.camera.target);
+    req.camera.up = vec(r.camera.up);
+    req.camera.fov_y_deg = r.camera.fov_y_deg;
+    req.camera.near = r.camera.near;
+    req.camera.far = r.camera.far;
+    req.camera.width = r.camera.width;
+    req.camera.height = r.camera.height;
+    try {
+      // "groundtruth" = Embree geometric exact of the distance (DESIGN §9).
+      req.groundtruth = r.kernel == "groundtruth";
+      req.params.kernel = req.groundtruth ? ssdf::KernelType::Grid : ssdf::kernel_from_string(r.kernel);
+      if (!r.abuffer.empty()) req.abuffer = ssdf::abuffer_mode_from_string(r.abuffer);
+    } catch (const std::exception& e) {
+      throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
+    }
+    req.params.samples = r.samples;
+    req.params.radius_m = r.radius_m;
+    req.params.frame = frame_seed;
+    req.params.query_set = r.query_set;
+    req.params.environment_set = r.environment_set;
+    req.params.directed_cone = r.directed_cone;
+    req.params.cone_half_angle_deg = r.cone_half_angle_deg;
+    req.params.threshold_m = r.threshold_m;
+    req.frames = r.frames;
+    req.guard_px = r.guard_px;
+    vgr::RenderResult res = renderer_->render(req);
+    BackendImage img;
+    img.width = res.width;
+    img.height = res.height;
+    img.distance = std::move(res.distance);
+    img.nearest_id = std::move(res.nearest_id);
+    img.color_rgba = std::move(res.color);
+    img.color_height = res.color_height;
+    img.stats_json = std::move(res.stats_json);
+    // The load-everything path draws every chunk; the streaming VGR will
+    // report incompleteness here.
+    img.complete = img.stats_json.find("\"complete\": false") == std::string::npos;
+    return img;
+  }
+
+  protocol::PointQueryResult point_query(const protocol::PointQuery& q) override {
+    if (!truth_) {
+      // Built once, at the first query: the true triangles in world space.
+      const auto t0 = std::chrono::steady_clock::now();
+      ssdf::GroundTruthScene scene;
+      const vgr::Manifest& m = package_.manifest();
+      for (const vgr::ChunkInfo& c : m.chunks) {
+        vgr::ChunkMesh mesh = package_.load_chunk(c.index);
+        scene.add_mesh(c.object_id, mesh.positions, mesh.indices, m.objects[c.object_id - 1].transform);
+      }
+      scene.commit();
+      truth_.emplace(std::move(scene));
+      log_event(LogLevel::Info, "groundtruth_built",
+                {{"triangles", truth_->triangle_count()},
+                 {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
+    }
+    std::vector<glm::vec3> pts;
+    pts.reserve(q.points.size());
+    for (const protocol::Vec3& p : q.points) pts.push_back(vec(p));
+    std::vector<ssdf::PointQueryResult> res =
+        truth_->query_points(pts, q.max_distance_m, q.exclude_object, q.environment_set);
+    protocol::PointQueryResult out;
+    for (const ssdf::PointQueryResult& r : res) {
+      out.distance.push_back(r.distance);
+      out.object_id.push_back(r.object_id);
+      out.closest.push_back(vec(r.closest));
+    }
+    return out;
+  }
+
+  void stop() override {
+    truth_.reset();
+    renderer_.reset();  // GL objects before the context
+    context_.reset();
+  }
+
+  const protocol::SceneInfo& scene_info() const override { return info_; }
+  bool supports_point_query() const override { return true; }
+  std::string describe() const override { return describe_.empty() ? "scene (not started)" : describe_; }
+
+ private:
+  vgr::Package package_;
+  protocol::SceneInfo info_;
+  std::optional<ssdf::GlContext> context_;
+  std::optional<vgr::SceneRenderer> renderer_;
+  std::optional<ssdf::GroundTruthScene> truth_;
+  std::string describe_;
+};
+
+}  // namespace
+
+std::unique_ptr<RenderBackend> make_scene_backend(const std::filesystem::path& scene_dir) {
+  return std::make_unique<SceneBackend>(scene_dir);
+}
+
+}  // namespace server

@@ -1,0 +1,124 @@
+// ssdfd — the SSDF server (DESIGN §7, §9). Thin main over server::Server
+// with the scene backend. Exit codes: 0 success (including a graceful
+// SIGTERM/SIGINT shutdown), 2 bad usage, 1 failed start (scene, bind, GL).
+#include <server/scene_backend.hpp>
+#include <server/server.hpp>
+
+#include <protocol/version.hpp>
+
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+namespace {
+
+// "HOST:PORT" or "[V6]:PORT".
+bool parse_listen(const std::string& s, std::string& host, int& port) {
+  const size_t colon = s.rfind(':');
+  if (colon == std::string::npos || colon == 0 || colon + 1 >= s.size()) return false;
+  host = s.substr(0, colon);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+  const std::string p = s.substr(colon + 1);
+  if (p.find_first_not_of("0123456789") != std::string::npos || p.size() > 5) return false;
+  port = std::stoi(p);
+  return port >= 0 && port <= 65535;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"ssdfd: serves screen-space distance fields of a scene package over TCP / Unix sockets "
+               "(protocol " + std::string(protocol::version_string()) + ")"};
+  std::string scene, listen = "127.0.0.1:7450", unix_path, token_file;
+  server::ServerConfig cfg;
+  int max_resolution = 4096;
+  double idle_timeout_s = 300.0, drain_timeout_s = 30.0;
+  double max_write_queue_mb = 64.0;
+  app.add_option("--scene", scene, "scene package directory")->required();
+  auto* listen_opt = app.add_option("--listen", listen, "TCP listen address HOST:PORT (default 127.0.0.1:7450; "
+                                                        "port 0 = ephemeral)");
+  app.add_option("--unix", unix_path, "also (or, without --listen, only) listen on this Unix socket path");
+  app.add_option("--token-file", token_file, "file holding the auth token (required for a non-loopback --listen)");
+  app.add_option("--max-sessions", cfg.max_sessions, "maximum concurrent sessions")->check(CLI::Range(1, 100000));
+  app.add_option("--max-queued", cfg.max_queued_per_session, "maximum pending requests per session")
+      ->check(CLI::Range(1, 1024));
+  app.add_option("--max-queue", cfg.max_queue_total, "maximum queued jobs over all sessions")
+      ->check(CLI::Range(1, 1000000));
+  app.add_option("--max-resolution", max_resolution, "maximum image width and height in pixels")
+      ->check(CLI::Range(1, 16384));
+  app.add_option("--max-samples", cfg.limits.max_samples, "maximum samples per pixel per frame")
+      ->check(CLI::Range(1, 1 << 20));
+  app.add_option("--max-frames", cfg.limits.max_frames, "maximum refinement frames in one request")
+      ->check(CLI::Range(1, 4096));
+  app.add_option("--max-frame-bytes", cfg.max_frame_bytes, "maximum size of an incoming frame in bytes")
+      ->check(CLI::Range(uint32_t(64), uint32_t(1) << 30));
+  app.add_option("--max-write-queue-mb", max_write_queue_mb,
+                 "unsent answers per session before the server stops reading it")
+      ->check(CLI::Range(0.001, 65536.0));
+  app.add_option("--idle-timeout", idle_timeout_s, "close sessions idle (or not reading) this long, seconds")
+      ->check(CLI::Range(0.01, 1e7));
+  app.add_option("--drain-timeout", drain_timeout_s, "on SIGTERM/SIGINT, wait at most this long for in-flight work")
+      ->check(CLI::Range(0.0, 1e6));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    std::cout << app.help();
+    return 0;
+  } catch (const CLI::ParseError& e) {
+    std::cerr << "ssdfd: " << e.what() << "\n(see ssdfd --help)\n";
+    return 2;
+  }
+
+  if (listen_opt->count() > 0 || unix_path.empty()) {
+    if (!parse_listen(listen, cfg.listen_host, cfg.listen_port)) {
+      std::cerr << "ssdfd: --listen \"" << listen << "\": expected HOST:PORT\n";
+      return 2;
+    }
+  } else {
+    cfg.listen_host.clear();  // Unix socket only
+  }
+  cfg.unix_path = unix_path;
+  cfg.limits.max_width = cfg.limits.max_height = max_resolution;
+  cfg.idle_timeout = std::chrono::milliseconds(int64_t(idle_timeout_s * 1000.0));
+  cfg.drain_timeout = std::chrono::milliseconds(int64_t(drain_timeout_s * 1000.0));
+  cfg.max_write_queue_bytes = size_t(max_write_queue_mb * 1024.0 * 1024.0);
+  if (!token_file.empty()) {
+    std::ifstream f(token_file, std::ios::binary);
+    if (!f) {
+      std::cerr << "ssdfd: --token-file " << token_file << ": cannot read\n";
+      return 1;
+    }
+    std::stringstream ss;
+    ss << f.rdbuf();
+    cfg.token = ss.str();
+    while (!cfg.token.empty() && (cfg.token.back() == '\n' || cfg.token.back() == '\r' || cfg.token.back() == ' ' ||
+                                  cfg.token.back() == '\t'))
+      cfg.token.pop_back();
+    if (cfg.token.empty()) {
+      std::cerr << "ssdfd: --token-file " << token_file << ": token is empty\n";
+      return 1;
+    }
+  }
+  try {
+    server::check_listen_policy(cfg);
+  } catch (const std::exception& e) {
+    std::cerr << "ssdfd: " << e.what() << "\n";
+    return 2;
+  }
+
+  try {
+    server::Server srv(cfg, server::make_scene_backend(scene));
+    srv.start();
+    if (srv.port() >= 0) std::printf("ssdfd: listening on %s\n", srv.tcp_endpoint().c_str());
+    if (!cfg.unix_path.empty()) std::printf("ssdfd: listening on unix:%s\n", cfg.unix_path.c_str());
+    std::fflush(stdout);
+    srv.wait();
+  } catch (const std::exception& e) {
+    std::cerr << "ssdfd: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
