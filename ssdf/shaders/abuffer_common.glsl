@@ -88,7 +88,7 @@ Node abuf_load_node(uint i) {
 #endif
 
 #ifdef ABUF_FRAGMENT_STAGE
-flat in vec4 g_plane;       // from abuffer_plane_geom.glsl
+flat in vec4 g_plane;       // from visible.vert
 flat in vec2 g_range;
 uniform uint u_object_id;   // 1 .. 2^31-1
 // Camera for the pixel-centre rays (ssdf::ViewParams; same formula as

@@ -16,7 +16,7 @@ void main() {
   float depth = abuf_fragment_depth();
   o_depth = depth;
   o_id = u_object_id & 0x7fffffffu;
-  // Face normal: the triangle's plane normal (abuffer_plane_geom.glsl; the
+  // Face normal: the triangle's plane normal (visible.vert; the
   // exact value dFdx/dFdy of the view position would approximate), turned
   // to face the camera at the origin: dot(n, ray) < 0.
   vec3 n = g_plane.xyz;

@@ -80,11 +80,9 @@ struct GeometryProgram {
 
   GeometryProgram() = default;
   GeometryProgram(std::string name, std::string_view fragment, std::string_view defines) {
-    const gl::Program::Stage stages[] = {
-        {GL_VERTEX_SHADER, {shaders::visible_vert}},
-        {GL_GEOMETRY_SHADER, {shaders::abuffer_plane_geom_glsl}},
-        {GL_FRAGMENT_SHADER, {shaders::abuffer_common_glsl, fragment}}};
-    program = gl::Program(std::move(name), stages, std::string("#define ABUF_FRAGMENT_STAGE\n") + std::string(defines));
+    program = gl::Program::graphics(std::move(name), {shaders::visible_vert},
+                                    {shaders::abuffer_common_glsl, fragment},
+                                    std::string("#define ABUF_FRAGMENT_STAGE\n") + std::string(defines));
     model = program.uniform("u_model");
     object_id = program.uniform("u_object_id");
     view = program.uniform("u_view");
@@ -105,12 +103,17 @@ struct GeometryProgram {
   }
   // Replays the draw list in order (identical every pass: stencil routing
   // relies on the order, DESIGN §3).
-  void draw(DrawList draws) const {
+  // Vertex pulling (visible.vert): no attributes, the mesh buffers as SSBOs.
+  void draw(DrawList draws, GLuint empty_vao) const {
     program.use();
+    glBindVertexArray(empty_vao);
     for (const DrawItem& d : draws) {
+      if (d.mesh->index_count() == 0) continue;
       glProgramUniformMatrix4fv(program.id(), model, 1, GL_FALSE, glm::value_ptr(d.model));
       glProgramUniform1ui(program.id(), object_id, d.object_id);
-      d.mesh->draw();
+      glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingMeshPositions, d.mesh->position_buffer());
+      glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingMeshIndices, d.mesh->index_buffer());
+      glDrawArrays(GL_TRIANGLES, 0, GLsizei(d.mesh->index_count()));
     }
   }
 };
@@ -221,9 +224,13 @@ ABuffer::Impl::Impl(const GlContext& ctx, ABufferOptions opt) : context(&ctx), o
   const GlLimits& lim = ctx.limits();
   max_binding_bytes = lim.max_ssbo_block_bytes;
   if (options.max_binding_bytes > 0) max_binding_bytes = std::min(max_binding_bytes, options.max_binding_bytes);
-  GLint frag_blocks = 0, comp_blocks = 0;
+  GLint frag_blocks = 0, comp_blocks = 0, vert_blocks = 0;
   glGetIntegerv(GL_MAX_FRAGMENT_SHADER_STORAGE_BLOCKS, &frag_blocks);
   glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &comp_blocks);
+  glGetIntegerv(GL_MAX_VERTEX_SHADER_STORAGE_BLOCKS, &vert_blocks);
+  if (vert_blocks < 2)
+    throw std::runtime_error("A-buffer: vertex pulling needs 2 vertex-shader SSBO blocks, the driver allows " +
+                             std::to_string(vert_blocks));
   if (frag_blocks < kSsboBlocksNeeded || comp_blocks < kSsboBlocksNeeded)
     throw std::runtime_error("A-buffer: the driver allows " + std::to_string(frag_blocks) + " fragment / " +
                              std::to_string(comp_blocks) + " compute SSBO blocks, " +
@@ -402,7 +409,7 @@ void ABuffer::Impl::visible_pass(const ViewParams& view, DrawList draws) {
   int k = int(std::ceil(std::log2(std::max(view.far, 1e-3f)))) + 1;
   glProgramUniform1f(visible.program.id(), visible.program.uniform("u_depth_scale"), std::ldexp(1.0f, -k));
   visible.set_view(view);
-  visible.draw(draws);
+  visible.draw(draws, empty_vao.id());
   glDisable(GL_DEPTH_TEST);
   gl::check_error("A-buffer visible-surface pass");
   stats.visible_ms = t.ms();
@@ -422,7 +429,7 @@ void ABuffer::Impl::capture_two_pass(const ViewParams& view, DrawList draws) {
     zero_buffer(status.id());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingCounts, result.offsets.id());
     count.set_view(view);
-    count.draw(draws);
+    count.draw(draws, empty_vao.id());
     gl::check_error("A-buffer two-pass: count pass");
     pass_ms += t.ms();
   }
@@ -443,7 +450,7 @@ void ABuffer::Impl::capture_two_pass(const ViewParams& view, DrawList draws) {
     bind_fragments_for_write(fill.program);
     fill.set_view(view);
     glBindFramebuffer(GL_FRAMEBUFFER, empty_fbo.id());
-    fill.draw(draws);
+    fill.draw(draws, empty_vao.id());
     gl::check_error("A-buffer two-pass: fill pass");
     pass_ms += t.ms();
   }
@@ -475,7 +482,7 @@ void ABuffer::Impl::capture_list(const ViewParams& view, DrawList draws) {
     pool.bind();
     set_pool(list.program, pool);
     list.set_view(view);
-    list.draw(draws);
+    list.draw(draws, empty_vao.id());
     gl::check_error("A-buffer list: capture pass");
     stats.passes++;
     uint32_t used = 0;
@@ -552,7 +559,7 @@ void ABuffer::Impl::capture_stencil(const ViewParams& view, DrawList draws) {
     zero_buffer(exact.id());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingCounts, exact.id());
     count_hash.set_view(view);
-    count_hash.draw(draws);
+    count_hash.draw(draws, empty_vao.id());
     gl::check_error("A-buffer stencil: exact count pass");
     stats.verify_ms += t.ms();
   }
@@ -602,7 +609,7 @@ void ABuffer::Impl::capture_stencil(const ViewParams& view, DrawList draws) {
     glStencilFunc(GL_EQUAL, 2, 0xff);
     glStencilOp(GL_DECR, GL_DECR, GL_DECR);
     if (!stencil_multisample_capture) glDisable(GL_MULTISAMPLE);
-    stencil.draw(draws);
+    stencil.draw(draws, empty_vao.id());
     glEnable(GL_MULTISAMPLE);
 
     // Overflow: pixels whose last routing sample counted down to 0 received

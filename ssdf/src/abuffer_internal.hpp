@@ -18,6 +18,8 @@ inline constexpr GLuint kBindingStatus = 7;
 inline constexpr GLuint kBindingPool0 = 8;    // .. +kMaxPoolBindings-1
 inline constexpr GLuint kBindingScanData = 12;
 inline constexpr GLuint kBindingScanSums = 13;
+inline constexpr GLuint kBindingMeshPositions = 14;  // visible.vert vertex pulling
+inline constexpr GLuint kBindingMeshIndices = 15;
 inline constexpr int kMaxPoolBindings = 4;
 inline constexpr int kSsboBlocksNeeded = 10;  // per stage: list copy uses 0..4, 7?, 8..11
 

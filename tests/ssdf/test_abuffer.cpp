@@ -341,6 +341,23 @@ TEST(ABuffer, SplitsOverSeveralBindings) {
   }
 }
 
+// 1100 x 1000 pixels: the prefix sum runs three levels (1.1 M -> 1075 -> 2).
+TEST(ABuffer, LargeBufferOffsetsAreExact) {
+  ssdf::ViewParams view = ssdf::make_view(camera(1100, 1000));
+  GpuMesh quad = quad_mesh(-20, -20, 20, 20);
+  std::vector<DrawItem> draws = {{&quad, 1, glm::mat4(1.0f)},
+                                 {&quad, 2, glm::translate(glm::mat4(1.0f), glm::vec3(0, 0, -1))}};
+  for (ABufferMode mode : {ABufferMode::TwoPass, ABufferMode::LinkedList}) {
+    SCOPED_TRACE(ssdf::to_string(mode));
+    FragmentBufferData d = ssdf::download_fragment_buffer(abuffer(mode).capture(view, draws));
+    ASSERT_EQ(d.offsets.size(), 1100u * 1000u + 1u);
+    size_t bad = 0;
+    for (size_t p = 0; p < d.offsets.size(); ++p) bad += d.offsets[p] != 2 * p;
+    EXPECT_EQ(bad, 0u);
+    EXPECT_EQ(abuffer(mode).stats().max_depth_complexity, 2u);
+  }
+}
+
 // ---------------------------------------------------------------- visible surface
 
 TEST_P(ModeTest, VisibleSurfaceIsTheNearestFragment) {

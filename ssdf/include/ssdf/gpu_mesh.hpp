@@ -22,6 +22,11 @@ class GpuMesh {
   void update_positions(std::span<const float> positions);
   void draw() const;  // glDrawElements of every triangle; VAO bound inside
   uint32_t triangle_count() const { return index_count_ / 3; }
+  // For vertex pulling (the A-buffer reads both as SSBOs, see shaders/visible.vert):
+  // tightly packed xyz floats, and uint32 indices (index_count() of them).
+  GLuint position_buffer() const { return vbo_.id(); }
+  GLuint index_buffer() const { return ibo_.id(); }
+  uint32_t index_count() const { return index_count_; }
   size_t gpu_bytes() const { return bytes_; }
   explicit operator bool() const { return bool(vao_); }
 
