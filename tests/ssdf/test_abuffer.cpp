@@ -221,6 +221,35 @@ TEST_P(ModeTest, StackedQuadsGiveExactlyNFragmentsPerPixel) {
   }
 }
 
+// More layers than an 8-bit stencil can route: 254 kept per pixel, the rest
+// reported as dropped and the pixels as still overflowing — never silent.
+// Single triangles larger than the view: every pixel fully covered.
+TEST(ABuffer, StencilCapsAt254AndReportsTheRest) {
+  ssdf::ViewParams view = ssdf::make_view(camera(16, 16));
+  const float p[] = {-50, -50, 0, 50, -50, 0, 0, 60, 0};
+  const uint32_t i3[] = {0, 1, 2};
+  GpuMesh big(p, i3);
+  std::vector<DrawItem> draws;
+  for (int i = 0; i < 260; ++i)
+    draws.push_back({&big, uint32_t(1 + i), glm::translate(glm::mat4(1.0f), glm::vec3(0, 0, -0.01f * float(i)))});
+  ABuffer& ab = abuffer(ABufferMode::StencilRouted);
+  FragmentBufferData d = ssdf::download_fragment_buffer(ab.capture(view, draws));
+  const int K = stencil_samples();
+  EXPECT_EQ(ab.stats().passes, (254 + K - 1) / K);
+  EXPECT_EQ(ab.stats().fragments, 254u * 256u);
+  EXPECT_EQ(ab.stats().dropped_fragments, 6u * 256u);
+  EXPECT_EQ(ab.stats().overflow_pixels, 256u);
+  EXPECT_EQ(ab.stats().misrouted_pixels, 0u);
+  // The first 254 layers in draw order are the ones kept.
+  std::vector<Multiset> sets = per_pixel(d);
+  for (const Multiset& m : sets) {
+    ASSERT_EQ(m.size(), 254u);
+    uint32_t max_id = 0;
+    for (uint64_t k : m) max_id = std::max(max_id, id_flags_of(k) & ssdf::kObjectIdMask);
+    EXPECT_EQ(max_id, 254u);
+  }
+}
+
 // ---------------------------------------------------------------- agreement
 
 TEST(ABuffer, ModesAgreeOnRandomTriangles) {
