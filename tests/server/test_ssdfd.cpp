@@ -1,0 +1,383 @@
+// Integration: the real ssdfd binary (SSDF_BIN_DIR "/ssdfd") on an ephemeral
+// loopback port, serving a small package written here from analytic
+// geometry (two unit boxes 0.3 m apart) with the real renderer on llvmpipe.
+#include <protocol/sync_client.hpp>
+
+#include <data_tools/package_writer.hpp>
+#include <vgr/package.hpp>
+#include <vgr/scene_renderer.hpp>
+
+#include <ssdf/gl_context.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <future>
+#include <random>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#ifdef SSDF_HAVE_SSDFD
+
+using namespace protocol;
+namespace fs = std::filesystem;
+
+namespace {
+
+// Box [lo, hi] as 12 triangles, outward winding.
+void add_box(data_tools::PackageWriter& w, uint32_t id, glm::vec3 lo, glm::vec3 hi) {
+  std::vector<float> p;
+  for (int i = 0; i < 8; ++i) {
+    p.push_back((i & 1) ? hi.x : lo.x);
+    p.push_back((i & 2) ? hi.y : lo.y);
+    p.push_back((i & 4) ? hi.z : lo.z);
+  }
+  const std::vector<uint32_t> idx = {0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4,
+                                     2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5};
+  w.add_mesh(id, p, idx);
+}
+
+const fs::path& scene_dir() {
+  static const fs::path dir = [] {
+    fs::path d = fs::temp_directory_path() / ("ssdfd_test_scene_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    data_tools::WriterOptions opt;
+    opt.generator = "test_ssdfd";
+    data_tools::PackageWriter w(d, opt);
+    uint32_t a = w.add_object("box_a");
+    uint32_t b = w.add_object("box_b");
+    add_box(w, a, {-0.5f, -0.5f, -0.5f}, {0.5f, 0.5f, 0.5f});
+    add_box(w, b, {0.8f, -0.5f, -0.5f}, {1.8f, 0.5f, 0.5f});
+    w.commit();
+    return d;
+  }();
+  return dir;
+}
+
+struct Ssdfd {
+  pid_t pid = -1;
+  std::string address;
+  fs::path log;
+  int status = -1;
+
+  explicit Ssdfd(std::vector<std::string> extra = {}) {
+    log = fs::temp_directory_path() / ("ssdfd_test_" + std::to_string(::getpid()) + "_" +
+                                       std::to_string(counter()++) + ".log");
+    std::vector<std::string> args = {std::string(SSDF_BIN_DIR) + "/ssdfd", "--scene", scene_dir().string(),
+                                     "--listen", "127.0.0.1:0"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    int out[2];
+    if (::pipe(out) != 0) throw std::runtime_error("pipe");
+    pid = ::fork();
+    if (pid == 0) {
+      ::dup2(out[1], 1);
+      int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::dup2(fd, 2);
+      ::close(out[0]);
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      _exit(127);
+    }
+    ::close(out[1]);
+    // Read the "ssdfd: listening on HOST:PORT" line (start-up loads the
+    // scene and compiles the kernels first).
+    std::string line;
+    char c;
+    pollfd p{out[0], POLLIN, 0};
+    while (::poll(&p, 1, 60000) == 1 && ::read(out[0], &c, 1) == 1) {
+      if (c == '\n') {
+        if (line.rfind("ssdfd: listening on ", 0) == 0) {
+          address = line.substr(std::strlen("ssdfd: listening on "));
+          break;
+        }
+        line.clear();
+      } else {
+        line += c;
+      }
+    }
+    ::close(out[0]);
+    if (address.empty()) ADD_FAILURE() << "ssdfd did not start; log:\n" << log_text();
+  }
+  ~Ssdfd() {
+    if (pid > 0 && status < 0) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+    }
+    fs::remove(log);
+  }
+  int terminate(int sig = SIGTERM) {
+    ::kill(pid, sig);
+    ::waitpid(pid, &status, 0);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  std::string log_text() const {
+    std::ifstream f(log);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  }
+  SyncClient client(const std::string& token = {}) {
+    SyncClient c = SyncClient::connect(address);
+    auto w = c.hello(token);
+    EXPECT_EQ(w.index(), 0u) << (w.index() ? std::get<1>(w).message : "");
+    return c;
+  }
+  static int& counter() {
+    static int n = 0;
+    return n;
+  }
+};
+
+int run_ssdfd(const std::string& args) {
+  const std::string cmd = std::string(SSDF_BIN_DIR) + "/ssdfd " + args + " >/dev/null 2>&1";
+  int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+RenderRequest view(int size = 64, float dx = 0.0f) {
+  RenderRequest r;
+  r.camera.position = {0.65f + dx, 2.0f, 4.0f};
+  r.camera.target = {0.65f, 0.0f, 0.0f};
+  r.camera.width = size;
+  r.camera.height = size;
+  r.camera.near = 0.05f;
+  r.camera.far = 100.0f;
+  r.kernel = "grid";
+  r.radius_m = 0.5f;
+  return r;
+}
+
+bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * 4) == 0);
+}
+
+RenderResult must_render(SyncClient& c, const RenderRequest& r) {
+  auto res = c.render(r);
+  if (res.index() != 0) {
+    ADD_FAILURE() << "render failed: " << std::get<1>(res).message;
+    return {};
+  }
+  return std::move(std::get<0>(res));
+}
+
+ErrorCode code_of(const Frame& f) {
+  if (f.type() != MessageType::Error) return ErrorCode::None;
+  return decode_error(f).value().code;
+}
+
+}  // namespace
+
+TEST(Ssdfd, CommandLineContract) {
+  EXPECT_EQ(run_ssdfd("--help"), 0);
+  EXPECT_EQ(run_ssdfd(""), 2);                                      // --scene missing
+  EXPECT_EQ(run_ssdfd("--scene " + scene_dir().string() + " --listen 0.0.0.0:0"), 2);  // no token
+  EXPECT_EQ(run_ssdfd("--scene " + scene_dir().string() + " --listen nonsense"), 2);
+  EXPECT_EQ(run_ssdfd("--scene /nonexistent/scene --listen 127.0.0.1:0"), 1);
+}
+
+TEST(Ssdfd, RenderMatchesInProcessRendererAndPointQueryIsExact) {
+  Ssdfd d;
+  ASSERT_FALSE(d.address.empty());
+  SyncClient c = d.client();
+  auto si = c.scene_info();
+  ASSERT_EQ(si.index(), 0u);
+  ASSERT_EQ(std::get<0>(si).objects.size(), 2u);
+  EXPECT_EQ(std::get<0>(si).objects[1].name, "box_b");
+
+  const RenderRequest req = view(64);
+  RenderResult remote = must_render(c, req);
+  ASSERT_EQ(remote.distance.size(), 64u * 64u);
+  ASSERT_FALSE(remote.color_png.empty());
+
+  // The same render in-process.
+  vgr::Package pkg = vgr::Package::open(scene_dir());
+  ssdf::GlContext ctx;
+  vgr::SceneRenderer renderer(pkg, ctx);
+  vgr::RenderRequest local;
+  local.camera.position = {req.camera.position[0], req.camera.position[1], req.camera.position[2]};
+  local.camera.target = {req.camera.target[0], req.camera.target[1], req.camera.target[2]};
+  local.camera.width = local.camera.height = 64;
+  local.camera.near = req.camera.near;
+  local.camera.far = req.camera.far;
+  local.params.kernel = ssdf::KernelType::Grid;
+  local.params.samples = req.samples;
+  local.params.radius_m = req.radius_m;
+  vgr::RenderResult ref = renderer.render(local);
+  EXPECT_TRUE(same_bits(remote.distance, ref.distance));
+  EXPECT_EQ(remote.nearest_id, ref.nearest_id);
+  // The scene really has a gap of 0.3 m < D between the boxes.
+  size_t finite = 0;
+  for (float v : remote.distance) finite += std::isfinite(v) ? 1 : 0;
+  EXPECT_GT(finite, 0u);
+
+  // Point query: (0.7, 0, 0) is 0.2 m from box A and 0.1 m from box B.
+  PointQuery q;
+  q.points = {{0.7f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}};
+  q.exclude_object = 0;
+  auto pq = c.point_query(q);
+  ASSERT_EQ(pq.index(), 0u) << std::get<1>(pq).message;
+  const PointQueryResult& p = std::get<0>(pq);
+  ASSERT_EQ(p.distance.size(), 2u);
+  EXPECT_NEAR(p.distance[0], 0.1f, 1e-3f);
+  EXPECT_EQ(p.object_id[0], 2u);
+  EXPECT_NEAR(p.closest[0][0], 0.8f, 1e-3f);
+  EXPECT_NEAR(p.distance[1], 0.5f, 1e-3f);  // centre of box A: 0.5 m to its own faces
+  EXPECT_EQ(p.object_id[1], 1u);
+  EXPECT_EQ(d.terminate(), 0) << d.log_text();
+}
+
+TEST(Ssdfd, HostileInputsEachFollowedByAHealthyRequest) {
+  const fs::path token = fs::temp_directory_path() / ("ssdfd_token_" + std::to_string(::getpid()));
+  std::ofstream(token) << "correct horse battery\n";
+  Ssdfd d({"--token-file", token.string(), "--max-frame-bytes", "65536", "--max-resolution", "2048"});
+  ASSERT_FALSE(d.address.empty());
+  const std::string tok = "correct horse battery";
+  auto healthy = [&] {
+    SyncClient c = d.client(tok);
+    RenderResult r = must_render(c, view(32));
+    EXPECT_EQ(r.distance.size(), 32u * 32u);
+  };
+  auto raw = [&](const std::vector<uint8_t>& bytes) {
+    SyncClient c = SyncClient::connect(d.address);
+    c.send(bytes);
+    Frame f = c.receive(10000);
+    EXPECT_TRUE(c.wait_closed(5000));
+    return code_of(f);
+  };
+  EXPECT_EQ(raw({'G', 'E', 'T', ' ', '/', '\r', '\n'}), ErrorCode::BadMagic);
+  healthy();
+  {
+    auto b = encode(1, Hello{1, 1, tok, "x"});
+    b[4] = 2;
+    EXPECT_EQ(raw(b), ErrorCode::VersionMismatch);
+  }
+  healthy();
+  {
+    FrameHeader h;
+    h.type = uint16_t(MessageType::RenderRequest);
+    h.payload_length = 1u << 30;
+    std::vector<uint8_t> b(kHeaderSize);
+    encode_header(h, b.data());
+    EXPECT_EQ(raw(b), ErrorCode::FrameTooLarge);
+  }
+  healthy();
+  {
+    SyncClient c = SyncClient::connect(d.address);
+    auto b = encode(1, Hello{1, 1, tok, "x"});
+    c.send_bytes(std::span<const uint8_t>(b.data(), 20));  // truncated frame, then gone
+  }
+  healthy();
+  {
+    std::mt19937 rng(3);
+    std::vector<uint8_t> junk(5000);
+    for (auto& x : junk) x = uint8_t(rng());
+    EXPECT_NE(raw(junk), ErrorCode::None);
+  }
+  healthy();
+  {
+    SyncClient c = SyncClient::connect(d.address);
+    auto w = c.hello("wrong token");
+    ASSERT_EQ(w.index(), 1u);
+    EXPECT_EQ(std::get<1>(w).code, ErrorCode::BadToken);
+  }
+  healthy();
+  {
+    SyncClient c = SyncClient::connect(d.address);
+    c.send(encode(1, view(32)));
+    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::Unauthenticated);
+  }
+  healthy();
+  {
+    SyncClient c = d.client(tok);
+    std::vector<uint8_t> junk(100, 0x5A);
+    c.send(encode_frame(MessageType::RenderRequest, 2, junk));
+    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::VerifierFailed);
+    RenderRequest r = view(32);
+    r.camera.target[1] = std::nanf("");
+    c.send(encode(3, r));
+    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::InvalidValue);
+    r = view(32);
+    r.camera.width = 0;
+    c.send(encode(4, r));
+    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::InvalidValue);
+    r = view(32);
+    r.camera.width = r.camera.height = 100000;
+    c.send(encode(5, r));
+    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::InvalidValue);
+    r = view(32);
+    r.query_set = {7};
+    c.send(encode(6, r));
+    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::UnknownObject);
+    SetObjectTransform t{1, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}};
+    c.send(encode(7, t));
+    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::Unsupported);
+    EXPECT_EQ(must_render(c, view(32)).distance.size(), 32u * 32u);  // same session still works
+  }
+  healthy();
+  EXPECT_EQ(d.terminate(), 0);
+  fs::remove(token);
+}
+
+TEST(Ssdfd, EightClientsTimesTwentyRequestsAndGracefulShutdown) {
+  Ssdfd d;
+  ASSERT_FALSE(d.address.empty());
+  // Reference image per client camera, rendered once.
+  std::vector<std::vector<float>> ref(8);
+  {
+    SyncClient c = d.client();
+    for (int k = 0; k < 8; ++k) ref[size_t(k)] = must_render(c, view(32, 0.05f * float(k))).distance;
+  }
+  std::vector<std::future<int>> done;
+  for (int k = 0; k < 8; ++k)
+    done.push_back(std::async(std::launch::async, [&, k] {
+      SyncClient c = d.client();
+      int good = 0;
+      for (int i = 0; i < 20; ++i) {
+        auto res = c.render(view(32, 0.05f * float(k)));
+        if (res.index() == 0 && same_bits(std::get<0>(res).distance, ref[size_t(k)])) ++good;
+      }
+      return good;
+    }));
+  for (auto& f : done) EXPECT_EQ(f.get(), 20);
+
+  // A client that disconnects mid-request does not disturb the server.
+  {
+    SyncClient c = d.client();
+    c.send(encode(1, view(64)));
+  }
+  // Graceful shutdown: the render in flight is answered, then exit 0.
+  SyncClient c = d.client();
+  SyncClient watcher = d.client();
+  c.send(encode(1, view(128)));
+  for (int i = 0; i < 2000; ++i) {  // until the server has admitted it
+    auto st = watcher.stats();
+    if (st.index() == 0 && std::get<0>(st).json.find("\"pending_requests\":1") != std::string::npos) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ::kill(d.pid, SIGTERM);
+  Frame f = c.receive(20000);
+  EXPECT_EQ(f.type(), MessageType::RenderResult) << to_string(code_of(f));
+  ::waitpid(d.pid, &d.status, 0);
+  EXPECT_TRUE(WIFEXITED(d.status) && WEXITSTATUS(d.status) == 0) << d.log_text();
+  EXPECT_NE(d.log_text().find("event=shutdown_done"), std::string::npos);
+}
+
+TEST(Ssdfd, UnixSocket) {
+  const std::string path = (fs::temp_directory_path() / ("ssdfd_" + std::to_string(::getpid()) + ".sock")).string();
+  Ssdfd d({"--unix", path});
+  ASSERT_FALSE(d.address.empty());
+  SyncClient c = SyncClient::connect("unix:" + path);
+  ASSERT_EQ(c.hello().index(), 0u);
+  EXPECT_EQ(must_render(c, view(16)).distance.size(), 256u);
+  EXPECT_EQ(d.terminate(SIGINT), 0);
+  EXPECT_FALSE(fs::exists(path));  // removed on shutdown
+}
+
+#endif  // SSDF_HAVE_SSDFD
