@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
   info_cmd->add_flag("--json", as_json, "Print the JSON document (DESIGN §9)");
 
   // bake-vdb
-  double voxel_mm = 20.0;
+  double voxel_mm = 50.0;
   double band_m = 0.25;
   std::vector<uint32_t> exclude;
   uint64_t max_voxels = data_tools::VdbBakeOptions{}.max_voxels;

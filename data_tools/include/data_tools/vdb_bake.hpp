@@ -31,13 +31,14 @@
 namespace data_tools {
 
 struct VdbBakeOptions {
-  float voxel_m = 0.02f;               // voxel edge (metres)
+  float voxel_m = 0.05f;               // voxel edge (metres); 50 mm keeps the default factory under 0.5 GB
   float band_m = 0.25f;                // distances < band_m are valid; choose >= the D you query with
   std::vector<uint32_t> exclude;       // object ids to leave out
   std::string file_name = "distance.vdb";
   // Refuse bakes whose estimated voxel count (surface area x 2 band / voxel^3)
   // exceeds this (0 = no limit): a too-fine voxel on a big scene would
-  // otherwise run the machine out of memory. ~8 bytes per active voxel.
+  // otherwise run the machine out of memory. Measured peak ~15 bytes per
+  // active voxel (200k-triangle factory: 30 M voxels at 50 mm, 0.47 GB).
   uint64_t max_voxels = 400'000'000;
 };
 
