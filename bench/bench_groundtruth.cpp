@@ -130,6 +130,29 @@ int main(int argc, char** argv) {
     std::printf("\npoint queries (Embree exact): %zu points, radius D %.1f ms (%.2f M/s), unbounded %.1f ms (%.2f M/s)\n",
                 pts.size(), q_ms, pts.size() / q_ms * 1e-3, qu_ms, pts.size() / qu_ms * 1e-3);
 
+    // Spot check on the real scene: the first points vs brute force over
+    // every triangle (double-precision distances via ssdf's closest point).
+    {
+      std::vector<glm::vec3> tri;  // world vertices, 3 per triangle
+      for (const vgr::ObjectInfo& o : m.objects)
+        for (uint32_t ci : o.chunks) {
+          vgr::ChunkMesh mesh = pkg.load_chunk(ci);
+          for (uint32_t idx : mesh.indices)
+            tri.push_back(glm::vec3(o.transform * glm::vec4(mesh.positions[3 * idx], mesh.positions[3 * idx + 1],
+                                                            mesh.positions[3 * idx + 2], 1.0f)));
+        }
+      const size_t n = std::min<size_t>(200, pts.size());
+      double worst = 0.0;
+      for (size_t i = 0; i < n; ++i) {
+        float best = std::numeric_limits<float>::infinity();
+        for (size_t t = 0; t < tri.size(); t += 3)
+          best = std::min(best, glm::length(pts[i] - ssdf::closest_point_on_triangle(pts[i], tri[t], tri[t + 1], tri[t + 2])));
+        worst = std::max(worst, double(std::abs(best - unbounded[i].distance)));
+      }
+      std::printf("brute force check: %zu points x %zu triangles, max |embree - brute| = %.3g m\n", n, tri.size() / 3,
+                  worst);
+    }
+
     if (!m.distance_grid.empty()) {
       ssdf::DistanceGrid grid = ssdf::DistanceGrid::open(pkg.dir() / m.distance_grid);
       const auto& gi = grid.info();
