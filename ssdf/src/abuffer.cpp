@@ -577,8 +577,13 @@ void ABuffer::Impl::capture_stencil(const ViewParams& view, DrawList draws) {
   double pass_ms = 0;
   for (int i = 0; i < max_passes; ++i) {
     FinishTimer t;
-    // Staging room for this pass: at most K new fragments per pixel.
-    pool.reserve(std::max<uint64_t>(used + uint64_t(K) * n, options.initial_pool_fragments), true, max_binding_bytes);
+    // Staging room for this pass: at most K new fragments per pixel. Grow
+    // geometrically (each growth copies the pool), within the binding limit.
+    uint64_t need = std::max<uint64_t>(used + uint64_t(K) * n, options.initial_pool_fragments);
+    if (need > pool.capacity()) {
+      uint64_t limit = max_records(sizeof(Node), max_binding_bytes, kMaxPoolBindings);
+      pool.reserve(std::max(need, std::min(limit, 2 * pool.capacity())), true, max_binding_bytes);
+    }
     glBindFramebuffer(GL_FRAMEBUFFER, ms_fbo.id());
     reset_state(width, height);
     const GLuint zero_u[4] = {0, 0, 0, 0};

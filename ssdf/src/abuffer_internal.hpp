@@ -52,6 +52,8 @@ struct SplitPlan {
   uint32_t shift = 0;        // log2(per_binding)
   int bindings = 1;
 };
+// The most records such a split can hold.
+uint64_t max_records(size_t record_bytes, long long max_binding_bytes, int max_bindings);
 SplitPlan plan_split(uint64_t records, size_t record_bytes, long long max_binding_bytes, int max_bindings,
                      const char* what);
 

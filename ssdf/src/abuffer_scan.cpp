@@ -24,6 +24,12 @@ uint64_t next_pow2(uint64_t v) {
 }
 }  // namespace
 
+uint64_t max_records(size_t record_bytes, long long max_binding_bytes, int max_bindings) {
+  if (max_binding_bytes < (long long)record_bytes) return 0;
+  uint64_t per = uint64_t(1) << floor_log2(uint64_t(max_binding_bytes) / record_bytes);
+  return std::min<uint64_t>(per, uint64_t(1) << 31) * uint64_t(max_bindings);
+}
+
 SplitPlan plan_split(uint64_t records, size_t record_bytes, long long max_binding_bytes, int max_bindings,
                      const char* what) {
   if (max_binding_bytes < (long long)record_bytes)

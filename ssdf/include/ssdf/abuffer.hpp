@@ -5,10 +5,19 @@
 //   StencilRouted  Myers & Bavoil 2007 (the paper): K = min(8, GL_MAX_SAMPLES)
 //                  samples per pass, routing values 2 + s + i*K, overflow by
 //                  occlusion query, passes until no pixel overflows (<= 254
-//                  fragments per pixel with an 8-bit stencil).
+//                  fragments per pixel with an 8-bit stencil). Every capture
+//                  also runs one exact count pass (count + checksum per
+//                  pixel) and reports the pixels where routing went wrong
+//                  (stats.misrouted_pixels): drivers that cannot force full
+//                  sample coverage (llvmpipe, DESIGN §8) mis-route partially
+//                  covered pixels. A start-up self-test sets stencil_exact.
 //   LinkedList     Yang et al. 2010: head pointers + node pool + atomic
 //                  counter; pool grown and pass re-drawn on overflow.
 //   TwoPass        count -> prefix sum -> fill: contiguous, exact memory.
+//                  (Fastest on llvmpipe, where one global atomic counter is
+//                  the list mode's bottleneck: bench/bench_abuffer.cpp.)
+// All modes store the same bits: each fragment's depth is the pixel-centre
+// ray meeting its triangle's view-space plane (shaders/visible.vert).
 // Also renders the visible surface (depth-tested: nearest depth, id, normal).
 // Thread affinity: the render thread (GL).
 #pragma once
