@@ -14,8 +14,9 @@
 // vertex pulling (glDrawArrays over the index count; each invocation reads its
 // triangle's three indices and positions from the GpuMesh buffers as SSBOs)
 // computes it with the same code for each corner, so the provoking vertex's
-// copy is the same bits whichever corner it is. (A geometry shader does the
-// same but costs ~5 us per triangle on llvmpipe.)
+// copy is the same bits whichever corner it is. (A geometry shader would do
+// the same; pulling keeps the pipeline at two stages. Not timed against each
+// other under equal load.)
 
 layout(std430, binding = 14) readonly buffer MeshPositions { float mesh_positions[]; };  // xyz per vertex
 layout(std430, binding = 15) readonly buffer MeshIndices { uint mesh_indices[]; };       // 3 per triangle
