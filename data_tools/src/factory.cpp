@@ -681,6 +681,7 @@ void top_up(Ctx& c, uint64_t target, float hall_len) {
       for (int k = 0; k < 5; ++k)
         for (float z : {-0.9f, 0.9f}) add_box(m, {-0.84f, 0.2f + 0.4f * k, z - 0.03f}, {0.84f, 0.24f + 0.4f * k, z + 0.03f});
       emit(c, rack, m, c.at(rack_pos));
+      if (c.sink.triangles() >= target) break;  // the rack itself was enough
     }
     const vgr::SubdivCage cage = panel_cage(1.5f, 1.6f, 0.08f);
     const uint64_t missing = target - c.sink.triangles();
