@@ -13,7 +13,5 @@ if [ ! -f "$scene/scene.json" ]; then
 fi
 build/bin/ssdf-data check "$scene"
 build/bin/ssdf-data info "$scene"
-if [ -x build/bin/ssdf-render ]; then
-  build/bin/ssdf-render --scene "$scene" --kernel grid --radius 1.0 --threshold 100 --out out
-  echo "distance image: out/color.png (stats: out/stats.json)"
-fi
+build/bin/ssdf-render --scene "$scene" --kernel grid --radius 1.0 --threshold 100 --out out
+echo "distance image: out/color.png (stats: out/stats.json)"

@@ -24,7 +24,7 @@ namespace vgr {
 struct RenderRequest {
   ssdf::Camera camera;
   ssdf::KernelParams params;        // kernel, samples, D, query/environment sets, threshold
-  bool groundtruth = false;         // Embree geometric exact instead of a GL kernel
+  bool groundtruth = false;         // Embree geometric exact (same params.kernel semantics) instead of GL
   ssdf::ABufferMode abuffer = ssdf::ABufferMode::LinkedList;
   int frames = 1;                   // refinement frames (min-combined)
   int guard_px = 0;                 // guard band (DESIGN §4)
@@ -34,6 +34,7 @@ struct RenderResult {
   int width = 0, height = 0;
   std::vector<float> distance;      // row 0 = top; metres; +inf clear; NaN no surface
   std::vector<uint32_t> nearest_id; // row 0 = top; 0 = none
+  std::vector<uint32_t> visible_id; // row 0 = top; A(x), 0 = no surface
   std::vector<uint8_t> color;       // RGBA8, row 0 = top, width x color_height (legend below the image)
   int color_height = 0;
   std::string stats_json;           // DESIGN §9 stats.json
