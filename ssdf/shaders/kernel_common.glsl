@@ -7,6 +7,19 @@
 //   image 0  distance R32F (camera pixels), image 1 nearest id R32UI
 //   texture units 0/1/2: visible depth R32F / id R32UI / normal RGBA32F
 //            (buffer pixels, guard band included)
+//   image 3  resume state RGBA32UI (camera pixels), SSBO 6 pass counters
+//
+// Why passes (llvmpipe): gallivm caps the loop iterations of one shader
+// invocation at LP_MAX_TGSI_LOOP_ITERATIONS = 65535, "shared between every
+// loop" (gallivm/lp_bld_limits.h); past that every loop exits silently and
+// the result is truncated. So each heavy kernel is one flat loop that does a
+// bounded piece of work per iteration (a cell test, a sample, or a chunk of
+// up to 8 fragments), stops after u_budget iterations, saves where it is in
+// u_state (w = 0) and counts itself unfinished; the next pass (u_resume)
+// continues from there with the partial minimum kept in the output images.
+// With a single loop the SIMD batch iterates max-over-lanes times, so a
+// budget below 65535 can never hit the cap. The canary below detects any
+// loop that still did (the C++ side then refuses the result).
 
 layout(std430, binding = 5) readonly buffer IdSets { uint id_sets[]; };
 uniform uint u_query_words;   // 0 = every visible object is queried
@@ -25,6 +38,15 @@ uniform float u_near;     // near plane, metres
 uniform bool u_refine;    // min-combine with what the output images hold
 uniform uint u_frame;     // RNG seed / Halton offset
 uniform int u_samples;    // samples (random, halton) or directions (cone)
+
+uniform uint u_budget;     // loop iterations per invocation per pass
+uniform bool u_resume;     // pass > 0: continue from u_state
+uniform int u_two;         // 2, unknown to the compiler: the canary's trip count
+layout(rgba32ui, binding = 3) uniform uimage2D u_state;  // w = 1: done (cleared to done before pass 0)
+layout(std430, binding = 6) buffer PassCounters {
+  uint pass_unfinished;    // invocations that ran out of budget this pass
+  uint pass_truncated;     // invocations whose loops hit the driver's cap
+};
 
 const float kInf = uintBitsToFloat(0x7f800000u);
 const float kNaN = uintBitsToFloat(0x7fc00000u);
@@ -89,36 +111,72 @@ bool begin_pixel(ivec2 o, out Visible v) {
   return true;
 }
 
-// Writes d (+inf if nothing nearer than D) and its id; with refinement the
-// previous frame's value is kept where it is smaller (same tie rule).
-void finish_pixel(ivec2 o, Best b) {
-  if (!(b.d < u_radius)) {
-    b.d = kInf;
-    b.id = 0u;
-  }
-  if (u_refine) {
+// Canary: a loop of u_two iterations runs only once if the driver's loop
+// cap is already spent (see the header).
+void check_loop_cap() {
+  int n = 0;
+  for (int i = 0; i < u_two; ++i) ++n;
+  if (n != u_two) atomicAdd(pass_truncated, 1u);
+}
+
+// The running minimum to start from: the previous frame's (refinement) or
+// the previous pass's (resume) value where there is one, else D. Starting
+// below D only sharpens early exits; the final minimum is the same.
+Best best_start(ivec2 o) {
+  Best b = best_init();
+  if (u_refine || u_resume) {
     float pd = imageLoad(u_out_distance, o).r;
     uint pid = imageLoad(u_out_nearest, o).r;
-    if (pd < b.d || (pd == b.d && pid < b.id)) {
+    if (pd < b.d) {
       b.d = pd;
       b.id = pid;
     }
   }
+  return b;
+}
+
+// Writes d (+inf if nothing nearer than D) and its id (with refinement the
+// previous frame's value is already in b: best_start).
+void write_best(ivec2 o, Best b) {
+  if (!(b.d < u_radius)) {
+    b.d = kInf;
+    b.id = 0u;
+  }
   imageStore(u_out_distance, o, vec4(b.d));
   imageStore(u_out_nearest, o, uvec4(b.id));
 }
+void finish_pixel(ivec2 o, Best b) {
+  write_best(o, b);
+  check_loop_cap();
+}
+// Out of budget: keep the partial minimum and where to continue.
+void suspend_pixel(ivec2 o, Best b, uvec3 state) {
+  write_best(o, b);
+  imageStore(u_state, o, uvec4(state, 0u));
+  atomicAdd(pass_unfinished, 1u);
+  check_loop_cap();
+}
+// On resume: false if the pixel finished in an earlier pass.
+bool resume_state(ivec2 o, out uvec3 state) {
+  state = uvec3(0u);
+  if (!u_resume) return true;
+  uvec4 s = imageLoad(u_state, o);
+  state = s.xyz;
+  return s.w == 0u;
+}
 
-// Every fragment of buffer pixel q against p: the inner loop of the
-// sampling and image-space kernels.
-void scan_pixel(ivec2 q, vec3 p, uint own_id, inout Best b) {
-  uint i0 = frag_offsets[pixel_index(q)];
-  uint i1 = frag_offsets[pixel_index(q) + 1u];
-  for (uint i = i0; i < i1; ++i) {
-    Fragment f = load_fragment(i);
-    uint id = f.id_flags & kObjectIdMask;
-    if (id == own_id || !in_env(id)) continue;
-    consider(b, point_distance(p, frag_point(vec2(q), f.depth)), id);
+// Fragments [i, min(i + 8, end)) of buffer pixel q against p, unrolled so
+// that one loop iteration covers eight fragments (the loop cap counts
+// iterations, not work).
+#define KC_SCAN1(K)                                                                 \
+  if (i + (K) < end) {                                                               \
+    Fragment f = load_fragment(i + (K));                                             \
+    uint id = f.id_flags & kObjectIdMask;                                            \
+    if (id != own_id && in_env(id)) consider(b, point_distance(p, frag_point(qf, f.depth)), id); \
   }
+void scan_chunk(ivec2 q, uint i, uint end, vec3 p, uint own_id, inout Best b) {
+  vec2 qf = vec2(q);
+  KC_SCAN1(0u) KC_SCAN1(1u) KC_SCAN1(2u) KC_SCAN1(3u) KC_SCAN1(4u) KC_SCAN1(5u) KC_SCAN1(6u) KC_SCAN1(7u)
 }
 
 bool inside_buffer(ivec2 q) { return all(greaterThanEqual(q, ivec2(0))) && all(lessThan(q, u_buffer_size)); }
@@ -136,12 +194,15 @@ float rng_unit(inout uint state) {
 
 // Radical inverse in base 2 and 3 (Halton 1964).
 float radical_inverse2(uint i) { return float(bitfieldReverse(i)) * 2.3283064365386963e-10; }
+// Base 3 without a loop (loops count against the driver's cap): 20 digits
+// cover every uint below 3^20 ~ 3.5e9.
+#define RI3_DIGIT \
+  f *= (1.0 / 3.0);  \
+  r += f * float(i % 3u); \
+  i /= 3u;
 float radical_inverse3(uint i) {
   float f = 1.0, r = 0.0;
-  while (i > 0u) {
-    f /= 3.0;
-    r += f * float(i % 3u);
-    i /= 3u;
-  }
+  RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT
+  RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT RI3_DIGIT
   return r;
 }

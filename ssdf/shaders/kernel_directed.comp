@@ -16,66 +16,99 @@ layout(binding = 3) uniform sampler2D u_dir_lut;  // RGBA32F, texel (i, j): phi 
 uniform float u_cone_cos;                         // cos(half angle)
 #endif
 
-// Marches one ray; returns true on a hit (b updated).
-bool march(Visible v, vec3 dir, inout Best b) {
-  float t = 0.0;
-  for (int iter = 0; iter < 65536; ++iter) {
-    float zq = -(v.p.z + t * dir.z);
-    float step_len = 1.0 / pixels_per_metre(max(zq, u_near));
-    t += step_len;
-    if (!(t < b.d)) return false;  // b.d <= D: nothing nearer can follow
-    vec3 q = v.p + t * dir;
-    zq = -q.z;
-    if (zq <= u_near) return false;
-    ivec2 qi = ivec2(floor(project_to_pixel(q) + 0.5));
-    if (!inside_buffer(qi)) return false;
-    float tol = 1.0 / pixels_per_metre(zq);
-    uint i0 = frag_offsets[pixel_index(qi)];
-    uint i1 = frag_offsets[pixel_index(qi) + 1u];
-    bool hit = false;
-    for (uint i = i0; i < i1; ++i) {
-      Fragment f = load_fragment(i);
-      uint id = f.id_flags & kObjectIdMask;
-      if (id == v.id || !in_env(id) || abs(f.depth - zq) > tol) continue;
-      consider(b, point_distance(v.p, frag_point(vec2(qi), f.depth)), id);
-      hit = true;
-    }
-    if (hit) return true;
+// Fragments [i, min(i + 8, end)) of pixel q within tol of depth zq: each
+// one a hit candidate. Returns whether any was.
+#define KD_SCAN1(K)                                                              \
+  if (i + (K) < end) {                                                            \
+    Fragment f = load_fragment(i + (K));                                          \
+    uint id = f.id_flags & kObjectIdMask;                                         \
+    if (id != v.id && in_env(id) && abs(f.depth - zq) <= tol) {                   \
+      consider(b, point_distance(v.p, frag_point(qf, f.depth)), id);              \
+      hit = true;                                                                 \
+    }                                                                             \
   }
-  return false;
+bool scan_hits(ivec2 q, uint i, uint end, float zq, float tol, Visible v, inout Best b) {
+  vec2 qf = vec2(q);
+  bool hit = false;
+  KD_SCAN1(0u) KD_SCAN1(1u) KD_SCAN1(2u) KD_SCAN1(3u) KD_SCAN1(4u) KD_SCAN1(5u) KD_SCAN1(6u) KD_SCAN1(7u)
+  return hit;
 }
 
 void main() {
   ivec2 o = ivec2(gl_GlobalInvocationID.xy);
   if (any(greaterThanEqual(o, u_size))) return;
+  uvec3 st;
+  if (!resume_state(o, st)) return;
   Visible v;
   if (!begin_pixel(o, v)) return;
   vec3 n = texelFetch(u_vis_normal, v.pix, 0).xyz;
   // No usable normal: face the camera.
   n = dot(n, n) > 1e-12 ? normalize(n) : -normalize(v.p);
-  Best b = best_init();
+  Best b = best_start(o);
 #ifdef DIRECTED_CONE
   // Orthonormal frame around n (Duff et al. 2017, "Building an orthonormal
   // basis, revisited").
   float sgn = n.z >= 0.0 ? 1.0 : -1.0;
-  float a = -1.0 / (sgn + n.z);
-  float bb = n.x * n.y * a;
-  vec3 t1 = vec3(1.0 + sgn * n.x * n.x * a, sgn * bb, -sgn * n.x);
-  vec3 t2 = vec3(bb, sgn + n.y * n.y * a, -n.y);
+  float ca = -1.0 / (sgn + n.z);
+  float cb = n.x * n.y * ca;
+  vec3 t1 = vec3(1.0 + sgn * n.x * n.x * ca, sgn * cb, -sgn * n.x);
+  vec3 t2 = vec3(cb, sgn + n.y * n.y * ca, -n.y);
   uint pseed = pcg_hash(uint(v.pix.x) * 9781u + uint(v.pix.y) * 6271u + 17u);
   float phi_shift = rng_unit(pseed);  // per-pixel rotation about n
-  uint base = u_frame * uint(u_samples);
-  for (int s = 0; s < u_samples; ++s) {
-    uint idx = base + uint(s);
+  uint dirs = uint(u_samples);
+#else
+  uint dirs = 1u;
+#endif
+  // One flat loop; state: direction (bit 31: a hit at the current pixel),
+  // ray length t, fragment cursor at the current pixel (0 = take a step).
+  uint s = st.x & 0x7fffffffu;
+  bool hit = (st.x & 0x80000000u) != 0u;
+  float t = uintBitsToFloat(st.y);
+  uint cursor = st.z;
+  uint it = 0u;
+  while (s < dirs) {
+    if (it++ >= u_budget) {
+      suspend_pixel(o, b, uvec3(s | (hit ? 0x80000000u : 0u), floatBitsToUint(t), cursor));
+      return;
+    }
+#ifdef DIRECTED_CONE
+    uint idx = u_frame * dirs + s;
     float phi01 = fract(radical_inverse2(idx) + phi_shift);
     float cos_theta = 1.0 - radical_inverse3(idx) * (1.0 - u_cone_cos);  // uniform on the cap
     float theta01 = acos(clamp(cos_theta, -1.0, 1.0)) / 3.14159265359;
     vec3 l = textureLod(u_dir_lut, vec2(phi01, theta01), 0.0).xyz;
     vec3 dir = normalize(l.x * t1 + l.y * t2 + l.z * n);
-    march(v, dir, b);
-  }
 #else
-  march(v, n, b);
+    vec3 dir = n;
 #endif
+    if (cursor == 0u) {  // next step: one pixel's view-space length at the current depth
+      float zc = -(v.p.z + t * dir.z);
+      t += 1.0 / pixels_per_metre(max(zc, u_near));
+    }
+    vec3 q = v.p + t * dir;
+    float zq = -q.z;
+    ivec2 qi = ivec2(floor(project_to_pixel(q) + 0.5));
+    if (!(t < b.d) || zq <= u_near || !inside_buffer(qi)) {  // b.d <= D: nothing nearer can follow
+      ++s;
+      t = 0.0;
+      cursor = 0u;
+      hit = false;
+      continue;
+    }
+    float tol = 1.0 / pixels_per_metre(zq);
+    uint i0 = frag_offsets[pixel_index(qi)] + cursor;
+    uint i1 = frag_offsets[pixel_index(qi) + 1u];
+    hit = scan_hits(qi, i0, i1, zq, tol, v, b) || hit;
+    if (i0 + 8u < i1) {
+      cursor += 8u;
+    } else if (hit) {  // the first pixel with a hit ends this direction
+      ++s;
+      t = 0.0;
+      cursor = 0u;
+      hit = false;
+    } else {
+      cursor = 0u;
+    }
+  }
   finish_pixel(o, b);
 }

@@ -20,9 +20,11 @@ float extreme_ndc(float edge, float zmin, float zmax, float scale, bool upper) {
 void main() {
   ivec2 o = ivec2(gl_GlobalInvocationID.xy);
   if (any(greaterThanEqual(o, u_size))) return;
+  uvec3 st;
+  if (!resume_state(o, st)) return;
   Visible v;
   if (!begin_pixel(o, v)) return;
-  Best b = best_init();
+  Best b = best_start(o);
   ivec2 lo = ivec2(0), hi = u_buffer_size - 1;
   float zmin = v.z - u_radius, zmax = v.z + u_radius;
   if (zmin > u_near) {
@@ -39,7 +41,25 @@ void main() {
     lo = ivec2(pmin);
     hi = ivec2(pmax);
   }
-  for (int y = lo.y; y <= hi.y; ++y)
-    for (int x = lo.x; x <= hi.x; ++x) scan_pixel(ivec2(x, y), v.p, v.id, b);
+  // One flat loop over (pixel of the bound, chunk of its fragments).
+  uint bw = uint(hi.x - lo.x + 1), count = bw * uint(hi.y - lo.y + 1);
+  uint k = st.x, cursor = st.y;
+  uint it = 0u;
+  while (k < count) {
+    if (it++ >= u_budget) {
+      suspend_pixel(o, b, uvec3(k, cursor, 0u));
+      return;
+    }
+    ivec2 q = lo + ivec2(int(k % bw), int(k / bw));
+    uint i0 = frag_offsets[pixel_index(q)] + cursor;
+    uint i1 = frag_offsets[pixel_index(q) + 1u];
+    scan_chunk(q, i0, i1, v.p, v.id, b);
+    if (i0 + 8u >= i1) {
+      ++k;
+      cursor = 0u;
+    } else {
+      cursor += 8u;
+    }
+  }
   finish_pixel(o, b);
 }

@@ -15,17 +15,47 @@ layout(local_size_x = 8, local_size_y = 8) in;
 
 uniform uint u_env_mask;  // OR of id_bit() over the environment set (all ones if none)
 
-void scan_bucket(uint bkt, Visible v, inout Best b) {
-  uint i0 = grid_offsets[bkt], i1 = grid_offsets[bkt + 1u];
-  for (uint i = i0; i < i1; ++i) {
-    vec4 e = load_entry(i);
-    uint id = floatBitsToUint(e.w);
-    if (id == v.id || !in_env(id)) continue;
-    consider(b, point_distance(v.p, e.xyz), id);
+// Entries [i, min(i + 8, end)) of a bucket (unrolled: see kernel_common.glsl).
+#define KG_SCAN1(K)                                                  \
+  if (i + (K) < end) {                                                \
+    vec4 e = load_entry(i + (K));                                     \
+    uint id = floatBitsToUint(e.w);                                   \
+    if (id != v.id && in_env(id)) consider(b, point_distance(v.p, e.xyz), id); \
   }
+void scan_entries(uint i, uint end, Visible v, inout Best b) {
+  KG_SCAN1(0u) KG_SCAN1(1u) KG_SCAN1(2u) KG_SCAN1(3u) KG_SCAN1(4u) KG_SCAN1(5u) KG_SCAN1(6u) KG_SCAN1(7u)
 }
 
-#ifndef GRID_NAIVE
+#ifdef GRID_NAIVE
+uint shell_cells(int k) { return 27u; }
+ivec3 shell_cell(int k, uint c) { return ivec3(int(c % 3u), int((c / 3u) % 3u), int(c / 9u)) - 1; }
+#else
+// Shell k = the cells at Chebyshev distance k from p's cell: the faces
+// z = +-k in full, then the y = +-k rows between them, then the x = +-k
+// columns in between — decoded from an index without a loop.
+uint shell_cells(int k) {
+  if (k == 0) return 1u;
+  uint a = uint(2 * k + 1), c = uint(2 * k - 1);
+  return a * a * a - c * c * c;
+}
+ivec3 shell_cell(int k, uint c) {
+  if (k == 0) return ivec3(0);
+  uint a = uint(2 * k + 1), m = uint(2 * k - 1);
+  uint ga = 2u * a * a, gb = 2u * m * a;
+  if (c < ga) {
+    uint r = c % (a * a);
+    return ivec3(int(r % a) - k, int(r / a) - k, c < a * a ? -k : k);
+  }
+  c -= ga;
+  if (c < gb) {
+    uint r = c % (m * a);
+    return ivec3(int(r % a) - k, c < m * a ? -k : k, int(r / a) - (k - 1));
+  }
+  c -= gb;
+  uint r = c % (m * m);
+  return ivec3(c < m * m ? -k : k, int(r % m) - (k - 1), int(r / m) - (k - 1));
+}
+
 // Slack on every "too far" test: cells are assigned by floor(P / cell) and
 // tested against boxes [c, c + 1] * cell, both rounded; visiting a few more
 // cells never changes the result, skipping one could.
@@ -34,50 +64,61 @@ float box_distance(ivec3 c, vec3 p) {
   vec3 d = max(max(lo - p, p - hi), vec3(0.0));
   return length(d);
 }
-
-void visit(ivec3 c, Visible v, float slack, inout Best b) {
-  if (box_distance(c, v.p) - slack > b.d) return;
-  uint bkt = bucket_of(c);
-  if (grid_offsets[bkt] == grid_offsets[bkt + 1u]) return;
-  uvec4 m = grid_meta[bkt];
-  if (m.x == v.id && m.y == v.id) return;      // only p's own object
-  if ((m.z & u_env_mask) == 0u) return;        // no environment object
-  scan_bucket(bkt, v, b);
-}
 #endif
 
 void main() {
   ivec2 o = ivec2(gl_GlobalInvocationID.xy);
   if (any(greaterThanEqual(o, u_size))) return;
+  uvec3 st;
+  if (!resume_state(o, st)) return;
   Visible v;
   if (!begin_pixel(o, v)) return;
-  Best b = best_init();
+  Best b = best_start(o);
   ivec3 c0 = cell_of(v.p);
 #ifdef GRID_NAIVE
-  for (int dz = -1; dz <= 1; ++dz)
-    for (int dy = -1; dy <= 1; ++dy)
-      for (int dx = -1; dx <= 1; ++dx) scan_bucket(bucket_of(c0 + ivec3(dx, dy, dz)), v, b);
+  const int kmax = 0;
 #else
   float slack = 1e-3 * u_cell + 1e-6 * length(v.p);
   int kmax = int(ceil(u_radius / u_cell)) + 1;
-  visit(c0, v, slack, b);
-  for (int k = 1; k <= kmax; ++k) {
-    if (float(k - 1) * u_cell - slack > b.d) break;  // the whole shell is too far
-    // Shell k: the faces z = +-k in full, then y = +-k rows, then x = +-k
-    // columns of the rings in between — each cell once.
-    for (int dz = -k; dz <= k; ++dz) {
-      bool zface = (dz == -k || dz == k);
-      for (int dy = -k; dy <= k; ++dy) {
-        bool yface = (dy == -k || dy == k);
-        if (zface || yface) {
-          for (int dx = -k; dx <= k; ++dx) visit(c0 + ivec3(dx, dy, dz), v, slack, b);
-        } else {
-          visit(c0 + ivec3(-k, dy, dz), v, slack, b);
-          visit(c0 + ivec3(k, dy, dz), v, slack, b);
-        }
+#endif
+  // One flat loop; state: shell k, cell index in the shell, entry cursor
+  // (0 = the cell is not yet tested).
+  int k = int(st.x);
+  uint c = st.y, cursor = st.z;
+  uint it = 0u;
+  while (k <= kmax) {
+    if (it++ >= u_budget) {
+      suspend_pixel(o, b, uvec3(uint(k), c, cursor));
+      return;
+    }
+#ifndef GRID_NAIVE
+    // Every cell of shell k is at least (k - 1) * cell from p.
+    if (c == 0u && cursor == 0u && float(k - 1) * u_cell - slack > b.d) break;
+#endif
+    ivec3 cell = c0 + shell_cell(k, c);
+    uint bkt = bucket_of(cell);
+    uint i0 = grid_offsets[bkt], i1 = grid_offsets[bkt + 1u];
+    bool skip = i0 == i1;
+#ifndef GRID_NAIVE
+    if (cursor == 0u && !skip) {
+      uvec4 m = grid_meta[bkt];
+      skip = (m.x == v.id && m.y == v.id)      // only p's own object
+             || (m.z & u_env_mask) == 0u       // no environment object
+             || box_distance(cell, v.p) - slack > b.d;
+    }
+#endif
+    if (!skip) {
+      scan_entries(i0 + cursor, i1, v, b);
+      cursor += 8u;
+      skip = i0 + cursor >= i1;
+    }
+    if (skip) {
+      cursor = 0u;
+      if (++c == shell_cells(k)) {
+        c = 0u;
+        ++k;
       }
     }
   }
-#endif
   finish_pixel(o, b);
 }

@@ -1,24 +1,10 @@
 // kernel_grid_build.comp — binning passes of the grid (count -> prefix sum
-// -> scatter -> summarise). GRID_COUNT and GRID_SCATTER run one invocation
-// per buffer pixel over its fragments; GRID_META one per bucket.
-// Sources: common.glsl, kernel_common.glsl, kernel_grid_common.glsl, this file.
-#if defined(GRID_META)
-layout(local_size_x = 256) in;
-uniform uint u_buckets;
-void main() {
-  uint bkt = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 256u;
-  if (bkt >= u_buckets) return;
-  uint i0 = grid_offsets[bkt], i1 = grid_offsets[bkt + 1u];
-  uint lo = 0xffffffffu, hi = 0u, mask = 0u;
-  for (uint i = i0; i < i1; ++i) {
-    uint id = floatBitsToUint(load_entry(i).w);
-    lo = min(lo, id);
-    hi = max(hi, id);
-    mask |= id_bit(id);
-  }
-  grid_meta[bkt].xyz = uvec3(lo, hi, mask);
-}
-#else
+// -> scatter). One invocation per buffer pixel over its fragments (at most a
+// few hundred: far below llvmpipe's loop cap). The scatter pass also folds
+// each fragment's id into its bucket's summary with atomics (min id, max id,
+// id-hash mask): a per-bucket loop over the entries could run past the cap
+// on a dense cell. Sources: common.glsl, kernel_common.glsl,
+// kernel_grid_common.glsl, this file.
 layout(local_size_x = 8, local_size_y = 8) in;
 void main() {
   ivec2 q = ivec2(gl_GlobalInvocationID.xy);
@@ -33,9 +19,12 @@ void main() {
 #if defined(GRID_COUNT)
     atomicAdd(grid_offsets[bkt], 1u);
 #else
+    uint id = f.id_flags & kObjectIdMask;
     uint at = grid_offsets[bkt] + atomicAdd(grid_meta[bkt].w, 1u);
-    store_entry(at, vec4(P, uintBitsToFloat(f.id_flags & kObjectIdMask)));
+    store_entry(at, vec4(P, uintBitsToFloat(id)));
+    atomicMin(grid_meta[bkt].x, id);
+    atomicMax(grid_meta[bkt].y, id);
+    atomicOr(grid_meta[bkt].z, id_bit(id));
 #endif
   }
 }
-#endif

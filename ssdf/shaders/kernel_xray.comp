@@ -12,6 +12,8 @@ void main() {
   if (any(greaterThanEqual(o, u_size))) return;
   Visible v;
   if (!begin_pixel(o, v)) return;
+  // Two loops over one pixel's fragments (<= 2 x 254 iterations in any
+  // A-buffer mode): far below the driver's loop cap, no passes needed.
   uint i0 = frag_offsets[pixel_index(v.pix)];
   uint i1 = frag_offsets[pixel_index(v.pix) + 1u];
   float zs = v.z;
@@ -25,7 +27,7 @@ void main() {
   if (zb < kInf) zs = zb;
 #endif
   vec3 ps = frag_point(vec2(v.pix), zs);
-  Best b = best_init();
+  Best b = best_start(o);
   for (uint i = i0; i < i1; ++i) {
     Fragment f = load_fragment(i);
     uint id = f.id_flags & kObjectIdMask;

@@ -2,7 +2,7 @@
 //
 // [SECTION] names and parameters
 // [SECTION] programs and GL state
-// [SECTION] grid build (count -> prefix sum -> scatter -> summarise)
+// [SECTION] grid build (count -> prefix sum -> scatter + summarise)
 // [SECTION] run
 // [SECTION] read-backs
 //
@@ -106,10 +106,14 @@ constexpr float kDefaultCellFraction = 0.5f;
 
 struct DistanceKernels::Impl {
   gl::Program random, halton, exact, grid, grid_naive, directed, directed_cone, xray, xray_back, colormap;
-  gl::Program grid_count, grid_scatter, grid_meta, scan_block, scan_add;
+  gl::Program grid_count, grid_scatter, scan_block, scan_add;
   Sampler nearest;
   gl::Texture dir_lut;
-  gl::Texture distance, nearest_id, color;
+  gl::Texture distance, nearest_id, color, state;
+  gl::Buffer counters;  // pass_unfinished, pass_truncated (kernel_common.glsl)
+  // Loop iterations per invocation per pass: below gallivm's shared cap of
+  // 65535 (LP_MAX_TGSI_LOOP_ITERATIONS) with room for the canary loop.
+  uint32_t budget = 60000;
   int out_w = 0, out_h = 0;
   bool have_previous = false;
   KernelStats stats;
@@ -145,9 +149,6 @@ struct DistanceKernels::Impl {
     grid_scatter = gl::Program::compute("kernel_grid_build(scatter)",
                                         with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
                                         "#define GRID_SCATTER\n");
-    grid_meta = gl::Program::compute("kernel_grid_build(meta)",
-                                     with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
-                                     "#define GRID_META\n");
     scan_block = gl::Program::compute("kernel_scan(block)", {s::kernel_scan_comp}, "#define SCAN_BLOCK\n");
     scan_add = gl::Program::compute("kernel_scan(add)", {s::kernel_scan_comp}, "#define SCAN_ADD\n");
     directed = gl::Program::compute("kernel_directed", with({s::kernel_directed_comp}));
@@ -190,6 +191,7 @@ struct DistanceKernels::Impl {
     glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_S, GL_REPEAT);
     glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
     dummy = gl::make_buffer(16, nullptr);
+    counters = gl::make_buffer(8, nullptr);
     gl::check_error("DistanceKernels: setup");
   }
 
@@ -198,6 +200,7 @@ struct DistanceKernels::Impl {
     distance = make_image(GL_R32F, w, h);
     nearest_id = make_image(GL_R32UI, w, h);
     color = make_image(GL_RGBA8, w, h);
+    state = make_image(GL_RGBA32UI, w, h);
     out_w = w;
     out_h = h;
     have_previous = false;
@@ -222,12 +225,51 @@ struct DistanceKernels::Impl {
     glProgramUniform1i(id, p.uniform("u_refine"), refine ? 1 : 0);
     glProgramUniform1ui(id, p.uniform("u_frame"), params.frame);
     glProgramUniform1i(id, p.uniform("u_samples"), params.samples);
+    glProgramUniform1ui(id, p.uniform("u_budget"), budget);
+    glProgramUniform1i(id, p.uniform("u_two"), 2);
+    glProgramUniform1i(id, p.uniform("u_resume"), 0);
+  }
+
+  // Runs a kernel in as many passes as its invocations need (see
+  // kernel_common.glsl: llvmpipe's loop cap). Returns the pass count.
+  int dispatch_passes(const gl::Program& prog, int w, int h) {
+    const uint32_t done[4] = {0u, 0u, 0u, 1u};
+    glClearTexImage(state.id(), 0, GL_RGBA_INTEGER, GL_UNSIGNED_INT, done);
+    glBindImageTexture(3, state.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_RGBA32UI);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, counters.id());
+    prog.use();
+    // A pass advances every unfinished pixel by `budget` iterations; an
+    // image of 800^2 pixels reading 10^9 fragments needs few passes. The cap
+    // only guards against a kernel that stops making progress.
+    const int kMaxPasses = 100000;
+    uint32_t unfinished = 0, truncated = 0;
+    int pass = 0;
+    do {
+      const uint32_t zero[2] = {0u, 0u};
+      glNamedBufferSubData(counters.id(), 0, 8, zero);
+      glProgramUniform1i(prog.id(), prog.uniform("u_resume"), pass > 0 ? 1 : 0);
+      dispatch_pixels(w, h);
+      glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT |
+                      GL_SHADER_STORAGE_BARRIER_BIT);
+      uint32_t c[2] = {0u, 0u};
+      glGetNamedBufferSubData(counters.id(), 0, 8, c);
+      unfinished = c[0];
+      truncated += c[1];
+      ++pass;
+    } while (unfinished > 0 && truncated == 0 && pass < kMaxPasses);
+    if (truncated > 0)
+      throw std::runtime_error(prog.name() + ": " + std::to_string(truncated) +
+                               " invocations hit the driver's loop-iteration cap; the result would be truncated");
+    if (unfinished > 0)
+      throw std::runtime_error(prog.name() + ": " + std::to_string(unfinished) + " pixels unfinished after " +
+                               std::to_string(pass) + " passes");
+    return pass;
   }
 
   static void dispatch_pixels(int w, int h) { glDispatchCompute(GLuint((w + 7) / 8), GLuint((h + 7) / 8), 1); }
 
   // -------------------------------------------------------------------------
-  // [SECTION] grid build (count -> prefix sum -> scatter -> summarise)
+  // [SECTION] grid build (count -> prefix sum -> scatter + summarise)
   // -------------------------------------------------------------------------
 
   void ensure_grid(uint32_t buckets, uint64_t entries) {
@@ -311,10 +353,12 @@ struct DistanceKernels::Impl {
     const uint32_t zero = 0;
     glClearNamedBufferSubData(grid_offsets.id(), GL_R32UI, 0, GLsizeiptr(buckets + 1) * 4, GL_RED_INTEGER,
                               GL_UNSIGNED_INT, &zero);
-    glClearNamedBufferSubData(grid_meta_buf.id(), GL_R32UI, 0, GLsizeiptr(buckets) * 16, GL_RED_INTEGER,
-                              GL_UNSIGNED_INT, &zero);
+    // Summary: (min id, max id, id mask, scatter cursor) = (~0, 0, 0, 0).
+    const uint32_t meta_init[4] = {0xffffffffu, 0u, 0u, 0u};
+    glClearNamedBufferSubData(grid_meta_buf.id(), GL_RGBA32UI, 0, GLsizeiptr(buckets) * 16, GL_RGBA_INTEGER,
+                              GL_UNSIGNED_INT, meta_init);
     bind_grid();
-    for (const gl::Program* p : {&grid_count, &grid_scatter, &grid_meta}) {
+    for (const gl::Program* p : {&grid_count, &grid_scatter}) {
       set_common(*p, fb, view, params, false, query_words, env_words);
       set_grid_uniforms(*p, cell, buckets);
     }
@@ -325,9 +369,6 @@ struct DistanceKernels::Impl {
     bind_grid();
     grid_scatter.use();
     dispatch_pixels(view.buffer_width(), view.buffer_height());
-    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
-    grid_meta.use();
-    glDispatchCompute((buckets + 255) / 256, 1, 1);
     glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
     return buckets;
   }
@@ -362,6 +403,9 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
   if (params.kernel == KernelType::Grid && params.grid_cell_fraction < 0.0f)
     throw std::invalid_argument("DistanceKernels::run: grid_cell_fraction must be >= 0");
 
+  if (fb.max_depth_complexity > 60000)
+    throw std::invalid_argument("DistanceKernels::run: " + std::to_string(fb.max_depth_complexity) +
+                                " fragments on one pixel exceed what one shader loop may run on llvmpipe");
   m.ensure_outputs(view.width, view.height);
   const bool combine = refine && m.have_previous;
 
@@ -418,8 +462,7 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
     }
   }
   m.set_common(*prog, fb, view, params, combine, uint32_t(qw.size()), uint32_t(ew.size()));
-  prog->use();
-  Impl::dispatch_pixels(view.width, view.height);
+  m.stats.passes = m.dispatch_passes(*prog, view.width, view.height);
   glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_TEXTURE_FETCH_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT);
   glFinish();
   m.stats.ms = ms_since(t0);
@@ -454,6 +497,11 @@ const gl::Texture& DistanceKernels::distance() const { return impl_->distance; }
 const gl::Texture& DistanceKernels::nearest_id() const { return impl_->nearest_id; }
 const gl::Texture& DistanceKernels::color() const { return impl_->color; }
 const KernelStats& DistanceKernels::stats() const { return impl_->stats; }
+void DistanceKernels::set_iteration_budget(uint32_t iterations) {
+  if (iterations < 1 || iterations > 60000)
+    throw std::invalid_argument("DistanceKernels::set_iteration_budget: must be 1..60000");
+  impl_->budget = iterations;
+}
 
 namespace {
 template <class T>

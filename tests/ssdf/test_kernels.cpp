@@ -797,6 +797,39 @@ TEST(Colormap, LegendStrip) {
   EXPECT_EQ(f, out);
 }
 
+// llvmpipe ends every loop of an invocation after 65535 iterations in total;
+// the kernels work in budgeted passes instead. A tiny budget forces many
+// passes: the results must be bit-identical to one-pass runs.
+TEST(Kernels, ResumedPassesGiveIdenticalResults) {
+  ViewParams view = make_test_view(32, 24, 2);
+  FragmentBufferData d = build_scene(view, random_scene(9, 30));
+  FragmentBuffer fb = upload_fragment_buffer(d);
+  for (KernelType k : {KernelType::Random, KernelType::Halton, KernelType::ExactImage, KernelType::Grid,
+                       KernelType::Directed}) {
+    for (int variant = 0; variant < 2; ++variant) {
+      KernelParams p = params(k, 0.6f, 8);
+      if (variant == 1 && k == KernelType::Grid) p.grid_naive = true;
+      if (variant == 1 && k == KernelType::Directed) p.directed_cone = true;
+      if (variant == 1 && k != KernelType::Grid && k != KernelType::Directed) continue;
+      Result one = run(fb, view, p);
+      EXPECT_EQ(kernels().stats().passes, 1) << to_string(k);
+      kernels().set_iteration_budget(2);
+      Result many = run(fb, view, p);
+      int passes = kernels().stats().passes;
+      kernels().set_iteration_budget(60000);
+      EXPECT_GT(passes, 2) << to_string(k);
+      int finite = 0;
+      for (size_t i = 0; i < one.d.size(); ++i) {
+        EXPECT_TRUE(same_bits(one.d[i], many.d[i])) << to_string(k) << " variant " << variant << " pixel " << i;
+        EXPECT_EQ(one.id[i], many.id[i]);
+        finite += std::isfinite(one.d[i]);
+      }
+      EXPECT_GT(finite, k == KernelType::Directed ? 5 : 20) << to_string(k);
+    }
+  }
+  EXPECT_THROW(kernels().set_iteration_budget(0), std::invalid_argument);
+}
+
 TEST(Kernels, RejectsBadParameters) {
   ViewParams view = make_test_view(16, 16);
   FragmentBufferData d = build_scene(view, random_scene(3, 4));

@@ -51,6 +51,7 @@ struct KernelStats {
   uint64_t accumulated_samples = 0;     // with refinement, samples per pixel so far
                                         // (deterministic kernels count 1 per frame)
   int frames_accumulated = 0;
+  int passes = 0;                       // dispatches the kernel needed (iteration budget, see below)
 };
 
 class DistanceKernels {
@@ -68,6 +69,14 @@ class DistanceKernels {
   const gl::Texture& nearest_id() const;
   const gl::Texture& color() const;
   const KernelStats& stats() const;
+
+  // Loop iterations one shader invocation may run per dispatch (default and
+  // maximum 60000). llvmpipe silently ends every loop of an invocation after
+  // 65535 iterations in total (gallivm LP_MAX_TGSI_LOOP_ITERATIONS), so the
+  // heavy kernels stop at this budget, save their state and continue in
+  // further dispatches (stats().passes); results do not depend on it (tests
+  // set it tiny to exercise resumption).
+  void set_iteration_budget(uint32_t iterations);
 
   // Read-backs in GL row order (row 0 = bottom), width*height values.
   std::vector<float> read_distance() const;
