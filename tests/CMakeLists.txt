@@ -53,3 +53,7 @@ if(SSDF_FUZZ AND CMAKE_CXX_COMPILER_ID MATCHES "Clang")
 elseif(SSDF_FUZZ)
   message(WARNING "SSDF_FUZZ needs clang (libFuzzer); ${CMAKE_CXX_COMPILER_ID} found, fuzz_frame not built")
 endif()
+
+# Command-line contracts of the tools (DESIGN §9), run as real processes.
+ssdf_add_test(test_tools SOURCES tools/test_render_cli.cpp LIBS ssdf::ssdf nlohmann_json::nlohmann_json LABELS "gl;integration")
+add_dependencies(test_tools ssdf-data ssdf-render)
