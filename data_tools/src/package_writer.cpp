@@ -7,6 +7,7 @@
 #include <fstream>
 #include <numeric>
 #include <random>
+#include <fcntl.h>
 #include <unistd.h>
 
 namespace data_tools {
@@ -15,15 +16,25 @@ namespace fs = std::filesystem;
 
 namespace {
 
-void write_file_synced(const fs::path& path, std::span<const uint8_t> bytes) {
-  // stdio + fsync: the rename in commit() must never publish a file whose
-  // data is still only in the page cache.
+void write_file(const fs::path& path, std::span<const uint8_t> bytes) {
   FILE* f = std::fopen(path.c_str(), "wb");
   if (!f) throw std::runtime_error(path.string() + ": cannot create");
   bool ok = bytes.empty() || std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-  ok = ok && std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
   ok = (std::fclose(f) == 0) && ok;
   if (!ok) throw std::runtime_error(path.string() + ": write failed");
+}
+
+// The rename in commit() must never publish a file whose data is still only
+// in the page cache. One syncfs() of the temporary directory's file system
+// before the rename does that for every file at once; an fsync per chunk
+// made generation 3-8x slower than its CPU time (measured: 200k triangles
+// 2.0 s wall vs 0.25 s CPU).
+void sync_directory_tree(const fs::path& dir) {
+  int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (fd < 0) throw std::runtime_error(dir.string() + ": cannot open for sync");
+  bool ok = ::syncfs(fd) == 0;
+  ::close(fd);
+  if (!ok) throw std::runtime_error(dir.string() + ": sync failed");
 }
 
 glm::vec3 vertex(std::span<const float> p, uint32_t i) { return {p[3 * i], p[3 * i + 1], p[3 * i + 2]}; }
@@ -74,7 +85,7 @@ uint32_t PackageWriter::add_object(const std::string& name, vgr::ObjectKind kind
 void PackageWriter::add_file(const std::string& relative_path, std::span<const uint8_t> bytes) {
   fs::path p = temp_dir_ / relative_path;
   fs::create_directories(p.parent_path());
-  write_file_synced(p, bytes);
+  write_file(p, bytes);
 }
 
 void PackageWriter::set_deformable(uint32_t object_id, const std::string& relative_path) {
@@ -201,7 +212,7 @@ void PackageWriter::write_chunk(uint32_t object_id, const vgr::ChunkMesh& mesh) 
   manifest_.dropped_degenerate_triangles += mesh.triangle_count() - decoded.triangle_count();
   if (info.triangles == 0) return;  // everything collapsed: store nothing
 
-  write_file_synced(temp_dir_ / name, bytes);
+  write_file(temp_dir_ / name, bytes);
   vgr::ObjectInfo& obj = manifest_.objects[object_id - 1];
   obj.chunks.push_back(index);
   obj.triangles += info.triangles;
@@ -269,8 +280,9 @@ const vgr::Manifest& PackageWriter::commit() {
   // Validate with the reader before publishing: a package the writer commits
   // is always one the reader accepts.
   (void)vgr::parse_manifest(text, (temp_dir_ / vgr::kManifestName).string());
-  write_file_synced(temp_dir_ / vgr::kManifestName,
+  write_file(temp_dir_ / vgr::kManifestName,
                     std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(text.data()), text.size()));
+  sync_directory_tree(temp_dir_);
   std::error_code ec;
   if (fs::exists(destination_, ec)) {
     if (!options_.overwrite) throw std::runtime_error(destination_.string() + ": appeared while writing");
@@ -280,6 +292,12 @@ const vgr::Manifest& PackageWriter::commit() {
   fs::rename(temp_dir_, destination_, ec);
   if (ec) throw std::runtime_error(destination_.string() + ": rename failed: " + ec.message());
   committed_ = true;
+  // Make the rename itself durable (best effort: the package is complete either way).
+  int dir_fd = ::open(fs::absolute(destination_).parent_path().c_str(), O_RDONLY | O_DIRECTORY);
+  if (dir_fd >= 0) {
+    (void)::fsync(dir_fd);
+    ::close(dir_fd);
+  }
   return manifest_;
 }
 
