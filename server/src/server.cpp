@@ -295,6 +295,8 @@ struct Server::Impl {
   // ---- writing ---------------------------------------------------------------
   void send(const SessionPtr& s, std::vector<uint8_t> frame) {
     if (s->closed) return;
+    // The write-stall clock starts when there is something to write.
+    if (s->wq.empty()) s->last_write_progress = Clock::now();
     s->wq_bytes += frame.size();
     s->wq.push_back(std::move(frame));
     if (s->wq_bytes > cfg.max_write_queue_bytes && !s->paused) {
