@@ -19,7 +19,7 @@ endfunction()
 
 # Every tests/<area>/test_*.cpp joins its area's executable.
 file(GLOB VGR_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vgr/test_*.cpp)
-ssdf_add_test(test_vgr SOURCES ${VGR_TESTS} LIBS vgr::vgr data_tools::data_tools)
+ssdf_add_test(test_vgr SOURCES ${VGR_TESTS} LIBS vgr::vgr data_tools::data_tools LABELS gl)
 file(GLOB DATA_TOOLS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data_tools/test_*.cpp)
 if(DATA_TOOLS_TESTS)
   ssdf_add_test(test_data_tools SOURCES ${DATA_TOOLS_TESTS} LIBS data_tools::data_tools ssdf::ssdf nlohmann_json::nlohmann_json)
@@ -27,7 +27,8 @@ if(DATA_TOOLS_TESTS)
 endif()
 file(GLOB SSDF_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/ssdf/test_*.cpp)
 if(SSDF_TESTS)
-  ssdf_add_test(test_ssdf SOURCES ${SSDF_TESTS} LIBS ssdf::ssdf vgr::vgr LABELS gl)
+  # data_tools: test_accuracy imports a real model (assimp-testmodels) into a temp package.
+  ssdf_add_test(test_ssdf SOURCES ${SSDF_TESTS} LIBS ssdf::ssdf vgr::vgr data_tools::data_tools LABELS gl)
 endif()
 file(GLOB PROTOCOL_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/test_*.cpp)
 if(PROTOCOL_TESTS)

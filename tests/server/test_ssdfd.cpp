@@ -7,7 +7,9 @@
 #include <vgr/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
+#include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
+#include <ssdf/image_io.hpp>
 
 #include <gtest/gtest.h>
 
@@ -216,6 +218,26 @@ TEST(Ssdfd, RenderMatchesInProcessRendererAndPointQueryIsExact) {
   size_t finite = 0;
   for (float v : remote.distance) finite += std::isfinite(v) ? 1 : 0;
   EXPECT_GT(finite, 0u);
+
+  // And the same inputs through the offline ssdf-render CLI (DESIGN §9).
+  if (fs::exists(std::string(SSDF_BIN_DIR) + "/ssdf-render")) {
+    const fs::path out = fs::temp_directory_path() / ("ssdfd_rt_" + std::to_string(::getpid()));
+    fs::create_directories(out);
+    std::ofstream(out / "camera.json") << ssdf::camera_to_json(local.camera);
+    const std::string cmd = std::string(SSDF_BIN_DIR) + "/ssdf-render --scene " + scene_dir().string() +
+                            " --camera " + (out / "camera.json").string() + " --kernel grid --radius 0.5 --out " +
+                            out.string() + " >/dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    ssdf::NpyArray npy = ssdf::read_npy(out / "distance.npy");
+    ASSERT_EQ(npy.width, 64);
+    ASSERT_EQ(npy.height, 64);
+    EXPECT_TRUE(same_bits(remote.distance, npy.as_float()));
+    EXPECT_EQ(remote.nearest_id, ssdf::read_npy(out / "nearest_id.npy").as_uint32());
+    fs::remove_all(out);
+  } else {
+    // A full build always has it; a targeted `ninja test_server` may not.
+    std::printf("note: %s/ssdf-render not built; ssdfd == ssdf-render comparison skipped\n", SSDF_BIN_DIR);
+  }
 
   // Point query: (0.7, 0, 0) is 0.2 m from box A and 0.1 m from box B.
   PointQuery q;
