@@ -43,7 +43,7 @@ void parse_obj(const std::string& file, const std::string& default_name, std::sp
                ImportSink& sink) {
   if (bytes.size() >= 2 && ((bytes[0] == 0xFE && bytes[1] == 0xFF) || (bytes[0] == 0xFF && bytes[1] == 0xFE)))
     fail(file, "UTF-16 text (byte-order mark); OBJ must be ASCII/UTF-8");
-  if (const void* nul = std::memchr(bytes.data(), 0, bytes.size()))
+  if (const void* nul = bytes.empty() ? nullptr : std::memchr(bytes.data(), 0, bytes.size()))
     fail(file, "NUL byte at offset " + std::to_string(static_cast<const uint8_t*>(nul) - bytes.data()) +
                    ": binary data, not an OBJ text file");
   std::string_view text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
