@@ -7,8 +7,8 @@ find_path(OSD_INCLUDE_DIR opensubdiv/far/topologyRefiner.h REQUIRED)
 find_library(OSD_CPU_LIBRARY osdCPU REQUIRED)
 
 # Every src/*.cpp (package, codec, dynamics, culling, residency, streaming,
-# render path).
-file(GLOB VGR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+# render path) and the GL seam in src/gl/ (STYLE §3).
+file(GLOB VGR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/gl/*.cpp)
 add_library(vgr ${VGR_SOURCES})
 add_library(vgr::vgr ALIAS vgr)
 target_include_directories(vgr PUBLIC include PRIVATE ${OSD_INCLUDE_DIR})

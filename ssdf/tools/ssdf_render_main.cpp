@@ -64,6 +64,19 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0f, 89.0f));
   app.add_option("--width", width, "Override the camera's width")->check(CLI::Range(1, 8192));
   app.add_option("--height", height, "Override the camera's height")->check(CLI::Range(1, 8192));
+  // Streaming and scene state (DESIGN §9, issue 5).
+  double gpu_budget_mb = 2048.0, cache_budget_mb = 1024.0, time_s = 0.0, deadline_ms = 0.0;
+  bool no_culling = false, progressive = false;
+  app.add_option("--gpu-budget-mb", gpu_budget_mb, "GPU memory budget for uploaded chunks (MiB)")
+      ->check(CLI::Range(1.0, 1048576.0))->capture_default_str();
+  app.add_option("--cache-budget-mb", cache_budget_mb, "CPU cache budget for decoded chunks (MiB)")
+      ->check(CLI::Range(0.0, 1048576.0))->capture_default_str();
+  app.add_flag("--no-culling", no_culling, "Draw every chunk (the reference the culling must match)");
+  app.add_option("--time", time_s, "Animation time in seconds (dynamic and deformable objects)")
+      ->check(CLI::Range(-1e9, 1e9))->capture_default_str();
+  app.add_flag("--progressive", progressive, "Accept an incomplete frame (flagged in stats.json) instead of waiting");
+  app.add_option("--deadline-ms", deadline_ms, "Stop waiting for chunks after this long (0 = until complete)")
+      ->check(CLI::Range(0.0, 1e9))->capture_default_str();
   app.add_flag("-q,--quiet", quiet, "No progress lines on stderr");
   try {
     app.parse(argc, argv);
@@ -98,11 +111,18 @@ int main(int argc, char** argv) {
     req.abuffer = ssdf::abuffer_mode_from_string(abuffer);
     req.frames = frames;
     req.guard_px = guard;
+    req.culling = !no_culling;
+    req.time = time_s;
+    req.progressive = progressive;
+    req.deadline_ms = deadline_ms;
+    vgr::SceneRendererOptions options;
+    options.gpu_budget_bytes = uint64_t(gpu_budget_mb * 1048576.0);
+    options.cache_budget_bytes = uint64_t(cache_budget_mb * 1048576.0);
 
     ssdf::GlContext context;
     if (!quiet) std::fprintf(stderr, "ssdf-render: %s (%s, EGL %s)\n", context.renderer().c_str(),
                              context.version().c_str(), context.platform().c_str());
-    vgr::SceneRenderer renderer(package, context, [&](uint32_t done, uint32_t total) {
+    vgr::SceneRenderer renderer(package, context, options, [&](uint32_t done, uint32_t total) {
       if (!quiet && (done == total || done % 64 == 0))
         std::fprintf(stderr, "ssdf-render: uploaded %u/%u chunks\n", done, total);
     });
@@ -113,6 +133,9 @@ int main(int argc, char** argv) {
     ssdf::write_npy(fs::path(out) / "nearest_id.npy", r.nearest_id, r.height, r.width);
     ssdf::write_png(fs::path(out) / "color.png", r.color, r.width, r.color_height);
     std::ofstream(fs::path(out) / "stats.json") << r.stats_json << "\n";
+    if (!r.complete)
+      std::fprintf(stderr, "ssdf-render: warning: incomplete frame: %u relevant chunks missing%s (stats.json \"complete\": false)\n",
+                   r.vgr.missing_relevant, r.vgr.budget_exceeded ? ", budget too small for the relevant set" : "");
     double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::printf("wrote %s/{distance.npy,nearest_id.npy,color.png,stats.json} (%dx%d, kernel %s, %.2f s)\n",
                 out.c_str(), r.width, r.height, kernel.c_str(), s);

@@ -1,5 +1,43 @@
-// The "load everything" render path (issue 3); see scene_renderer.hpp.
+// The visibility-guided renderer (DESIGN §5, issue 5); see scene_renderer.hpp.
+//
+// [SECTION] index
+//   units          chunks and deformable objects behind one index
+//   residency      CPU cache + GPU set under byte budgets (LruBudget)
+//   frame          cull -> visibility -> relevance -> stream, iterated
+//   groundtruth    Embree scene following the pose
+//   stats          stats.json
+//
+// Why the relevance test is conservative (the argument the tests check):
+// let C be a chunk and B its world box grown by D (plus a rounding margin ε).
+// If some point q of C lies within D of a visible point p(x), then p(x) lies
+// in B (B contains the D-ball around every point of the box, a fortiori
+// around q). The ray through pixel x reaches p(x) inside B, so it enters B at
+// a linear depth <= depth(p(x)): a front face of B covers x at a depth in
+// front of (or at) the visible depth there, and its occlusion query (depth
+// GEQUAL in reversed Z, only on pixels with a surface) passes — unless the
+// camera is inside B or B crosses the near plane, where the entry point is
+// clipped; those boxes are relevant without a query. Contrapositive: a chunk
+// whose dilated box has no fragment in front of the visible depth holds no
+// point within D of any visible point, so it cannot change d(x) (every kernel
+// only counts fragments with |P(f) - p(x)| < D), nor xray (a fragment behind
+// p(x) on its pixel within D is such a point). directed (a march that may
+// stop at a fragment just beyond D) and xray-back (which measures from A's
+// back side, possibly more than D behind p(x)) get every frustum candidate
+// instead: conservative, not tight.
+// The visible depth itself is exact once every visible chunk is resident: a
+// chunk left out of the visibility draw has a box whose front faces lie
+// behind the depth of what was drawn (a subset of the scene, so that depth is
+// at or behind the true one), hence every triangle in it is hidden. Until
+// then the depth is too far, which only makes more chunks relevant. The
+// margin ε (1 mm + 1e-5 of the distance) dominates the rounding of
+// rasterised depths (reversed-Z float depth, ~1e-7 relative).
 #include <vgr/scene_renderer.hpp>
+
+#include "gl/visibility_pass.hpp"
+
+#include <vgr/culling.hpp>
+#include <vgr/residency.hpp>
+#include <vgr/scene_state.hpp>
 
 #include <ssdf/colormap.hpp>
 #include <ssdf/gpu_mesh.hpp>
@@ -8,52 +46,479 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <thread>
+#include <unordered_map>
 
 namespace vgr {
 
 namespace {
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+uint64_t mesh_bytes(const ChunkMesh& m) { return (m.positions.size() + m.indices.size()) * sizeof(float); }
+uint64_t chunk_bytes(const ChunkInfo& c) { return (uint64_t(c.vertices) * 3 + uint64_t(c.triangles) * 3) * 4; }
+
+// Rounding margin added to every box (see the argument at the top).
+float box_margin(const Aabb& box, const glm::vec3& eye) {
+  return 1e-3f + 1e-5f * (std::sqrt(distance_squared(box, eye)) + glm::length(box.extent()));
+}
+
+constexpr uint64_t kNotInUse = 0;  // LruBudget frame of entries nothing protects
 }  // namespace
 
 struct SceneRenderer::Impl {
   const Package& package;
   const ssdf::GlContext& context;
-  std::vector<ssdf::GpuMesh> meshes;      // one per chunk, chunk order
-  std::vector<ssdf::DrawItem> draws;      // deterministic: chunk order
+  SceneRendererOptions options;
+  std::function<void(uint32_t, uint32_t)> progress;
+  SceneState state;
+  ChunkStreamer streamer;
+
+  // [SECTION] residency
+  LruBudget cpu;                                     // decoded chunks (cpu_cache)
+  LruBudget gpu;                                     // uploaded chunks (gpu_meshes); budget minus deformables
+  std::unordered_map<uint32_t, ChunkMesh> cpu_cache;
+  std::unordered_map<uint32_t, ssdf::GpuMesh> gpu_meshes;
+  std::vector<ssdf::GpuMesh> deformable_meshes;      // parallel to state.deformables()
+  std::vector<double> deformable_uploaded_time;
+  uint64_t deformable_gpu_bytes = 0;
+  uint64_t epoch = 0;                                // LruBudget "frame": one per iteration
+
+  std::unique_ptr<glseam::VisibilityPass> vis;
+  std::vector<uint8_t> prev_visible;                 // by unit (CHC++ temporal coherence)
+  bool have_prev_camera = false;
+  ssdf::Camera prev_camera;
+
   std::unique_ptr<ssdf::ABuffer> abuffer;
   ssdf::ABufferMode abuffer_mode{};
   std::unique_ptr<ssdf::DistanceKernels> kernels;
-  std::unique_ptr<ssdf::GroundTruthScene> truth;  // built on the first groundtruth request
-  double truth_build_ms = 0.0;
-  double load_ms = 0.0;
-  uint64_t gpu_bytes = 0;
+  std::unique_ptr<ssdf::GroundTruthScene> truth;
+  std::vector<double> truth_key;
+  double truth_build_ms = 0.0, truth_decode_ms = 0.0;
 
-  Impl(const Package& p, const ssdf::GlContext& c) : package(p), context(c) {}
+  // Per-frame scratch.
+  FrameStats* fs = nullptr;
+  std::vector<uint8_t> need;                          // by chunk: relevant and not resident (this iteration)
+  std::vector<uint8_t> seen;                          // by chunk: hit/miss already counted this frame
+
+  Impl(const Package& p, const ssdf::GlContext& c, SceneRendererOptions o)
+      : package(p),
+        context(c),
+        options(std::move(o)),
+        state(p),
+        streamer(p, options.decode_workers ? options.decode_workers : std::max(1u, std::thread::hardware_concurrency()),
+                 options.loader),
+        cpu(options.cache_budget_bytes),
+        gpu(0) {}
+
+  // ---------------------------------------------------------------- [SECTION] units
+  // Unit u < chunks: chunk u; u >= chunks: deformable u - chunks.
+  uint32_t chunk_count() const { return uint32_t(package.manifest().chunks.size()); }
+  bool is_chunk(uint32_t u) const { return u < chunk_count(); }
+  const SceneState::Deformable& deformable(uint32_t u) const { return state.deformables()[u - chunk_count()]; }
+  Aabb unit_box(uint32_t u) const {
+    return is_chunk(u) ? state.chunk_bounds().world[u] : deformable(u).world_bounds;
+  }
+  bool resident(uint32_t u) const { return !is_chunk(u) || gpu_meshes.count(u) != 0; }
+  const ssdf::GpuMesh* unit_mesh(uint32_t u) const {
+    if (!is_chunk(u)) return &deformable_meshes[u - chunk_count()];
+    auto it = gpu_meshes.find(u);
+    return it == gpu_meshes.end() ? nullptr : &it->second;
+  }
+  uint32_t unit_object(uint32_t u) const {
+    return is_chunk(u) ? package.manifest().chunks[u].object_id : deformable(u).object_id;
+  }
+  uint32_t unit_order(uint32_t u) const { return is_chunk(u) ? u : deformable(u).order_key; }
+  uint64_t unit_triangles(uint32_t u) const {
+    return is_chunk(u) ? package.manifest().chunks[u].triangles : deformable(u).model->indices().size() / 3;
+  }
+
+  // ---------------------------------------------------------------- [SECTION] residency
+  void note_peaks() {
+    fs->cpu_peak_bytes = std::max(fs->cpu_peak_bytes, cpu.used());
+    fs->gpu_peak_bytes = std::max(fs->gpu_peak_bytes, gpu.used() + deformable_gpu_bytes);
+  }
+
+  // Uploads chunk c under the GPU budget; false if everything else resident
+  // is in use this iteration (the budget is never exceeded).
+  bool upload(uint32_t c, const ChunkMesh& mesh) {
+    auto t0 = Clock::now();
+    bool ok = false;
+    for (uint32_t e : gpu.insert(c, mesh_bytes(mesh), epoch, &ok)) gpu_meshes.erase(e);
+    if (!ok) return false;
+    gpu_meshes.emplace(c, ssdf::GpuMesh(mesh.positions, mesh.indices));
+    fs->upload_ms += ms_since(t0);
+    note_peaks();
+    if (progress) progress(uint32_t(gpu_meshes.size()), chunk_count());
+    return true;
+  }
+
+  // Keeps a decoded chunk in the CPU cache; protect = in use this iteration.
+  bool cache(uint32_t c, ChunkMesh mesh, bool protect) {
+    bool ok = false;
+    for (uint32_t e : cpu.insert(c, mesh_bytes(mesh), epoch, &ok)) cpu_cache.erase(e);
+    if (!ok) return false;
+    if (!protect) cpu.touch(c, kNotInUse);
+    cpu_cache[c] = std::move(mesh);
+    note_peaks();
+    return true;
+  }
+
+  // Takes what the decode workers finished: needed chunks go to the GPU (a
+  // copy stays in the CPU cache while it fits), the rest into the cache.
+  void absorb() {
+    for (LoadedChunk& l : streamer.take_completed()) {
+      if (!l.error.empty()) throw PackageError(l.error);
+      ++fs->chunks_decoded;
+      fs->decode_ms += l.decode_ms;
+      decoded_triangles += l.mesh.triangle_count();
+      const uint32_t c = l.index;
+      if (gpu_meshes.count(c)) continue;
+      if (need[c] && upload(c, l.mesh)) {
+        cache(c, std::move(l.mesh), false);
+      } else if (!cache(c, std::move(l.mesh), need[c] != 0) && need[c]) {
+        fs->budget_exceeded = true;  // neither budget holds it now: cannot complete
+      }
+    }
+  }
+  uint64_t decoded_triangles = 0;
+
+  // ---------------------------------------------------------------- [SECTION] frame
+  void ensure_gl() {
+    if (!vis) vis = std::make_unique<glseam::VisibilityPass>();
+    if (!kernels) kernels = std::make_unique<ssdf::DistanceKernels>(context);
+  }
+
+  void pose(const RenderRequest& req) {
+    auto t0 = Clock::now();
+    state.update(req.time, req.object_transforms);
+    auto& defs = state.deformables();
+    for (size_t i = 0; i < defs.size(); ++i)
+      if (!(deformable_uploaded_time[i] == defs[i].evaluated_time)) {
+        deformable_meshes[i].update_positions(defs[i].positions);
+        deformable_uploaded_time[i] = defs[i].evaluated_time;
+      }
+    fs->dynamics_ms = ms_since(t0);
+    fs->objects_moved = state.objects_moved();
+  }
+
+  // Candidates front to back: chunks whose D-dilated box meets the frustum,
+  // plus deformables likewise; with culling off, every unit.
+  std::vector<uint32_t> candidates(const ssdf::ViewParams& view, const glm::vec3& eye, float radius, bool culling) {
+    const Manifest& m = package.manifest();
+    std::vector<uint32_t> out;
+    if (!culling) {
+      for (uint32_t c = 0; c < chunk_count(); ++c)
+        if (!state.chunk_is_deformable(c)) out.push_back(c);
+      for (uint32_t i = 0; i < state.deformables().size(); ++i) out.push_back(chunk_count() + i);
+      return out;
+    }
+    const Frustum frustum(view.projection * view.view);
+    CullStats cs;
+    std::vector<uint32_t> chunks = cull_chunks(m, state.chunk_bounds(), frustum, eye, radius, &cs);
+    std::vector<std::pair<float, uint32_t>> keyed;
+    keyed.reserve(chunks.size() + state.deformables().size());
+    for (uint32_t c : chunks) keyed.push_back({distance_squared(state.chunk_bounds().world[c], eye), c});
+    for (uint32_t i = 0; i < state.deformables().size(); ++i) {
+      const Aabb& b = state.deformables()[i].world_bounds;
+      if (frustum.classify(b.dilated(radius)) != Frustum::Side::Outside)
+        keyed.push_back({distance_squared(b, eye), chunk_count() + i});
+    }
+    std::stable_sort(keyed.begin(), keyed.end());  // chunks come sorted; ties keep chunk order
+    for (auto& k : keyed) out.push_back(k.second);
+    return out;
+  }
+
+  // Steps (2)-(3) on what is resident now. Returns the relevant units (a
+  // superset of the truly relevant ones while visible chunks are missing);
+  // visible[] is filled for the candidates.
+  std::vector<uint32_t> visibility_and_relevance(const ssdf::ViewParams& view, const glm::vec3& eye, float radius,
+                                                 const std::vector<uint32_t>& cand, std::vector<uint8_t>& visible) {
+    // Boxes within this distance of the eye may be clipped by the near plane
+    // (the near rectangle of the guarded frustum lies within it): their
+    // front faces cannot be trusted, so they count without a query.
+    const float tx = 1.0f / view.projection[0][0], ty = 1.0f / view.projection[1][1];
+    const float near_r = 1.01f * view.near * std::sqrt(1.0f + tx * tx + ty * ty);
+    auto near_hit = [&](const Aabb& b) { return distance_squared(b, eye) <= near_r * near_r; };
+
+    auto tv = Clock::now();
+    vis->begin(view);
+    // (2a) Previous frame's visible set first, each draw wrapped in a query.
+    std::vector<glseam::MeshDraw> draws;
+    std::vector<uint32_t> drawn_units, rest;
+    for (uint32_t u : cand) {
+      if (prev_visible[u] && resident(u)) {
+        draws.push_back({unit_mesh(u), state.transform(unit_object(u))});
+        drawn_units.push_back(u);
+      } else {
+        rest.push_back(u);
+      }
+    }
+    std::vector<uint8_t> passed = vis->draw(draws, true);
+    for (size_t i = 0; i < drawn_units.size(); ++i) visible[drawn_units[i]] = passed[i];
+    // (2b) The rest by their boxes against that depth.
+    std::vector<Aabb> boxes;
+    std::vector<uint32_t> queried;
+    for (uint32_t u : rest) {
+      const Aabb b = unit_box(u);
+      const Aabb g = b.dilated(box_margin(b, eye));
+      if (near_hit(g)) {
+        visible[u] = 1;
+      } else {
+        boxes.push_back(g);
+        queried.push_back(u);
+      }
+    }
+    std::vector<uint8_t> occ = vis->query_boxes(boxes, glseam::VisibilityPass::BoxTest::Occlusion);
+    // (2c) Draw the newly visible resident ones (no query needed: they are
+    // visible candidates by definition now).
+    draws.clear();
+    for (size_t i = 0; i < queried.size(); ++i)
+      if (occ[i]) visible[queried[i]] = 1;
+    for (uint32_t u : rest)
+      if (visible[u] && resident(u)) draws.push_back({unit_mesh(u), state.transform(unit_object(u))});
+    vis->draw(draws, false);
+    glFinish();
+    fs->visibility_ms += ms_since(tv);
+
+    // (3) Relevance of the others: boxes dilated by D against the visible depth.
+    auto tr = Clock::now();
+    std::vector<uint32_t> relevant;
+    boxes.clear();
+    queried.clear();
+    for (uint32_t u : cand) {
+      if (visible[u]) {
+        relevant.push_back(u);
+        continue;
+      }
+      const Aabb b = unit_box(u).dilated(radius);
+      const Aabb g = b.dilated(box_margin(b, eye));
+      if (near_hit(g)) {
+        relevant.push_back(u);
+      } else {
+        boxes.push_back(g);
+        queried.push_back(u);
+      }
+    }
+    std::vector<uint8_t> rel = vis->query_boxes(boxes, glseam::VisibilityPass::BoxTest::Relevance);
+    for (size_t i = 0; i < queried.size(); ++i)
+      if (rel[i]) relevant.push_back(queried[i]);
+    vis->end();
+    fs->relevance_ms += ms_since(tr);
+    return relevant;
+  }
+
+  // Deterministic A-buffer order: chunk index (a deformable at its first
+  // chunk's place), the order --no-culling draws too.
+  std::vector<ssdf::DrawItem> draw_list(std::vector<uint32_t> units) {
+    std::sort(units.begin(), units.end(), [&](uint32_t a, uint32_t b) {
+      return std::pair(unit_order(a), a) < std::pair(unit_order(b), b);
+    });
+    std::vector<ssdf::DrawItem> out;
+    for (uint32_t u : units)
+      if (const ssdf::GpuMesh* mesh = unit_mesh(u)) {
+        out.push_back({mesh, unit_object(u), state.transform(unit_object(u))});
+        if (is_chunk(u))
+          ++fs->chunks_drawn;
+        else
+          ++fs->deformables_drawn;
+        fs->triangles_drawn += mesh->triangle_count();
+      }
+    return out;
+  }
+
+  // The iterated frame of the header: returns the units to draw.
+  std::vector<uint32_t> plan_frame(const RenderRequest& req, const ssdf::ViewParams& view) {
+    const Manifest& m = package.manifest();
+    const glm::vec3 eye = req.camera.position;
+    const float radius = req.params.radius_m;
+    const ssdf::KernelType k = req.params.kernel;
+    const bool relevance = req.culling && k != ssdf::KernelType::Directed && k != ssdf::KernelType::XRayBack;
+    fs->relevance_test = relevance;
+    const uint32_t units = chunk_count() + uint32_t(state.deformables().size());
+    if (prev_visible.size() != units) prev_visible.assign(units, 0);
+    need.assign(chunk_count(), 0);
+    seen.assign(chunk_count(), 0);
+
+    const std::vector<uint32_t> cand = candidates(view, eye, radius, req.culling);
+    fs->chunks_in_frustum = 0;
+    for (uint32_t u : cand) fs->chunks_in_frustum += is_chunk(u);
+    const auto t_start = Clock::now();
+    std::vector<uint8_t> visible(units, 0);
+    std::vector<uint32_t> relevant;
+    for (;;) {
+      ++epoch;
+      ++fs->iterations;
+      absorb();
+      std::fill(visible.begin(), visible.end(), 0);
+      relevant = relevance ? visibility_and_relevance(view, eye, radius, cand, visible) : cand;
+
+      // Residency of the relevant chunks, nearest first (relevant keeps the
+      // candidates' front-to-back order for the visible ones, then the rest).
+      std::vector<uint32_t> missing;
+      uint64_t needed_bytes = 0;
+      std::fill(need.begin(), need.end(), 0);
+      for (uint32_t u : relevant) {
+        if (!is_chunk(u)) continue;
+        needed_bytes += chunk_bytes(m.chunks[u]);
+        if (gpu_meshes.count(u)) {
+          gpu.touch(u, epoch);
+          if (!seen[u]) ++fs->gpu_hits;
+        } else {
+          missing.push_back(u);
+          if (!seen[u]) ++(cpu_cache.count(u) ? fs->cpu_hits : fs->misses);
+        }
+        seen[u] = 1;
+      }
+      if (needed_bytes > gpu.budget()) fs->budget_exceeded = true;
+      std::vector<uint32_t> still;
+      for (uint32_t c : missing) {
+        auto it = cpu_cache.find(c);
+        if (it != cpu_cache.end() && upload(c, it->second)) continue;
+        if (it != cpu_cache.end()) cpu.touch(c, epoch);  // protect until it fits
+        still.push_back(c);
+      }
+      fs->missing_relevant = uint32_t(still.size());
+      if (still.empty()) break;
+      if (fs->budget_exceeded) break;  // waiting cannot help: flagged incomplete
+      std::vector<uint32_t> keep;
+      for (uint32_t c : still) {
+        need[c] = 1;
+        if (cpu_cache.count(c)) continue;
+        keep.push_back(c);
+        streamer.request(c, visible[c] ? ChunkPriority::Visible : ChunkPriority::Relevant,
+                         std::sqrt(distance_squared(state.chunk_bounds().world[c], eye)));
+      }
+      fs->cancelled_requests += uint32_t(streamer.retain_only(keep));
+      if (req.progressive) {
+        // Use what is already decoded, never wait for more.
+        if (!streamer.wait_for_completed(0.0)) break;
+        continue;
+      }
+      double wait = 1000.0;
+      if (req.deadline_ms > 0.0) {
+        const double left = req.deadline_ms - ms_since(t_start);
+        if (left <= 0.0) {
+          fs->deadline_hit = true;
+          break;
+        }
+        wait = std::min(wait, left);
+      }
+      auto tw = Clock::now();
+      streamer.wait_for_completed(wait);
+      fs->wait_ms += ms_since(tw);
+    }
+    fs->complete = fs->missing_relevant == 0;
+    uint32_t nvis = 0, nrel = 0;
+    for (uint32_t u : cand) nvis += is_chunk(u) && visible[u];
+    for (uint32_t u : relevant)
+      if (is_chunk(u)) {
+        ++nrel;
+        fs->relevant_chunks.push_back(u);
+      }
+    std::sort(fs->relevant_chunks.begin(), fs->relevant_chunks.end());
+    fs->chunks_visible = nvis;
+    fs->chunks_relevant = nrel;
+    if (relevance) prev_visible = visible;
+    if (fs->complete) fs->cancelled_requests += uint32_t(streamer.retain_only({}));
+    return relevant;
+  }
+
+  // Requests, at the lowest priority, the chunks the camera will see next if
+  // it keeps moving as it did (linear extrapolation of position and target),
+  // as far as the CPU cache has room.
+  void prefetch(const RenderRequest& req) {
+    const ssdf::Camera& c = req.camera;
+    const bool moved = have_prev_camera && (c.position != prev_camera.position || c.target != prev_camera.target);
+    if (options.prefetch && moved && req.culling) {
+      ssdf::Camera next = c;
+      next.position += c.position - prev_camera.position;
+      next.target += c.target - prev_camera.target;
+      if (glm::length(next.target - next.position) > 1e-6f) {
+        const ssdf::ViewParams nv = ssdf::make_view(next, req.guard_px);
+        const Frustum f(nv.projection * nv.view);
+        std::vector<uint32_t> chunks =
+            cull_chunks(package.manifest(), state.chunk_bounds(), f, next.position, req.params.radius_m);
+        uint64_t room = cpu.budget() - std::min(cpu.budget(), cpu.used());
+        constexpr uint32_t kMaxPrefetch = 64;
+        for (uint32_t ch : chunks) {
+          if (fs->prefetch_requests >= kMaxPrefetch) break;
+          if (gpu_meshes.count(ch) || cpu_cache.count(ch) || state.chunk_is_deformable(ch)) continue;
+          const uint64_t b = chunk_bytes(package.manifest().chunks[ch]);
+          if (b > room) break;
+          room -= b;
+          streamer.request(ch, ChunkPriority::Prefetch,
+                           std::sqrt(distance_squared(state.chunk_bounds().world[ch], next.position)));
+          ++fs->prefetch_requests;
+        }
+      }
+    }
+    prev_camera = c;
+    have_prev_camera = true;
+  }
+
+  // ---------------------------------------------------------------- [SECTION] groundtruth
+  // Embree over the true triangles in the current pose; rebuilt when the pose
+  // changes (GroundTruthScene has no refit: add_mesh + commit is the API).
+  void ensure_truth() {
+    if (truth && truth_key == state.pose_key()) return;
+    const Manifest& m = package.manifest();
+    auto t0 = Clock::now();
+    double decode_ms = 0.0;
+    auto scene = std::make_unique<ssdf::GroundTruthScene>();
+    for (const ChunkInfo& c : m.chunks) {
+      if (state.chunk_is_deformable(c.index)) continue;
+      const glm::mat4& x = state.transform(c.object_id);
+      if (auto it = cpu_cache.find(c.index); it != cpu_cache.end()) {
+        scene->add_mesh(c.object_id, it->second.positions, it->second.indices, x);
+      } else {
+        auto td = Clock::now();
+        ChunkMesh mesh = package.load_chunk(c.index);
+        decode_ms += ms_since(td);
+        scene->add_mesh(c.object_id, mesh.positions, mesh.indices, x);
+      }
+    }
+    for (const SceneState::Deformable& d : state.deformables())
+      scene->add_mesh(d.object_id, d.positions, d.model->indices(), state.transform(d.object_id));
+    scene->commit();
+    truth = std::move(scene);
+    truth_key = state.pose_key();
+    truth_build_ms = ms_since(t0);
+    truth_decode_ms = decode_ms;
+    fs->truth_build_ms = truth_build_ms;
+  }
 };
 
 SceneRenderer::SceneRenderer(const Package& package, const ssdf::GlContext& context,
                              const std::function<void(uint32_t, uint32_t)>& progress)
-    : impl_(std::make_unique<Impl>(package, context)) {
-  auto t0 = Clock::now();
-  const Manifest& m = package.manifest();
-  impl_->meshes.reserve(m.chunks.size());
-  for (const ChunkInfo& c : m.chunks) {
-    ChunkMesh mesh = package.load_chunk(c.index);
-    impl_->meshes.emplace_back(mesh.positions, mesh.indices);
-    impl_->gpu_bytes += impl_->meshes.back().gpu_bytes();
-    if (progress) progress(c.index + 1, uint32_t(m.chunks.size()));
+    : SceneRenderer(package, context, SceneRendererOptions{}, progress) {}
+
+SceneRenderer::SceneRenderer(const Package& package, const ssdf::GlContext& context, SceneRendererOptions options,
+                             const std::function<void(uint32_t, uint32_t)>& progress)
+    : impl_(std::make_unique<Impl>(package, context, std::move(options))) {
+  Impl& s = *impl_;
+  s.progress = progress;
+  s.state.update(0.0, {});
+  for (const SceneState::Deformable& d : s.state.deformables()) {
+    s.deformable_meshes.emplace_back(d.positions, d.model->indices());
+    s.deformable_uploaded_time.push_back(d.evaluated_time);
+    s.deformable_gpu_bytes += s.deformable_meshes.back().gpu_bytes();
   }
-  for (const ChunkInfo& c : m.chunks)
-    impl_->draws.push_back({&impl_->meshes[c.index], c.object_id, m.objects[c.object_id - 1].transform});
-  impl_->kernels = std::make_unique<ssdf::DistanceKernels>(context);
-  impl_->load_ms = ms_since(t0);
+  if (s.deformable_gpu_bytes > s.options.gpu_budget_bytes)
+    throw std::invalid_argument("GPU budget of " + std::to_string(s.options.gpu_budget_bytes) +
+                                " bytes is smaller than the deformable meshes (" +
+                                std::to_string(s.deformable_gpu_bytes) + " bytes)");
+  s.gpu = LruBudget(s.options.gpu_budget_bytes - s.deformable_gpu_bytes);
+  s.ensure_gl();
 }
 
 SceneRenderer::~SceneRenderer() = default;
+
+const SceneRendererOptions& SceneRenderer::options() const { return impl_->options; }
 
 RenderResult SceneRenderer::render(const RenderRequest& req) {
   using nlohmann::json;
@@ -61,31 +526,35 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   if (req.frames < 1) throw std::invalid_argument("frames must be at least 1");
   if (!(req.params.radius_m > 0.0f) || !std::isfinite(req.params.radius_m))
     throw std::invalid_argument("radius must be a positive number of metres");
+  if (!std::isfinite(req.time)) throw std::invalid_argument("time must be a finite number of seconds");
+  if (!(req.deadline_ms >= 0.0)) throw std::invalid_argument("deadline must be >= 0 ms");
   auto t_total = Clock::now();
   const ssdf::ViewParams view = ssdf::make_view(req.camera, req.guard_px);
+  const Manifest& m = s.package.manifest();
 
   RenderResult r;
   r.width = req.camera.width;
   r.height = req.camera.height;
+  FrameStats& fs = r.vgr;
+  s.fs = &fs;
+  fs.chunks_total = uint32_t(m.chunks.size());
+  fs.triangles_total = m.triangles;
+  fs.cpu_budget_bytes = s.cpu.budget();
+  fs.gpu_budget_bytes = s.options.gpu_budget_bytes;
+  fs.cpu_peak_bytes = s.cpu.used();
+  fs.gpu_peak_bytes = s.gpu.used() + s.deformable_gpu_bytes;
+  const uint64_t decoded_before = s.decoded_triangles;
+  s.pose(req);
+
   json frames = json::array();
   json abuffer_json = nullptr;
-  double capture_ms = 0.0, kernel_ms = 0.0, read_ms = 0.0, per_pass_ms = 0.0, visible_ms = 0.0, build_ms = 0.0;
+  double capture_ms = 0.0, kernel_ms = 0.0, read_ms = 0.0, per_pass_ms = 0.0, visible_ms = 0.0, build_ms = 0.0,
+         plan_ms = 0.0;
   uint64_t accumulated = 0;
   bool exact_capture = true;
   if (req.groundtruth) {
-    // Embree over the same decoded chunks, object transforms applied.
-    if (!s.truth) {
-      auto tb = Clock::now();
-      auto scene = std::make_unique<ssdf::GroundTruthScene>();
-      const Manifest& m = s.package.manifest();
-      for (const ChunkInfo& c : m.chunks) {
-        ChunkMesh mesh = s.package.load_chunk(c.index);
-        scene->add_mesh(c.object_id, mesh.positions, mesh.indices, m.objects[c.object_id - 1].transform);
-      }
-      scene->commit();
-      s.truth = std::move(scene);
-      s.truth_build_ms = ms_since(tb);
-    }
+    // [SECTION] groundtruth: Embree over every chunk in the current pose.
+    s.ensure_truth();
     auto tk = Clock::now();
     ssdf::GroundTruthImage g = s.truth->render(view, req.params);
     kernel_ms = ms_since(tk);
@@ -95,15 +564,24 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
     r.visible_id = std::move(g.visible_id);
     frames.push_back({{"frame", 0}, {"ms", kernel_ms}});
     accumulated = 1;
+    fs.triangles_drawn = s.truth->triangle_count();
   } else {
+    s.ensure_gl();
     if (!s.abuffer || s.abuffer_mode != req.abuffer) {
       ssdf::ABufferOptions opt;
       opt.mode = req.abuffer;
       s.abuffer = std::make_unique<ssdf::ABuffer>(s.context, opt);
       s.abuffer_mode = req.abuffer;
     }
+    auto t_plan = Clock::now();
+    s.vis->reset_counters();
+    std::vector<uint32_t> units = s.plan_frame(req, view);
+    fs.queries = s.vis->queries_issued();
+    const std::vector<ssdf::DrawItem> draws = s.draw_list(std::move(units));
+    plan_ms = ms_since(t_plan);
+
     auto t_capture = Clock::now();
-    const ssdf::FragmentBuffer& fragments = s.abuffer->capture(view, s.draws);
+    const ssdf::FragmentBuffer& fragments = s.abuffer->capture(view, draws);
     capture_ms = ms_since(t_capture);
     const ssdf::ABufferStats& ab = s.abuffer->stats();
     per_pass_ms = ab.ms_per_pass;
@@ -136,7 +614,19 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
     r.nearest_id = s.kernels->read_nearest_id();
     r.visible_id = ssdf::read_visible_ids(fragments, r.width, r.height, req.guard_px);
     read_ms = ms_since(t_read);
+    s.prefetch(req);
   }
+  fs.cpu_resident_bytes = s.cpu.used();
+  fs.gpu_resident_bytes = s.gpu.used() + s.deformable_gpu_bytes;
+  s.note_peaks();
+  fs.pending_requests = s.streamer.pending();
+  const uint64_t decoded = s.decoded_triangles - decoded_before;
+  fs.decode_mtris_per_s = fs.decode_ms > 0.0 ? double(decoded) / (fs.decode_ms * 1e3) : 0.0;
+  const uint32_t firsts = fs.gpu_hits + fs.cpu_hits + fs.misses;
+  fs.cache_hit_rate = firsts ? double(fs.gpu_hits + fs.cpu_hits) / firsts : 1.0;
+  r.complete = fs.complete;
+  s.fs = nullptr;
+
   ssdf::flip_rows(r.distance, r.width, r.height);
   ssdf::flip_rows(r.nearest_id, r.width, r.height);
   ssdf::flip_rows(r.visible_id, r.width, r.height);
@@ -145,7 +635,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   r.color = ssdf::add_legend(ssdf::colorize(r.distance, req.params.radius_m, req.params.threshold_m), r.width,
                              r.height, req.params.radius_m, req.params.threshold_m, r.color_height);
 
-  // Summary over the image (DESIGN §9 stats.json).
+  // [SECTION] stats — summary over the image (DESIGN §9 stats.json).
   float min_d = std::numeric_limits<float>::infinity();
   int min_x = -1, min_y = -1;
   uint64_t surface = 0, clear = 0, under = 0;
@@ -179,7 +669,54 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
                 {"object_names", {name(visible), name(other)}}};
   }
 
-  const Manifest& m = s.package.manifest();
+  json vgr_json = {
+      {"culling", req.culling},
+      {"relevance_test", fs.relevance_test},
+      {"progressive", req.progressive},
+      {"deadline_ms", req.deadline_ms},
+      {"time", req.time},
+      {"complete", fs.complete},
+      {"missing_relevant", fs.missing_relevant},
+      {"budget_exceeded", fs.budget_exceeded},
+      {"deadline_hit", fs.deadline_hit},
+      {"chunks", {{"total", fs.chunks_total},
+                  {"in_frustum", fs.chunks_in_frustum},
+                  {"visible", fs.chunks_visible},
+                  {"relevant", fs.chunks_relevant},
+                  {"drawn", fs.chunks_drawn},
+                  {"deformables_drawn", fs.deformables_drawn}}},
+      {"triangles", {{"total", fs.triangles_total}, {"drawn", fs.triangles_drawn}}},
+      {"resident_bytes", {{"cpu", fs.cpu_resident_bytes},
+                          {"gpu", fs.gpu_resident_bytes},
+                          {"cpu_peak", fs.cpu_peak_bytes},
+                          {"gpu_peak", fs.gpu_peak_bytes},
+                          {"cpu_budget", fs.cpu_budget_bytes},
+                          {"gpu_budget", fs.gpu_budget_bytes}}},
+      {"pending_requests", fs.pending_requests},
+      {"cancelled_requests", fs.cancelled_requests},
+      {"prefetch_requests", fs.prefetch_requests},
+      {"decode", {{"chunks", fs.chunks_decoded},
+                  {"worker_ms", fs.decode_ms},
+                  {"mtris_per_s", fs.decode_mtris_per_s}}},
+      {"cache", {{"gpu_hits", fs.gpu_hits},
+                 {"cpu_hits", fs.cpu_hits},
+                 {"misses", fs.misses},
+                 {"hit_rate", fs.cache_hit_rate}}},
+      {"iterations", fs.iterations},
+      {"queries", fs.queries},
+      {"objects_moved", fs.objects_moved},
+      {"timings_ms", {{"plan", plan_ms},
+                      {"visibility", fs.visibility_ms},
+                      {"relevance", fs.relevance_ms},
+                      {"wait", fs.wait_ms},
+                      {"upload", fs.upload_ms},
+                      {"dynamics", fs.dynamics_ms},
+                      {"truth_build", fs.truth_build_ms}}},
+  };
+  if (req.groundtruth)
+    vgr_json["groundtruth"] = {{"build_ms", s.truth_build_ms}, {"decode_ms", s.truth_decode_ms},
+                               {"rebuilt", fs.truth_build_ms > 0.0}};
+
   json stats = {
       {"renderer", s.context.renderer()},
       {"platform", s.context.platform()},
@@ -193,7 +730,9 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
       {"frames", req.frames},
       {"guard_px", req.guard_px},
       {"abuffer", abuffer_json},
-      {"timings_ms", {{"load_and_upload", s.load_ms},
+      // load_and_upload: this frame's streaming (waiting for decodes + uploads).
+      {"timings_ms", {{"load_and_upload", fs.wait_ms + fs.upload_ms},
+                      {"plan", plan_ms},
                       {"visible", visible_ms},
                       {"abuffer", capture_ms},
                       {"abuffer_per_pass", per_pass_ms},
@@ -203,12 +742,15 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
                       {"total", ms_since(t_total)}}},
       {"per_frame", frames},
       {"accumulated_samples", accumulated},
-      // Every chunk is resident on this path; a capture that dropped or
-      // mis-routed fragments is flagged rather than passed off as exact.
-      {"complete", true},
+      // complete: every relevant chunk was drawn (never a silently
+      // incomplete image); exact_capture: the A-buffer dropped or mis-routed
+      // no fragment.
+      {"complete", fs.complete},
+      {"missing_relevant_chunks", fs.missing_relevant},
       {"exact_capture", exact_capture},
-      {"triangles_drawn", m.triangles},
-      {"gpu_bytes", s.gpu_bytes},
+      {"triangles_drawn", fs.triangles_drawn},
+      {"gpu_bytes", fs.gpu_resident_bytes},
+      {"vgr", vgr_json},
       {"min_distance", min_json},
       {"threshold_m", threshold},
       {"pixels_under_threshold", under},

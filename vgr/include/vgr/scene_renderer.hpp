@@ -1,20 +1,47 @@
 // vgr/scene_renderer.hpp — one distance-image render of a package: the path
-// shared by `ssdf-render` (in-process) and, later, the server.
+// shared by `ssdf-render` (in-process), the server and the benchmarks.
 //
-// This is the "load everything" path of issue 3: every chunk is decoded and
-// uploaded at construction. The visibility-guided, streaming path (issue 5)
-// replaces what gets drawn; the request/result types stay.
-// Thread affinity: construct, render and destroy on the GL thread.
+// The visibility-guided renderer of DESIGN §5 (issue 5). Nothing is loaded at
+// construction; every frame
+//   (1) frustum-culls the chunk hierarchy with boxes dilated by D (rest-pose
+//       bounds for static objects, current bounds for moved/deforming ones),
+//   (2) draws the resident candidates front to back into a depth target with
+//       hardware occlusion queries (previous frame's visible set first, the
+//       rest queried by their boxes: CHC++-style temporal coherence, Mattausch
+//       et al. 2008) to get the visible depth,
+//   (3) tests every candidate's box dilated by D against that depth (the
+//       relevance test: an occlusion query, no writes), and
+//   (4) draws only the relevant chunks into the A-buffer, in chunk order
+//       (deterministic; the stencil mode replays it pass after pass).
+// Chunks that are not resident are requested from a worker pool (Draco
+// decode) with priority visible > relevant > prefetch, kept decoded in a CPU
+// cache and uploaded to the GPU under byte budgets (LRU; resident bytes never
+// exceed either budget). By default a frame waits — bounded by the request's
+// deadline — until every relevant chunk is resident (complete); a progressive
+// request returns what is resident now, flagged incomplete.
+//
+// Dynamic content: per-object rigid transforms (request overrides, else the
+// object's motion file at `time`, else the rest pose) and deformable objects
+// (OpenSubdiv cage animated at `time`, vgr::DeformableModel, re-uploaded
+// whenever the time changes). The Embree ground truth follows the same
+// transforms and deformation (rebuilt when they change).
+//
+// Thread affinity: construct, render and destroy on the GL thread. The
+// decode workers are internal.
 #pragma once
 
 #include <vgr/package.hpp>
+#include <vgr/streamer.hpp>
 
 #include <ssdf/abuffer.hpp>
 #include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
 #include <ssdf/kernels.hpp>
 
+#include <glm/glm.hpp>
+
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -28,6 +55,47 @@ struct RenderRequest {
   ssdf::ABufferMode abuffer = ssdf::ABufferMode::LinkedList;
   int frames = 1;                   // refinement frames (min-combined)
   int guard_px = 0;                 // guard band (DESIGN §4)
+  // --- scene state (issue 5) ---
+  double time = 0.0;                // seconds: dynamic objects follow their motion, deformables animate
+  std::map<uint32_t, glm::mat4> object_transforms;  // object id -> object->world; beats motion and rest pose
+  // --- visibility-guided rendering (issue 5) ---
+  bool culling = true;              // false: every chunk is relevant (the reference culling must match)
+  bool progressive = false;         // accept an incomplete frame (flagged) instead of waiting for chunks
+  double deadline_ms = 0.0;         // bound on the wait for chunks (0 = wait until complete)
+};
+
+// Per-frame counters of the visibility-guided path (also in stats_json "vgr").
+struct FrameStats {
+  bool complete = true;             // every relevant chunk was drawn
+  uint32_t missing_relevant = 0;    // relevant chunks that were not resident when drawing
+  bool budget_exceeded = false;     // the relevant set did not fit the GPU or CPU budget
+  bool deadline_hit = false;        // stopped waiting at the deadline
+  bool relevance_test = false;      // false: kernel needs every frustum candidate (directed, xray-back) or culling off
+  uint32_t chunks_total = 0;
+  uint32_t chunks_in_frustum = 0;   // candidates after frustum culling (boxes dilated by D)
+  uint32_t chunks_visible = 0;      // candidates with a sample in front of the visible depth
+  uint32_t chunks_relevant = 0;     // candidates whose D-dilated box reaches the visible depth
+  uint32_t chunks_drawn = 0;        // drawn into the A-buffer (relevant and resident)
+  uint32_t deformables_drawn = 0;
+  uint64_t triangles_total = 0;
+  uint64_t triangles_drawn = 0;     // into the A-buffer, per geometry pass
+  uint64_t cpu_resident_bytes = 0, gpu_resident_bytes = 0;   // after the frame
+  uint64_t cpu_peak_bytes = 0, gpu_peak_bytes = 0;           // high-water marks during the frame
+  uint64_t cpu_budget_bytes = 0, gpu_budget_bytes = 0;
+  size_t pending_requests = 0;      // queued + decoding, after the frame
+  uint32_t chunks_decoded = 0;      // decodes that finished during the frame
+  double decode_ms = 0.0;           // worker time of those decodes
+  double decode_mtris_per_s = 0.0;  // decoded triangles / worker time
+  uint32_t gpu_hits = 0, cpu_hits = 0, misses = 0;  // first need of each relevant chunk this frame
+  double cache_hit_rate = 1.0;      // (gpu_hits + cpu_hits) / relevant (1 when nothing was relevant)
+  uint32_t cancelled_requests = 0;  // queued requests dropped because they became irrelevant
+  uint32_t prefetch_requests = 0;   // issued after the frame along the camera motion
+  int iterations = 0;               // visibility / relevance / stream rounds
+  uint32_t queries = 0;             // occlusion queries issued
+  uint32_t objects_moved = 0;       // objects not in their rest pose
+  double wait_ms = 0.0, visibility_ms = 0.0, relevance_ms = 0.0, upload_ms = 0.0, dynamics_ms = 0.0;
+  double truth_build_ms = 0.0;      // groundtruth: Embree (re)build in this frame, 0 if reused
+  std::vector<uint32_t> relevant_chunks;  // sorted chunk indices (tests, debugging)
 };
 
 struct RenderResult {
@@ -38,18 +106,36 @@ struct RenderResult {
   std::vector<uint8_t> color;       // RGBA8, row 0 = top, width x color_height (legend below the image)
   int color_height = 0;
   std::string stats_json;           // DESIGN §9 stats.json
+  bool complete = true;             // == vgr.complete: false only for progressive/deadline/budget frames
+  FrameStats vgr;
+};
+
+struct SceneRendererOptions {
+  uint64_t gpu_budget_bytes = 2048ull << 20;   // uploaded chunk meshes (+ deformables), bytes
+  uint64_t cache_budget_bytes = 1024ull << 20; // decoded chunks kept on the CPU, bytes
+  unsigned decode_workers = 0;                 // 0 = hardware threads
+  ChunkStreamer::Loader loader;                // default Package::load_chunk; tests inject slow loaders
+  bool prefetch = true;                        // request chunks along the camera motion after a frame
 };
 
 class SceneRenderer {
  public:
-  // Decodes and uploads every chunk. progress(done, total) per chunk.
+  // Opens the scene (motion + deformable files; throws PackageError naming the
+  // file) and compiles the GL programs; loads no chunk. progress(resident,
+  // total) after every chunk upload.
   SceneRenderer(const Package& package, const ssdf::GlContext& context,
+                const std::function<void(uint32_t, uint32_t)>& progress = {});
+  SceneRenderer(const Package& package, const ssdf::GlContext& context, SceneRendererOptions options,
                 const std::function<void(uint32_t, uint32_t)>& progress = {});
   ~SceneRenderer();
   SceneRenderer(const SceneRenderer&) = delete;
   SceneRenderer& operator=(const SceneRenderer&) = delete;
 
+  // Throws std::invalid_argument for bad parameters, PackageError when a chunk
+  // fails to load.
   RenderResult render(const RenderRequest& request);
+
+  const SceneRendererOptions& options() const;
 
  private:
   struct Impl;

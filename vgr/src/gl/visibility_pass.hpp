@@ -1,0 +1,87 @@
+// vgr/src/gl/visibility_pass.hpp — the GL seam of the visibility-guided
+// renderer (STYLE §3: everything else in vgr is CPU logic): a depth+stencil
+// target, chunk draws with per-draw occlusion queries, and box queries for
+// the visibility and relevance tests (DESIGN §5 steps 2-3).
+//
+// Depth: reversed Z with an infinite far plane (glClipControl ZERO_TO_ONE,
+// window z = near / linear depth; Reed 2015 "Depth precision visualized",
+// Lapidous & Jiao 1999): float depth then has ~1e-7 relative precision at any
+// distance, so a box dilated by a millimetre is reliably in front of the
+// surfaces it contains, with fixed-function (early) depth tests. The far
+// plane is a clip distance a hair beyond the camera's far (pixels the A-buffer
+// leaves empty there may show a surface here: only more conservative).
+// Coverage: the vertex stage pulls vertices from the GpuMesh buffers and
+// computes x, y, w exactly as ssdf/shaders/visible.vert does (same
+// expressions, `precise`, `invariant gl_Position`), so the visibility target
+// covers the very pixels the A-buffer's visible pass does.
+// Stencil: 1 where any triangle was drawn. The relevance test only counts box
+// fragments there: a pixel without a visible point needs no relevant chunk.
+//
+// Thread affinity: the GL thread; create after the context, destroy before.
+#pragma once
+
+#include <vgr/package.hpp>
+
+#include <ssdf/camera.hpp>
+#include <ssdf/gl.hpp>
+#include <ssdf/gpu_mesh.hpp>
+
+#include <glm/glm.hpp>
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace vgr::glseam {
+
+struct MeshDraw {
+  const ssdf::GpuMesh* mesh = nullptr;
+  glm::mat4 model{1.0f};  // object -> world
+};
+
+class VisibilityPass {
+ public:
+  VisibilityPass();  // compiles the two programs (throws with the info log)
+  VisibilityPass(const VisibilityPass&) = delete;
+  VisibilityPass& operator=(const VisibilityPass&) = delete;
+
+  // Binds and clears the target for `view` (buffer size, guarded projection);
+  // sets the GL state the passes need. Pair with end().
+  void begin(const ssdf::ViewParams& view);
+  // Draws meshes in order (depth GREATER, writes depth, marks stencil). With
+  // query_each, out[i] = 1 if any sample of draw i passed the depth test when
+  // it was drawn (CHC++: a previously visible chunk that no longer passes is
+  // hidden by what was drawn before it); otherwise out is empty.
+  std::vector<uint8_t> draw(std::span<const MeshDraw> draws, bool query_each);
+
+  enum class BoxTest {
+    Occlusion,  // could the box hold a visible point? (background counts as infinitely far)
+    Relevance,  // does the box reach in front of a visible point? (only pixels with a surface)
+  };
+  // Front faces of each world box, depth GEQUAL, no writes, one
+  // ANY_SAMPLES_PASSED query each; all queries issued before any result is
+  // read (batching). out[i] = 1 if any sample passed.
+  std::vector<uint8_t> query_boxes(std::span<const Aabb> boxes, BoxTest test);
+  // Restores the state the A-buffer expects (clip control, masks, tests).
+  void end();
+
+  uint32_t queries_issued() const { return queries_; }
+  void reset_counters() { queries_ = 0; }
+
+ private:
+  void ensure_target(int w, int h);
+  void ensure_queries(size_t n);
+
+  ssdf::gl::Program mesh_program_, box_program_;
+  GLint mesh_model_ = -1, mesh_view_ = -1, mesh_proj_ = -1, mesh_far_ = -1;
+  GLint box_min_ = -1, box_max_ = -1, box_view_ = -1, box_proj_ = -1;
+  ssdf::gl::VertexArray empty_vao_;
+  ssdf::gl::Texture depth_stencil_;
+  ssdf::gl::Framebuffer fbo_;
+  std::vector<ssdf::gl::Query> queries_pool_;
+  int width_ = 0, height_ = 0;
+  uint32_t queries_ = 0;
+  bool active_ = false;
+};
+
+}  // namespace vgr::glseam
