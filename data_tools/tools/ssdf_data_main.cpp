@@ -123,10 +123,15 @@ int main(int argc, char** argv) {
       data_tools::ImportReport r =
           data_tools::import_files(paths, out_dir, opt, [&](const std::string& m) { progress.line(m); });
       double s = seconds_since(t0);
-      std::printf("imported %u objects, %llu triangles (%llu degenerate dropped) into %u chunks in %.2f s "
-                  "(%.0f triangles/s) -> %s\n",
+      if (!quiet)
+        for (const std::string& note : r.notes) std::fprintf(stderr, "ssdf-data: note: %s\n", note.c_str());
+      // Throughput counts the triangles read (the work done), before the
+      // degenerate ones are dropped.
+      std::printf("imported %u objects, %llu triangles (%llu degenerate dropped, %llu point/line primitives "
+                  "skipped) into %u chunks in %.2f s (%.0f input triangles/s) -> %s\n",
                   r.objects, (unsigned long long)r.triangles_written, (unsigned long long)r.dropped_degenerate,
-                  r.chunks, s, s > 0 ? double(r.triangles_in) / s : 0.0, out_dir.c_str());
+                  (unsigned long long)r.skipped_primitives, r.chunks, s, s > 0 ? double(r.triangles_in) / s : 0.0,
+                  out_dir.c_str());
     } else if (*gen_cmd) {
       data_tools::FactoryOptions opt;
       opt.target_triangles = triangles;
