@@ -5,6 +5,9 @@ foreach(src IN LISTS SSDF_BENCHES)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE data_tools::data_tools vgr::vgr ssdf::ssdf)
 endforeach()
+# The accuracy evaluation harness (issue 4; scripts/run-eval.sh runs it).
+add_executable(eval_accuracy eval_accuracy.cpp)
+target_link_libraries(eval_accuracy PRIVATE vgr::vgr ssdf::ssdf nlohmann_json::nlohmann_json)
 # bench_server drives a real ssdfd (issue 6).
 if(TARGET bench_server)
   target_link_libraries(bench_server PRIVATE protocol::protocol)

@@ -7,11 +7,7 @@
 #include <stdexcept>
 #include <string>
 
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-function"
-#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
-#include <stb/stb_easy_font.h>
-#pragma GCC diagnostic pop
+#include "raster_text.hpp"
 
 namespace ssdf {
 
@@ -28,42 +24,11 @@ Rgba8 ramp(float t) {
   return out;
 }
 
-void put(std::vector<uint8_t>& img, int w, int x, int y, Rgba8 c) {
-  uint8_t* p = &img[(size_t(y) * w + x) * 4];
-  p[0] = c.r;
-  p[1] = c.g;
-  p[2] = c.b;
-  p[3] = c.a;
-}
-
-void fill_rect(std::vector<uint8_t>& img, int w, int h, int x0, int y0, int x1, int y1, Rgba8 c) {
-  x0 = std::max(x0, 0);
-  y0 = std::max(y0, 0);
-  x1 = std::min(x1, w);
-  y1 = std::min(y1, h);
-  for (int y = y0; y < y1; ++y)
-    for (int x = x0; x < x1; ++x) put(img, w, x, y, c);
-}
-
-// Draws text with its top-left corner at (x, y), stb_easy_font quads scaled.
-void draw_text(std::vector<uint8_t>& img, int w, int h, float x, float y, const std::string& text, int scale,
-               Rgba8 c) {
-  static char quads[64 * 1024];
-  std::string t = text;
-  int n = stb_easy_font_print(0.0f, 0.0f, t.data(), nullptr, quads, int(sizeof quads));
-  for (int q = 0; q < n; ++q) {
-    const float* v0 = reinterpret_cast<const float*>(quads + q * 64);
-    const float* v2 = reinterpret_cast<const float*>(quads + q * 64 + 32);
-    int x0 = int(std::lround(x + v0[0] * scale)), y0 = int(std::lround(y + v0[1] * scale));
-    int x1 = int(std::lround(x + v2[0] * scale)), y1 = int(std::lround(y + v2[1] * scale));
-    fill_rect(img, w, h, std::min(x0, x1), std::min(y0, y1), std::max(x0, x1), std::max(y0, y1), c);
-  }
-}
-
-int text_width(const std::string& text) {
-  std::string t = text;
-  return stb_easy_font_width(t.data());
-}
+// Rectangles and text: the shared CPU rasteriser (raster_text.hpp, also used
+// by plot.cpp).
+using detail::draw_text;
+using detail::fill_rect;
+using detail::text_width;
 
 std::string metres(float v) {
   char buf[32];

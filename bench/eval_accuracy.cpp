@@ -1,0 +1,543 @@
+// eval_accuracy: the paper's Table 1 with real ground truth beside the
+// image-space one (issue 4).
+//
+// For a scene and a set of cameras, runs every kernel and the Embree
+// geometric truth of the same quantity on the same view and reports per
+// kernel: mean and 95th-percentile relative error, share of pixels over 5 %
+// error, max absolute error (mm), the share within the pixel-footprint bound
+// (ssdf/accuracy.hpp), false clears (truth < D, kernel clear), missed and
+// false alarms at the threshold T, and ms per stage, beside the same error
+// against `exact-image` (the paper's image-space truth). Optionally a query
+// object table with the OpenVDB baseline column (the environment grid
+// sampled at the query object's visible points). Writes OUT/accuracy.md (also
+// on stdout), OUT/accuracy.csv, OUT/error_vs_samples.csv, per-pixel
+// relative-error PNGs on one shared colour scale and error-vs-samples plots.
+// Every number comes from this run.
+//
+// Pixels compared: both the kernel and the truth see a surface of the same
+// object (rasterised and ray-traced silhouettes differ by up to a pixel).
+// Relative error |k - t| / t over pixels whose truth is finite (t < D); a
+// kernel value of +inf there counts as D (saturated) and as a false clear.
+//
+// usage: eval_accuracy --scene DIR [--camera CAM.json]... [--radius D]
+//        [--threshold-mm T] [--res N] [--out DIR] [--abuffer list|two-pass|stencil]
+//        [--query-object ID [--vdb FILE] [--vdb-log FILE]] [--label NAME] [--quick]
+#include <vgr/package.hpp>
+#include <vgr/scene_renderer.hpp>
+
+#include <ssdf/accuracy.hpp>
+#include <ssdf/colormap.hpp>
+#include <ssdf/distance_grid.hpp>
+#include <ssdf/groundtruth.hpp>
+#include <ssdf/image_io.hpp>
+#include <ssdf/plot.hpp>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw std::runtime_error(p.string() + ": cannot open");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string fmt(const char* f, auto... args) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf, f, args...);
+  return buf;
+}
+
+std::string slug(std::string s) {
+  for (char& c : s)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return s;
+}
+
+// A camera that frames the scene bounds from a fixed oblique direction
+// (for packages without cameras/default.json, e.g. an imported model).
+ssdf::Camera camera_from_bounds(const vgr::Aabb& b, int res) {
+  const glm::vec3 lo(b.min[0], b.min[1], b.min[2]), hi(b.max[0], b.max[1], b.max[2]);
+  const glm::vec3 c = 0.5f * (lo + hi);
+  const float r = 0.5f * glm::length(hi - lo);
+  ssdf::Camera cam;
+  cam.fov_y_deg = 45.0f;
+  const float dist = r / std::sin(glm::radians(cam.fov_y_deg) * 0.5f) * 1.05f;
+  cam.target = c;
+  cam.position = c + dist * glm::normalize(glm::vec3(0.8f, 0.55f, 1.0f));
+  cam.near = std::max(1e-3f, (dist - r) * 0.5f);
+  cam.far = (dist + r) * 2.0f;
+  cam.width = cam.height = res;
+  return cam;
+}
+
+struct Timing {
+  double visible = 0, abuffer = 0, kernel = 0, build = 0, total = 0;
+  uint64_t fragments = 0;
+  bool exact_capture = true;
+};
+
+Timing timing_of(const vgr::RenderResult& r) {
+  json st = json::parse(r.stats_json);
+  Timing t;
+  const json& tm = st["timings_ms"];
+  t.visible = tm.value("visible", 0.0);
+  t.abuffer = tm.value("abuffer", 0.0);
+  t.kernel = tm.value("kernel", 0.0);
+  t.build = tm.value("build", 0.0);
+  t.total = tm.value("total", 0.0);
+  if (st["abuffer"].is_object()) t.fragments = st["abuffer"].value("fragments", uint64_t(0));
+  t.exact_capture = st.value("exact_capture", true);
+  return t;
+}
+
+struct Row {
+  std::string name;
+  ssdf::KernelType kernel;
+  int samples = 1, frames = 1;
+  bool naive = false;
+  bool cone = false;
+};
+
+std::string pct(double v) { return fmt("%.2f %%", 100.0 * v); }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"eval_accuracy — kernels vs Embree geometric ground truth (issue 4, the paper's Table 1)"};
+  std::string scene, out = "eval", abuffer = "list", vdb_file, vdb_log, label;
+  std::vector<std::string> cameras;
+  float radius = 1.0f, threshold_mm = 0.0f, error_scale = 0.10f;
+  int res = 400;
+  uint32_t query_object = 0;
+  bool quick = false, skip_naive = false;
+  app.add_option("--scene", scene, "Scene package directory")->required();
+  app.add_option("--camera", cameras, "Camera JSON (repeatable); default SCENE/cameras/default.json, else a camera "
+                                      "framing the scene bounds (written to OUT/camera.json)");
+  app.add_option("--radius", radius, "Domain radius D (m)")->check(CLI::Range(1e-4f, 1e4f))->capture_default_str();
+  app.add_option("--threshold-mm", threshold_mm, "Safety threshold T (mm) for missed / false alarms")
+      ->check(CLI::Range(0.0f, 1e7f));
+  app.add_option("--res", res, "Image width (height follows the camera's aspect)")->check(CLI::Range(16, 4096))
+      ->capture_default_str();
+  app.add_option("--out", out, "Output directory")->capture_default_str();
+  app.add_option("--abuffer", abuffer, "A-buffer mode")->check(CLI::IsMember({"stencil", "list", "two-pass"}))
+      ->capture_default_str();
+  app.add_option("--query-object", query_object, "Query object id: adds the query table with the VDB column");
+  app.add_option("--vdb", vdb_file, "Environment grid baked without the query object (default SCENE/distance.vdb)");
+  app.add_option("--vdb-log", vdb_log, "Output of the `ssdf-data bake-vdb` run that made the grid (quoted)");
+  app.add_option("--label", label, "Scene label for the tables");
+  app.add_option("--error-scale", error_scale, "Relative error at the top of the error-map colour scale")
+      ->capture_default_str();
+  app.add_flag("--quick", quick, "Fewer rows and curve points (smoke runs)");
+  app.add_flag("--skip-naive", skip_naive, "Leave out the naive grid row");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const float D = radius, T = threshold_mm * 1e-3f;
+    fs::create_directories(out);
+    if (label.empty()) label = fs::path(scene).filename().string();
+
+    ssdf::GlContext context;
+    vgr::Package pkg = vgr::Package::open(scene);
+    const vgr::Manifest& man = pkg.manifest();
+    auto t_load = Clock::now();
+    vgr::SceneRenderer renderer(pkg, context);
+    const double load_ms = ms_since(t_load);
+    // A second Embree scene of the same chunks for the visible points and
+    // closest points (the renderer's truth returns only the images).
+    auto t_gt = Clock::now();
+    ssdf::GroundTruthScene gt;
+    for (const vgr::ChunkInfo& c : man.chunks) {
+      vgr::ChunkMesh mesh = pkg.load_chunk(c.index);
+      gt.add_mesh(c.object_id, mesh.positions, mesh.indices, man.objects[c.object_id - 1].transform);
+    }
+    gt.commit();
+    const double gt_build_ms = ms_since(t_gt);
+
+    std::vector<ssdf::Camera> cams;
+    std::vector<std::string> cam_names;
+    if (cameras.empty()) {
+      fs::path def = fs::path(scene) / "cameras" / "default.json";
+      if (fs::exists(def)) cameras.push_back(def.string());
+    }
+    for (const std::string& c : cameras) {
+      cams.push_back(ssdf::camera_from_json(read_text(c)));
+      cam_names.push_back(c);
+    }
+    if (cams.empty()) {
+      cams.push_back(camera_from_bounds(man.bounds, res));
+      std::ofstream(fs::path(out) / "camera.json") << ssdf::camera_to_json(cams.back()) << "\n";
+      cam_names.push_back("camera from the scene bounds (" + (fs::path(out) / "camera.json").string() + ")");
+    }
+    for (ssdf::Camera& c : cams) {
+      const float aspect = float(c.width) / float(c.height);
+      c.width = res;
+      c.height = std::max(16, int(std::lround(float(res) / aspect)));
+    }
+
+    std::string md;
+    auto emit = [&](const std::string& s) {
+      md += s;
+      std::fputs(s.c_str(), stdout);
+      std::fflush(stdout);
+    };
+    std::ofstream csv(fs::path(out) / "accuracy.csv");
+    csv << "camera,table,kernel,samples,frames,visible_ms,abuffer_ms,kernel_ms,build_ms,total_ms,mean_rel,p95_rel,"
+           "share_over_5pct,max_abs_mm,compared,finite_truth,within_2fp,under_truth,false_clears,"
+           "false_clears_beyond_2fp,missed_alarms,missed_alarms_beyond_2fp,false_alarms,p99_excess_fp,"
+           "max_excess_fp,vs_exact_mean_rel,vs_exact_p95_rel\n";
+    std::ofstream conv(fs::path(out) / "error_vs_samples.csv");
+    conv << "camera,method,samples_per_pixel,frames,ms,mean_rel_vs_truth,mean_rel_vs_exact_image\n";
+
+    emit(fmt("# Accuracy vs Embree ground truth — %s\n\n", label.c_str()));
+    emit(fmt("Scene `%s`: %zu objects, %llu triangles, %zu chunks. D = %g m, threshold T = %g mm, A-buffer `%s`, "
+             "renderer `%s` (%s). Load + upload %.0f ms; Embree BVH of the harness' own truth scene %.0f ms.\n\n",
+             scene.c_str(), man.objects.size(), (unsigned long long)man.triangles, man.chunks.size(), D,
+             threshold_mm, abuffer.c_str(), context.renderer().c_str(), context.platform().c_str(), load_ms,
+             gt_build_ms));
+
+    for (size_t ci = 0; ci < cams.size(); ++ci) {
+      const ssdf::Camera& cam = cams[ci];
+      const ssdf::ViewParams view = ssdf::make_view(cam);
+      vgr::RenderRequest base;
+      base.camera = cam;
+      base.params.radius_m = D;
+      base.params.threshold_m = T;
+      base.abuffer = ssdf::abuffer_mode_from_string(abuffer);
+      auto render = [&](const Row& row, bool truth, const std::vector<uint32_t>& query = {},
+                        const std::vector<uint32_t>& env = {}) {
+        vgr::RenderRequest r = base;
+        r.params.kernel = row.kernel;
+        r.params.samples = row.samples;
+        r.params.grid_naive = row.naive;
+        r.params.directed_cone = row.cone;
+        r.params.query_set = query;
+        r.params.environment_set = env;
+        r.frames = truth ? 1 : row.frames;
+        r.groundtruth = truth;
+        return renderer.render(r);
+      };
+      const std::string cs = "cam" + std::to_string(ci);
+      emit(fmt("## Camera %zu: %s — %dx%d, fov %.0f°\n\n", ci, cam_names[ci].c_str(), cam.width, cam.height,
+               double(cam.fov_y_deg)));
+
+      // Geometric truth of the distance and its geometry.
+      const Row dist_row{"distance", ssdf::KernelType::Grid};
+      vgr::RenderResult truth = render(dist_row, true);
+      const Timing tt = timing_of(truth);
+      ssdf::TruthGeometry geom = ssdf::analyse_truth(gt, view, D);
+      ssdf::write_png(fs::path(out) / ("truth_" + cs + ".png"), truth.color, truth.width, truth.color_height);
+      {
+        std::vector<float> fp_vis, fp_q;
+        uint64_t finite = 0, out_view = 0;
+        for (size_t i = 0; i < geom.footprint_m.size(); ++i) {
+          if (geom.visible_id[i] == 0) continue;
+          fp_vis.push_back(ssdf::pixel_footprint(view, geom.visible_depth[i]));
+          if (std::isfinite(geom.closest_distance[i])) {
+            ++finite;
+            fp_q.push_back(geom.footprint_m[i]);
+            if (!geom.closest_in_view[i]) ++out_view;
+          }
+        }
+        auto median = [](std::vector<float> v) {
+          if (v.empty()) return 0.0f;
+          std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
+          return v[v.size() / 2];
+        };
+        auto mx = [](const std::vector<float>& v) { return v.empty() ? 0.0f : *std::max_element(v.begin(), v.end()); };
+        emit(fmt("Truth: %zu pixels with a surface, %llu with another object within D (%llu of them with the true "
+                 "closest point q* outside the view frustum, which no screen-space method can see). Pixel "
+                 "footprint fp = 2 z tan(fov/2) / H: median %.2f mm at the visible points, median %.2f mm / max "
+                 "%.2f mm at q*. T / median fp(q*) = %.1f. Visible points reconstructed through the camera agree "
+                 "with the ray hits to %.3g mm. Embree truth %.0f ms (+ BVH %.0f ms once); truth geometry "
+                 "(primary rays + closest points) %.0f ms.\n\n",
+                 fp_vis.size(), (unsigned long long)finite, (unsigned long long)out_view,
+                 1e3 * double(median(fp_vis)), 1e3 * double(median(fp_q)), 1e3 * double(mx(fp_q)),
+                 median(fp_q) > 0 ? double(T / median(fp_q)) : 0.0, 1e3 * double(geom.max_reconstruction_error_m),
+                 tt.kernel, tt.build, geom.ms));
+      }
+
+      ssdf::CompareOptions copt;
+      copt.radius_m = D;
+      copt.threshold_m = T;
+
+      // ---- Table 1: the distance kernels -----------------------------------
+      std::vector<Row> rows = {{"exact-image", ssdf::KernelType::ExactImage}, {"grid", ssdf::KernelType::Grid}};
+      if (!skip_naive) rows.push_back({"grid (naive, 27 cells of D)", ssdf::KernelType::Grid, 1, 1, true});
+      for (int s : quick ? std::vector<int>{64} : std::vector<int>{64, 128, 256}) {
+        rows.push_back({"random " + std::to_string(s), ssdf::KernelType::Random, s});
+        rows.push_back({"halton " + std::to_string(s), ssdf::KernelType::Halton, s});
+      }
+      rows.push_back({"halton 64 x 8 frames (refined)", ssdf::KernelType::Halton, 64, 8});
+
+      vgr::RenderResult exact;
+      double grid_ms = 0, grid_err = 0, exact_err = 0;
+      emit("### Distance kernels vs geometric truth (and vs exact-image, the paper's image-space truth)\n\n");
+      emit("| kernel | A-buffer ms | kernel ms | truth ms / (A-buffer + kernel) | mean rel. err | p95 rel. err | "
+           "> 5 % | max abs (mm) | within 2 fp | below truth | false clears (all / beyond 2 fp) | "
+           "missed alarms T (all / beyond 2 fp) | false alarms T | vs exact-image: mean / p95 |\n"
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+      for (const Row& row : rows) {
+        vgr::RenderResult r = render(row, false);
+        const Timing t = timing_of(r);
+        if (row.kernel == ssdf::KernelType::ExactImage) exact = r;
+        std::vector<float> rel_map;
+        ssdf::CompareMetrics m =
+            ssdf::compare(r.distance, r.visible_id, truth.distance, truth.visible_id, &geom, copt, &rel_map);
+        ssdf::CompareOptions eopt = copt;
+        ssdf::CompareMetrics ve = ssdf::compare(r.distance, r.visible_id, exact.distance, exact.visible_id, nullptr, eopt);
+        if (row.kernel == ssdf::KernelType::Grid && !row.naive) {
+          grid_ms = t.abuffer + t.kernel;
+          grid_err = m.mean_rel;
+        }
+        if (row.kernel == ssdf::KernelType::ExactImage) exact_err = m.mean_rel;
+        const double ratio = tt.kernel / std::max(1e-9, t.abuffer + t.kernel);
+        emit(fmt("| %s%s | %.0f | %.0f | %.2f | %s | %s | %s | %.1f | %s | %llu | %llu / %llu | %llu / %llu | %llu | %s / %s |\n",
+                 row.name.c_str(), t.exact_capture ? "" : " (capture not exact!)", t.abuffer, t.kernel, ratio,
+                 pct(m.mean_rel).c_str(), pct(m.p95_rel).c_str(), pct(m.share_over_5pct).c_str(), 1e3 * m.max_abs_m,
+                 pct(m.finite_truth ? double(m.within_bound) / double(m.finite_truth) : 0.0).c_str(),
+                 (unsigned long long)m.under_truth, (unsigned long long)m.false_clears,
+                 (unsigned long long)m.false_clears_beyond_margin, (unsigned long long)m.missed_alarms,
+                 (unsigned long long)m.missed_alarms_beyond_margin, (unsigned long long)m.false_alarms,
+                 pct(ve.mean_rel).c_str(), pct(ve.p95_rel).c_str()));
+        csv << ci << ",distance," << '"' << row.name << '"' << "," << row.samples << "," << row.frames << ","
+            << t.visible << "," << t.abuffer << "," << t.kernel << "," << t.build << "," << t.total << ","
+            << m.mean_rel << "," << m.p95_rel << "," << m.share_over_5pct << "," << 1e3 * m.max_abs_m << ","
+            << m.compared << "," << m.finite_truth << "," << m.within_bound << "," << m.under_truth << ","
+            << m.false_clears << "," << m.false_clears_beyond_margin << "," << m.missed_alarms << ","
+            << m.missed_alarms_beyond_margin << "," << m.false_alarms << "," << m.p99_excess_fp << ","
+            << m.max_excess_fp << "," << ve.mean_rel << "," << ve.p95_rel << "\n";
+        int eh = 0;
+        std::vector<uint8_t> png = ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh);
+        ssdf::write_png(fs::path(out) / ("error_" + cs + "_" + slug(row.name) + ".png"), png, r.width, eh);
+        if (row.kernel == ssdf::KernelType::Grid && !row.naive)
+          ssdf::write_png(fs::path(out) / ("grid_" + cs + ".png"), r.color, r.width, r.color_height);
+      }
+      emit(fmt("| Embree ground truth | — | %.0f (BVH %.0f once) | 1 | 0 | 0 | 0 | 0 | — | — | — | — | — | — |\n\n",
+               tt.kernel, tt.build));
+      emit(fmt("Grid: %.2f %% mean relative error vs geometric truth in %.0f ms (A-buffer + kernel); the Embree truth "
+               "took %.0f ms, %.1fx the grid's time. exact-image: %.2f %%. Error maps (shared scale 0 .. %.0f %%): "
+               "`error_%s_*.png`.\n\n",
+               100 * grid_err, grid_ms, tt.kernel, tt.kernel / std::max(1e-9, grid_ms), 100 * exact_err,
+               100 * error_scale, cs.c_str()));
+
+      // ---- Other quantities: directed and X-ray vs their own truth ---------
+      emit("### Directed and X-ray kernels vs the Embree truth of the same quantity\n\n"
+           "| kernel | A-buffer ms | kernel ms | truth ms | mean rel. err | p95 rel. err | > 5 % | max abs (mm) | "
+           "false clears | compared / finite truth |\n|---|---|---|---|---|---|---|---|---|---|\n");
+      std::vector<Row> others = {{"directed (1 vector, normal)", ssdf::KernelType::Directed, 1},
+                                 {"directed (cone 16, 30°)", ssdf::KernelType::Directed, 16, 1, false, true},
+                                 {"xray", ssdf::KernelType::XRay},
+                                 {"xray-back", ssdf::KernelType::XRayBack}};
+      for (const Row& row : others) {
+        vgr::RenderResult tr = render(row, true);
+        vgr::RenderResult r = render(row, false);
+        const Timing t = timing_of(r), ttr = timing_of(tr);
+        ssdf::CompareMetrics m = ssdf::compare(r.distance, r.visible_id, tr.distance, tr.visible_id, nullptr, copt);
+        emit(fmt("| %s | %.0f | %.0f | %.0f | %s | %s | %s | %.1f | %llu | %llu / %llu |\n", row.name.c_str(),
+                 t.abuffer, t.kernel, ttr.kernel, pct(m.mean_rel).c_str(), pct(m.p95_rel).c_str(),
+                 pct(m.share_over_5pct).c_str(), 1e3 * m.max_abs_m, (unsigned long long)m.false_clears,
+                 (unsigned long long)m.compared, (unsigned long long)m.finite_truth));
+        csv << ci << ",other," << '"' << row.name << '"' << "," << row.samples << "," << row.frames << ","
+            << t.visible << "," << t.abuffer << "," << t.kernel << "," << t.build << "," << t.total << ","
+            << m.mean_rel << "," << m.p95_rel << "," << m.share_over_5pct << "," << 1e3 * m.max_abs_m << ","
+            << m.compared << "," << m.finite_truth << ",,," << m.false_clears << ",,,,,,,,\n";
+      }
+      emit("\n");
+
+      // ---- Query object with the VDB baseline -------------------------------
+      if (query_object != 0) {
+        const vgr::ObjectInfo* q = man.find_object(query_object);
+        if (!q) throw std::invalid_argument("--query-object " + std::to_string(query_object) + ": no such object");
+        // Environment = the static objects other than the query object: what
+        // the grid holds (vdb_bake.hpp bakes static objects only).
+        std::vector<uint32_t> env;
+        for (const vgr::ObjectInfo& o : man.objects)
+          if (o.kind == vgr::ObjectKind::Static && o.id != query_object) env.push_back(o.id);
+        const std::vector<uint32_t> qs = {query_object};
+        vgr::RenderResult qtruth = render(dist_row, true, qs, env);
+        ssdf::TruthGeometry qgeom = ssdf::analyse_truth(gt, view, D, qs, env);
+        uint64_t qpix = 0;
+        for (uint32_t id : qtruth.visible_id) qpix += id == query_object;
+        emit(fmt("### Query object %u `%s` (%s) against the %zu static objects: with the OpenVDB baseline\n\n",
+                 query_object, q->name.c_str(), vgr::to_string(q->kind), env.size()));
+        emit(fmt("%llu pixels show the query object. Kernels run with query_set = {%u} and environment_set = the "
+                 "static objects; the truth likewise; the VDB column samples the grid (trilinear) at the world-space "
+                 "visible points of those pixels, reconstructed from the truth's visible depth through the "
+                 "camera.\n\n",
+                 (unsigned long long)qpix, query_object));
+        emit("| method | prep | ms | mean rel. err | p95 rel. err | > 5 % | max abs (mm) | within 2 fp | "
+             "below truth | false clears (all / beyond 2 fp) | missed alarms T (all / beyond 2 fp) | false alarms T |\n"
+             "|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        auto qline = [&](const std::string& name, const std::string& prep, double ms, const ssdf::CompareMetrics& m) {
+          emit(fmt("| %s | %s | %.0f | %s | %s | %s | %.1f | %s | %llu | %llu / %llu | %llu / %llu | %llu |\n",
+                   name.c_str(), prep.c_str(), ms, pct(m.mean_rel).c_str(), pct(m.p95_rel).c_str(),
+                   pct(m.share_over_5pct).c_str(), 1e3 * m.max_abs_m,
+                   pct(m.finite_truth ? double(m.within_bound) / double(m.finite_truth) : 0.0).c_str(),
+                   (unsigned long long)m.under_truth, (unsigned long long)m.false_clears,
+                   (unsigned long long)m.false_clears_beyond_margin, (unsigned long long)m.missed_alarms,
+                   (unsigned long long)m.missed_alarms_beyond_margin, (unsigned long long)m.false_alarms));
+          csv << ci << ",query," << '"' << name << '"' << ",,,,," << ms << ",,," << m.mean_rel << "," << m.p95_rel
+              << "," << m.share_over_5pct << "," << 1e3 * m.max_abs_m << "," << m.compared << "," << m.finite_truth
+              << "," << m.within_bound << "," << m.under_truth << "," << m.false_clears << ","
+              << m.false_clears_beyond_margin << "," << m.missed_alarms << "," << m.missed_alarms_beyond_margin << ","
+              << m.false_alarms << "," << m.p99_excess_fp << "," << m.max_excess_fp << ",,\n";
+        };
+        const std::vector<Row> qrows = {{"exact-image", ssdf::KernelType::ExactImage},
+                                        {"grid", ssdf::KernelType::Grid},
+                                        {"random 64", ssdf::KernelType::Random, 64},
+                                        {"halton 64", ssdf::KernelType::Halton, 64},
+                                        {"halton 64 x 8 frames (refined)", ssdf::KernelType::Halton, 64, 8}};
+        for (const Row& row : qrows) {
+          vgr::RenderResult r = render(row, false, qs, env);
+          const Timing t = timing_of(r);
+          std::vector<float> rel_map;
+          ssdf::CompareMetrics m =
+              ssdf::compare(r.distance, r.visible_id, qtruth.distance, qtruth.visible_id, &qgeom, copt, &rel_map);
+          qline(row.name, fmt("A-buffer %.0f ms", t.abuffer), t.abuffer + t.kernel, m);
+          int eh = 0;
+          ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_" + slug(row.name) + ".png"),
+                          ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh), r.width, eh);
+        }
+        const fs::path grid_path = vdb_file.empty() ? fs::path(scene) / "distance.vdb" : fs::path(vdb_file);
+        if (fs::exists(grid_path)) {
+          ssdf::DistanceGrid grid = ssdf::DistanceGrid::open(grid_path);
+          const ssdf::DistanceGridInfo& gi = grid.info();
+          const bool excluded = std::find(gi.excluded_objects.begin(), gi.excluded_objects.end(), query_object) !=
+                                gi.excluded_objects.end();
+          std::vector<glm::vec3> pts;
+          std::vector<size_t> idx;
+          for (size_t i = 0; i < qtruth.visible_id.size(); ++i)
+            if (qtruth.visible_id[i] == query_object && qgeom.visible_id[i] == query_object) {
+              pts.push_back(qgeom.visible_world[i]);
+              idx.push_back(i);
+            }
+          auto ts = Clock::now();
+          std::vector<float> s = grid.sample(pts);
+          const double sample_ms = ms_since(ts);
+          std::vector<float> vdb(qtruth.distance.size(), std::numeric_limits<float>::quiet_NaN());
+          std::vector<uint32_t> vdb_vis(qtruth.distance.size(), 0);
+          for (size_t k = 0; k < idx.size(); ++k) {
+            vdb[idx[k]] = s[k] >= D ? std::numeric_limits<float>::infinity() : s[k];
+            vdb_vis[idx[k]] = query_object;
+          }
+          std::vector<float> rel_map;
+          ssdf::CompareMetrics m =
+              ssdf::compare(vdb, vdb_vis, qtruth.distance, qtruth.visible_id, &qgeom, copt, &rel_map);
+          qline(fmt("OpenVDB grid (voxel %.0f mm, band %.3g m)", 1e3 * double(gi.voxel_m), double(gi.band_m)),
+                fmt("bake (see below), %.1f MB in memory", double(gi.memory_bytes) / 1e6), sample_ms, m);
+          int eh = 0;
+          ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_vdb.png"),
+                          ssdf::colorize_error(rel_map, qtruth.width, qtruth.height, error_scale, eh), qtruth.width,
+                          eh);
+          emit(fmt("\nGrid `%s`: voxel %.1f mm, band %.3g m, %llu active voxels, %.1f MB in memory, excluded objects "
+                   "{%s}%s. The VDB's error bound is one voxel (distance_grid.hpp): %.1f mm, i.e. %.1f median "
+                   "footprints here.\n",
+                   grid_path.string().c_str(), 1e3 * double(gi.voxel_m), double(gi.band_m),
+                   (unsigned long long)gi.active_voxels, double(gi.memory_bytes) / 1e6,
+                   [&] {
+                     std::string e;
+                     for (uint32_t id : gi.excluded_objects) e += (e.empty() ? "" : ",") + std::to_string(id);
+                     return e;
+                   }()
+                       .c_str(),
+                   excluded ? "" : " — WARNING: the query object is NOT excluded, so the grid reads ~0 on it",
+                   1e3 * double(gi.voxel_m), [&] {
+                     std::vector<float> f;
+                     for (size_t i : idx)
+                       if (std::isfinite(qgeom.footprint_m[i])) f.push_back(qgeom.footprint_m[i]);
+                     if (f.empty()) return 0.0;
+                     std::nth_element(f.begin(), f.begin() + long(f.size() / 2), f.end());
+                     return double(gi.voxel_m / f[f.size() / 2]);
+                   }()));
+          if (!vdb_log.empty() && fs::exists(vdb_log)) {
+            emit("\nThe bake (`ssdf-data bake-vdb` output of this run):\n\n```\n");
+            emit(read_text(vdb_log));
+            emit("```\n");
+          }
+        } else {
+          emit(fmt("\nNo grid at %s: VDB column skipped.\n", grid_path.string().c_str()));
+        }
+        emit("\n");
+      }
+
+      // ---- Error vs samples --------------------------------------------------
+      emit("### Error vs samples per pixel (mean relative error)\n\n"
+           "| samples | random vs truth | halton vs truth | halton refined (8/frame) vs truth | random vs exact-image "
+           "| halton vs exact-image | refined vs exact-image |\n|---|---|---|---|---|---|---|\n");
+      std::vector<ssdf::PlotSeries> series(6);
+      const ssdf::Rgba8 col[3] = {{200, 40, 40, 255}, {30, 90, 200, 255}, {20, 150, 60, 255}};
+      const char* names[3] = {"random", "halton", "halton refined 8/frame"};
+      for (int c = 0; c < 3; ++c) {
+        series[c].label = std::string(names[c]) + " vs truth";
+        series[c].color = col[c];
+        series[c + 3].label = std::string(names[c]) + " vs exact-image";
+        series[c + 3].color = col[c];
+        series[c + 3].dashed = true;
+      }
+      const std::vector<int> counts = quick ? std::vector<int>{8, 32, 128} : std::vector<int>{8, 16, 32, 64, 128, 256, 512};
+      for (int s : counts) {
+        double e[3], ei[3];
+        for (int c = 0; c < 3; ++c) {
+          Row row{names[c], c == 0 ? ssdf::KernelType::Random : ssdf::KernelType::Halton, c == 2 ? 8 : s,
+                  c == 2 ? std::max(1, s / 8) : 1};
+          vgr::RenderResult r = render(row, false);
+          const Timing t = timing_of(r);
+          e[c] = ssdf::compare(r.distance, r.visible_id, truth.distance, truth.visible_id, &geom, copt).mean_rel;
+          ei[c] = ssdf::compare(r.distance, r.visible_id, exact.distance, exact.visible_id, nullptr, copt).mean_rel;
+          series[c].x.push_back(s);
+          series[c].y.push_back(e[c]);
+          series[c + 3].x.push_back(s);
+          series[c + 3].y.push_back(ei[c]);
+          conv << ci << "," << names[c] << "," << s << "," << row.frames << "," << t.kernel << "," << e[c] << ","
+               << ei[c] << "\n";
+        }
+        emit(fmt("| %d | %s | %s | %s | %s | %s | %s |\n", s, pct(e[0]).c_str(), pct(e[1]).c_str(), pct(e[2]).c_str(),
+                 pct(ei[0]).c_str(), pct(ei[1]).c_str(), pct(ei[2]).c_str()));
+      }
+      // The floor: exact-image (= grid) vs the geometric truth.
+      ssdf::PlotSeries floor;
+      floor.label = "exact-image / grid vs truth";
+      floor.color = {0, 0, 0, 255};
+      floor.dashed = true;
+      floor.markers = false;
+      floor.x = {double(counts.front()), double(counts.back())};
+      floor.y = {exact_err, exact_err};
+      series.push_back(floor);
+      ssdf::PlotOptions po;
+      po.width = 720;
+      po.height = 440;
+      po.title = label + ": mean relative error vs samples per pixel (" + std::to_string(cam.width) + "x" +
+                 std::to_string(cam.height) + ", D = " + fmt("%g", D) + " m)";
+      po.x_label = "samples per pixel (refined: 8 per frame x frames)";
+      po.y_label = "mean relative error";
+      po.log_x = true;
+      po.log_y = true;
+      po.y_percent = true;
+      std::vector<uint8_t> plot = ssdf::plot_curves(series, po);
+      ssdf::write_png(fs::path(out) / ("error_vs_samples_" + cs + ".png"), plot, po.width, po.height);
+      emit(fmt("\nPlot: `error_vs_samples_%s.png`; CSV: `error_vs_samples.csv`.\n\n", cs.c_str()));
+    }
+    std::ofstream(fs::path(out) / "accuracy.md") << md;
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "eval_accuracy: %s\n", e.what());
+    return 1;
+  }
+}
