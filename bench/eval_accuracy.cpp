@@ -40,6 +40,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace fs = std::filesystem;
@@ -261,6 +262,19 @@ int main(int argc, char** argv) {
           return v[v.size() / 2];
         };
         auto mx = [](const std::vector<float>& v) { return v.empty() ? 0.0f : *std::max_element(v.begin(), v.end()); };
+        std::map<uint32_t, uint64_t> hist;
+        for (uint32_t id : geom.visible_id)
+          if (id) ++hist[id];
+        std::vector<std::pair<uint64_t, uint32_t>> top;
+        for (auto [id, c] : hist) top.push_back({c, id});
+        std::sort(top.rbegin(), top.rend());
+        std::string vis;
+        for (size_t k = 0; k < std::min<size_t>(6, top.size()); ++k) {
+          const vgr::ObjectInfo* o = man.find_object(top[k].second);
+          vis += fmt("%s%u `%s` %llu px", k ? ", " : "", top[k].second, o ? o->name.c_str() : "?",
+                     (unsigned long long)top[k].first);
+        }
+        emit("Most visible objects: " + vis + ".\n\n");
         emit(fmt("Truth: %zu pixels with a surface, %llu with another object within D (%llu of them with the true "
                  "closest point q* outside the view frustum, which no screen-space method can see). Pixel "
                  "footprint fp = 2 z tan(fov/2) / H: median %.2f mm at the visible points, median %.2f mm / max "
@@ -412,8 +426,8 @@ int main(int argc, char** argv) {
               ssdf::compare(r.distance, r.visible_id, qtruth.distance, qtruth.visible_id, &qgeom, copt, &rel_map);
           qline(row.name, fmt("A-buffer %.0f ms", t.abuffer), t.abuffer + t.kernel, m);
           int eh = 0;
-          ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_" + slug(row.name) + ".png"),
-                          ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh), r.width, eh);
+          std::vector<uint8_t> png = ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh);
+          ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_" + slug(row.name) + ".png"), png, r.width, eh);
         }
         const fs::path grid_path = vdb_file.empty() ? fs::path(scene) / "distance.vdb" : fs::path(vdb_file);
         if (fs::exists(grid_path)) {
@@ -443,9 +457,8 @@ int main(int argc, char** argv) {
           qline(fmt("OpenVDB grid (voxel %.0f mm, band %.3g m)", 1e3 * double(gi.voxel_m), double(gi.band_m)),
                 fmt("bake (see below), %.1f MB in memory", double(gi.memory_bytes) / 1e6), sample_ms, m);
           int eh = 0;
-          ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_vdb.png"),
-                          ssdf::colorize_error(rel_map, qtruth.width, qtruth.height, error_scale, eh), qtruth.width,
-                          eh);
+          std::vector<uint8_t> png = ssdf::colorize_error(rel_map, qtruth.width, qtruth.height, error_scale, eh);
+          ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_vdb.png"), png, qtruth.width, eh);
           emit(fmt("\nGrid `%s`: voxel %.1f mm, band %.3g m, %llu active voxels, %.1f MB in memory, excluded objects "
                    "{%s}%s. The VDB's error bound is one voxel (distance_grid.hpp): %.1f mm, i.e. %.1f median "
                    "footprints here.\n",

@@ -123,7 +123,9 @@ CompareMetrics compare(std::span<const float> k, std::span<const uint32_t> k_vis
       if (t[i] < D - o.margin_footprints * fp) ++m.false_clears_beyond_margin;
     }
     const double diff = kv - double(t[i]);
-    const double r = std::fabs(diff) / std::max(double(t[i]), 1e-6);
+    // The denominator is floored at D / 1000 so that touching surfaces (t ~ 0)
+    // do not turn one pixel into an arbitrarily large mean.
+    const double r = std::fabs(diff) / std::max(double(t[i]), 1e-3 * double(D));
     rel.push_back(r);
     sum_rel += r;
     m.max_rel = std::max(m.max_rel, r);

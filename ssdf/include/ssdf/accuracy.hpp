@@ -88,6 +88,7 @@ struct CompareMetrics {
 // given, receives |k - t| / t per pixel (NaN where not compared, +inf false
 // clear). geometry may be null (then no footprint figures, margins = 0).
 // A kernel value of +inf where the truth is finite counts as D in the errors.
+// Relative error = |k - t| / max(t, D / 1000) over compared pixels with t < D.
 CompareMetrics compare(std::span<const float> kernel, std::span<const uint32_t> kernel_visible,
                        std::span<const float> truth, std::span<const uint32_t> truth_visible,
                        const TruthGeometry* geometry, const CompareOptions& options,

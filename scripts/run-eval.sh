@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# run-eval.sh — the accuracy evaluation of issue 4 (docs/eval/README.md).
+#
+# For the default factory scene and the real 2CylinderEngine model: generates
+# or imports the package if missing, bakes the OpenVDB environment grid
+# without the query object (if missing or baked for another query object),
+# runs bench/eval_accuracy (every kernel vs the Embree geometric truth, the
+# VDB column, error maps, error-vs-samples) and writes OUT/<scene>/:
+# accuracy.md, accuracy.csv, error_vs_samples.csv, *.png, bake-vdb.log.
+#
+# usage: scripts/run-eval.sh [BUILD_DIR]     (default: build)
+# env:   SSDF_SCENES (default scenes/), SSDF_EVAL_OUT (default docs/eval/),
+#        SSDF_EVAL_RES (default 400), SSDF_EVAL_QUICK=1 (fewer rows: smoke run)
+# Needs the targets ssdf-data and eval_accuracy in BUILD_DIR/bin.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+build=${1:-$root/build}
+bin=$build/bin
+scenes=${SSDF_SCENES:-$root/scenes}
+out=${SSDF_EVAL_OUT:-$root/docs/eval}
+res=${SSDF_EVAL_RES:-400}
+quick=()
+[ "${SSDF_EVAL_QUICK:-0}" = 1 ] && quick=(--quick --skip-naive)
+engine_src=/usr/share/assimp/models/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb
+
+for tool in ssdf-data eval_accuracy; do
+  if [ ! -x "$bin/$tool" ]; then
+    echo "run-eval.sh: $bin/$tool missing: ninja -C $build ssdf-data eval_accuracy" >&2
+    exit 2
+  fi
+done
+mkdir -p "$scenes" "$out"
+
+# bake DIR BAND_M VOXEL_MM QUERY_ID: the environment grid without the query
+# object; re-baked unless the last bake log says it was made with exactly
+# these options (the log goes into the evaluation output).
+bake() {
+  local dir=$1 band=$2 voxel=$3 query=$4 stamp="band $2 voxel $3 exclude $4"
+  if [ -f "$dir/distance.vdb" ] && [ -f "$dir/bake-vdb.log" ] && head -1 "$dir/bake-vdb.log" | grep -qx "# $stamp"; then
+    echo "== $dir: distance.vdb up to date ($stamp)"
+    return
+  fi
+  echo "== $dir: bake-vdb ($stamp)"
+  { echo "# $stamp"; "$bin/ssdf-data" bake-vdb "$dir" --band-m "$band" --voxel-mm "$voxel" --exclude "$query"; } \
+    > "$dir/bake-vdb.log.tmp" 2>&1 || { cat "$dir/bake-vdb.log.tmp" >&2; exit 1; }
+  mv "$dir/bake-vdb.log.tmp" "$dir/bake-vdb.log"
+}
+
+# --- the default factory scene: D = 0.5 m, T = 50 mm, query object car_body_02
+factory=$scenes/factory-default
+if [ ! -f "$factory/scene.json" ]; then
+  "$bin/ssdf-data" generate-factory --out "$factory" --triangles 200000 --seed 1
+fi
+car=$("$bin/ssdf-data" info "$factory" --json | python3 -c \
+  'import json,sys; print(next(o["id"] for o in json.load(sys.stdin)["objects"] if o["name"] == "car_body_02"))')
+bake "$factory" 0.5 50 "$car"
+mkdir -p "$out/factory"
+grep -v '^\[' "$factory/bake-vdb.log" > "$out/factory/bake-vdb.log"   # drop progress lines
+"$bin/eval_accuracy" --scene "$factory" --label "factory-default (200k triangles, seed 1)" --radius 0.5 \
+  --threshold-mm 50 --res "$res" --query-object "$car" --vdb-log "$out/factory/bake-vdb.log" \
+  --out "$out/factory" "${quick[@]}"
+
+# --- the 2CylinderEngine (Khronos glTF sample via assimp-testmodels), parts as
+# objects. Its coordinates are millimetres in the source but glTF says metres,
+# and the importer keeps them as metres (data_tools/import.hpp): the engine is
+# ~743 "m" long. D = 40 (5 % of its length), T = 10, query object body_2 (a
+# cylinder block), camera framing its bounds (written to OUT/engine/camera.json).
+engine=$scenes/2CylinderEngine
+if [ ! -f "$engine/scene.json" ]; then
+  "$bin/ssdf-data" import "$engine_src" --out "$engine"
+fi
+block=$("$bin/ssdf-data" info "$engine" --json | python3 -c \
+  'import json,sys; print(next(o["id"] for o in json.load(sys.stdin)["objects"] if o["name"] == "body_2"))')
+bake "$engine" 40 2000 "$block"
+mkdir -p "$out/engine"
+grep -v '^\[' "$engine/bake-vdb.log" > "$out/engine/bake-vdb.log"
+"$bin/eval_accuracy" --scene "$engine" --label "2CylinderEngine (assimp-testmodels, 67 parts)" --radius 40 \
+  --threshold-mm 10000 --res "$res" --query-object "$block" --vdb-log "$out/engine/bake-vdb.log" \
+  --out "$out/engine" "${quick[@]}"
+
+echo "== results: $out/factory/accuracy.md, $out/engine/accuracy.md"
