@@ -11,7 +11,8 @@
 // the grid for several cell sizes. Never asserts on time (STYLE §10).
 //
 // Usage: bench_kernels [--res 200,400,800] [--samples 64,128,256] [--radius M]
-//                      [--objects N] [--reps R] [--cell-sweep] [--exact-budget-s S]
+//                      [--objects N] [--reps R] [--cell-sweep] [--cells 1,0.5,0.25] [--exact-budget-s S]
+//                      [--skip random,naive,exact,xray,directed,...]  (row-name prefixes)
 #include <ssdf/camera.hpp>
 #include <ssdf/fragment_buffer.hpp>
 #include <ssdf/gl_context.hpp>
@@ -190,7 +191,9 @@ struct Options {
   int objects = 400;
   int reps = 3;
   bool cell_sweep = false;
+  std::vector<float> cells = {1.0f, 0.5f, 0.25f, 0.125f};  // --cells: fractions of D for --cell-sweep
   double exact_budget_s = 60.0;  // skip exact-image where its estimated time exceeds this
+  std::vector<std::string> skip;  // row-name prefixes not to run
 };
 
 std::vector<int> parse_list(const char* s) {
@@ -288,7 +291,19 @@ int main(int argc, char** argv) {
       else if (a == "--objects") opt.objects = std::stoi(next());
       else if (a == "--reps") opt.reps = std::max(1, std::stoi(next()));
       else if (a == "--cell-sweep") opt.cell_sweep = true;
+      else if (a == "--cells") {
+        opt.cell_sweep = true;
+        opt.cells.clear();
+        std::stringstream ss(next());
+        std::string item;
+        while (std::getline(ss, item, ',')) opt.cells.push_back(std::stof(item));
+      }
       else if (a == "--exact-budget-s") opt.exact_budget_s = std::stod(next());
+      else if (a == "--skip") {
+        std::stringstream ss(next());
+        std::string item;
+        while (std::getline(ss, item, ',')) opt.skip.push_back(item);
+      }
       else {
         std::fprintf(stderr, "bench_kernels: unknown option %s\n", a.c_str());
         return 2;
@@ -338,8 +353,14 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%d^2: %llu fragments (max %u per pixel), ray cast + upload %.1f s\n", res,
                  (unsigned long long)fb.fragment_count, fb.max_depth_complexity, cast_s);
     Column col{res, fb.fragment_count, fb.max_depth_complexity, {}};
+    auto skipped = [&](const std::string& row) {
+      for (const std::string& k : opt.skip)
+        if (row.rfind(k, 0) == 0 || (k == "naive" && row.find("naive") != std::string::npos)) return true;
+      return false;
+    };
     auto measure = [&](const std::string& row, KernelParams p, int reps) {
       p.radius_m = opt.radius;
+      if (skipped(row)) return Timing{};
       Timing t = time_kernel(kernels, fb, view, p, reps);
       add_row(row);
       col.cell[row] = fmt(t.ms) + (t.build_ms > 0 ? " (build " + fmt(t.build_ms) + ")" : "");
@@ -362,10 +383,13 @@ int main(int argc, char** argv) {
     std::vector<float> gd = kernels.read_distance();
     std::vector<uint32_t> gi = kernels.read_nearest_id();
     p.grid_naive = true;
-    measure("grid (naive 27 x D)", p, 1);
-    size_t naive_diff = mismatches(gd, kernels.read_distance(), gi, kernels.read_nearest_id(), data, view, opt.radius);
-    add_row("grid != naive (pixels)");
-    col.cell["grid != naive (pixels)"] = std::to_string(naive_diff);
+    if (!skipped("grid (naive 27 x D)")) {
+      measure("grid (naive 27 x D)", p, 1);
+      size_t naive_diff =
+          mismatches(gd, kernels.read_distance(), gi, kernels.read_nearest_id(), data, view, opt.radius);
+      add_row("grid != naive (pixels)");
+      col.cell["grid != naive (pixels)"] = std::to_string(naive_diff);
+    }
     // exact-image costs ~res^4 (pixels x bound area): extrapolate from the
     // previous resolution and skip it when over budget.
     double est_s = 0;
@@ -376,7 +400,7 @@ int main(int argc, char** argv) {
     }
     add_row("exact-image");
     add_row("grid != exact-image (pixels)");
-    if (est_s <= opt.exact_budget_s) {
+    if (est_s <= opt.exact_budget_s && !skipped("exact-image")) {
       p = KernelParams{};
       p.kernel = KernelType::ExactImage;
       p.radius_m = opt.radius;
@@ -402,7 +426,7 @@ int main(int argc, char** argv) {
     p.samples = 16;
     measure("directed cone 16", p, 1);
     if (opt.cell_sweep) {
-      for (float f : {1.0f, 0.5f, 0.25f, 0.125f}) {
+      for (float f : opt.cells) {
         p = KernelParams{};
         p.kernel = KernelType::Grid;
         p.grid_cell_fraction = f;

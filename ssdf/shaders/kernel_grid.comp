@@ -77,27 +77,56 @@ void main() {
   ivec3 c0 = cell_of(v.p);
 #ifdef GRID_NAIVE
   const int kmax = 0;
+  if (!u_resume) st.x = 1u;  // no seeding phase: start at shell 0
 #else
   float slack = 1e-3 * u_cell + 1e-6 * length(v.p);
   int kmax = int(ceil(u_radius / u_cell)) + 1;
 #endif
-  // One flat loop; state: shell k, cell index in the shell, entry cursor
-  // (0 = the cell is not yet tested).
-  int k = int(st.x);
+  // One flat loop; state: shell k (stored + 1), cell index in the shell,
+  // entry cursor (0 = the cell is not yet tested). Shell -1 seeds the
+  // minimum from every fragment of the 3 x 3 pixels around x: near contacts
+  // and layers behind p make it small at once, so fewer shells and cells
+  // survive the distance tests. Seeding with real fragments keeps the
+  // result exact: the minimising fragment lies in a cell no farther than
+  // any bound found on the way, so it is still visited (same tie rule).
+  int k = int(st.x) - 1;
   uint c = st.y, cursor = st.z;
   uint it = 0u;
   while (k <= kmax) {
     if (it++ >= u_budget) {
-      suspend_pixel(o, b, uvec3(uint(k), c, cursor));
+      suspend_pixel(o, b, uvec3(uint(k + 1), c, cursor));
       return;
     }
+#ifndef GRID_NAIVE
+    if (k < 0) {
+      ivec2 q = v.pix + ivec2(int(c % 3u) - 1, int(c / 3u) - 1);
+      bool next = true;
+      if (inside_buffer(q)) {
+        uint j0 = frag_offsets[pixel_index(q)] + cursor;
+        uint j1 = frag_offsets[pixel_index(q) + 1u];
+        scan_chunk(q, j0, j1, v.p, v.id, b);
+        next = j0 + 8u >= j1;
+      }
+      if (next) {
+        cursor = 0u;
+        if (++c == 9u) {
+          c = 0u;
+          k = 0;
+        }
+      } else {
+        cursor += 8u;
+      }
+      continue;
+    }
+#endif
 #ifndef GRID_NAIVE
     // Every cell of shell k is at least (k - 1) * cell from p.
     if (c == 0u && cursor == 0u && float(k - 1) * u_cell - slack > b.d) break;
 #endif
     ivec3 cell = c0 + shell_cell(k, c);
     uint bkt = bucket_of(cell);
-    uint i0 = grid_offsets[bkt], i1 = grid_offsets[bkt + 1u];
+    uint base = bkt * kSlots;
+    uint i0 = grid_offsets[base], i1 = grid_offsets[base + kSlots];
     bool skip = i0 == i1;
 #ifndef GRID_NAIVE
     if (cursor == 0u && !skip) {
@@ -108,9 +137,21 @@ void main() {
     }
 #endif
     if (!skip) {
-      scan_entries(i0 + cursor, i1, v, b);
-      cursor += 8u;
-      skip = i0 + cursor >= i1;
+      uint i = i0 + cursor, end = i1;
+#ifndef GRID_NAIVE
+      // Jump over the own object's slot when it holds nothing else.
+      uint own = base + id_slot(v.id);
+      uint os = grid_offsets[own], oe = grid_offsets[own + 1u];
+      uvec4 sm = grid_slot[own];
+      if (os < oe && sm.x == v.id && sm.y == v.id) {
+        if (i >= os && i < oe) i = oe;
+        else if (i < os) end = os;
+      }
+#endif
+      uint cend = min(i + 8u, end);
+      scan_entries(i, cend, v, b);
+      cursor = cend - i0;
+      skip = cend >= i1;
     }
     if (skip) {
       cursor = 0u;

@@ -16,12 +16,15 @@ void main() {
     if (!(f.depth < kInf)) continue;  // only finite fragments can be near anything
     vec3 P = frag_point(vec2(q), f.depth);
     uint bkt = bucket_of(cell_of(P));
-#if defined(GRID_COUNT)
-    atomicAdd(grid_offsets[bkt], 1u);
-#else
     uint id = f.id_flags & kObjectIdMask;
-    uint at = grid_offsets[bkt] + atomicAdd(grid_meta[bkt].w, 1u);
+    uint slot = bkt * kSlots + id_slot(id);
+#if defined(GRID_COUNT)
+    atomicAdd(grid_offsets[slot], 1u);
+#else
+    uint at = grid_offsets[slot] + atomicAdd(grid_slot[slot].z, 1u);
     store_entry(at, vec4(P, uintBitsToFloat(id)));
+    atomicMin(grid_slot[slot].x, id);
+    atomicMax(grid_slot[slot].y, id);
     atomicMin(grid_meta[bkt].x, id);
     atomicMax(grid_meta[bkt].y, id);
     atomicOr(grid_meta[bkt].z, id_bit(id));

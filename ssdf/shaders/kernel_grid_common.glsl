@@ -3,14 +3,22 @@
 // Listed after common.glsl and kernel_common.glsl.
 //
 // Cells are cubes of edge u_cell in view space, cell c = floor(P / u_cell).
-// A cell hashes to one of u_hash_mask + 1 buckets; colliding cells share a
-// bucket (costs time, never exactness: every entry is a real fragment).
-//   SSBO 8   grid_offsets[M + 1]: counts, then (after the scan) exclusive
-//            offsets: bucket b holds entries [offsets[b], offsets[b+1])
-//   SSBO 9   grid_meta[M]: (min id, max id, id-hash mask, scatter cursor)
+// A cell hashes to one of M = u_hash_mask + 1 buckets; colliding cells share
+// a bucket (costs time, never exactness: every entry is a real fragment).
+// Inside a bucket the entries are sorted by an id slot (kSlots per bucket,
+// the counting sort's key is bucket * kSlots + slot), so a query skips the
+// slot of its own object without reading it when that slot holds nothing
+// else: most fragments near p are p's own surface (DESIGN §4, density).
+//   SSBO 7   grid_slot[M * kSlots]: (min id, max id, scatter cursor, -)
+//   SSBO 8   grid_offsets[M * kSlots + 1]: counts, then (after the scan)
+//            exclusive offsets: slot k holds [offsets[k], offsets[k + 1]),
+//            bucket b holds [offsets[b * kSlots], offsets[(b + 1) * kSlots])
+//   SSBO 9   grid_meta[M]: (min id, max id, id-hash mask, -) of the bucket
 //   SSBO 10..13 entries: vec4(P.xyz, uintBitsToFloat(id)), split over up to
 //            four bindings like the fragment pool (u_entry_shift)
 
+const uint kSlots = 16u;
+layout(std430, binding = 7) buffer GridSlots { uvec4 grid_slot[]; };
 layout(std430, binding = 8) buffer GridOffsets { uint grid_offsets[]; };
 layout(std430, binding = 9) buffer GridMeta { uvec4 grid_meta[]; };
 layout(std430, binding = 10) buffer GridEntries0 { vec4 entries0[]; };
@@ -55,3 +63,5 @@ uint bucket_of(ivec3 c) {
 
 // 32-bit summary of the ids a bucket holds: one bit per id hash.
 uint id_bit(uint id) { return 1u << (pcg_hash(id) & 31u); }
+// The id slot inside a bucket (other bits of the same hash).
+uint id_slot(uint id) { return (pcg_hash(id) >> 8u) & (kSlots - 1u); }

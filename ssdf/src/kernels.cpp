@@ -97,6 +97,7 @@ gl::Texture make_image(GLenum format, int w, int h) {
 // Default grid cell edge as a fraction of D (measured: bench_kernels
 // --cell-sweep; see the note in kernels.hpp).
 constexpr float kDefaultCellFraction = 0.5f;
+constexpr uint32_t kGridSlots = 16;  // id slots per bucket (kSlots in kernel_grid_common.glsl)
 
 }  // namespace
 
@@ -120,7 +121,7 @@ struct DistanceKernels::Impl {
   long long max_block_bytes = 1ll << 27;
 
   // Grid storage, grown on demand (immutable buffers are re-created).
-  gl::Buffer grid_offsets, grid_meta_buf, grid_entries[4], dummy;
+  gl::Buffer grid_offsets, grid_meta_buf, grid_slots, grid_entries[4], dummy;
   uint32_t grid_buckets_cap = 0;
   uint32_t entries_per_binding = 0;
   int entry_bindings = 0;
@@ -274,13 +275,14 @@ struct DistanceKernels::Impl {
 
   void ensure_grid(uint32_t buckets, uint64_t entries) {
     if (buckets > grid_buckets_cap) {
-      grid_offsets = gl::make_buffer(GLsizeiptr(buckets + 1) * 4, nullptr);
+      grid_offsets = gl::make_buffer(GLsizeiptr(buckets * kGridSlots + 1) * 4, nullptr);
       grid_meta_buf = gl::make_buffer(GLsizeiptr(buckets) * 16, nullptr);
+      grid_slots = gl::make_buffer(GLsizeiptr(buckets * kGridSlots) * 16, nullptr);
       grid_buckets_cap = buckets;
       // Block totals of each scan level: n -> ceil(n / 1024) -> ...
       scan_sums.clear();
       scan_sums_cap.clear();
-      for (uint64_t n = uint64_t(buckets) + 1; n > 1;) {
+      for (uint64_t n = uint64_t(buckets) * kGridSlots + 1; n > 1;) {
         n = (n + 1023) / 1024;
         scan_sums.push_back(gl::make_buffer(GLsizeiptr(n) * 4, nullptr));
         scan_sums_cap.push_back(uint32_t(n));
@@ -307,6 +309,7 @@ struct DistanceKernels::Impl {
   }
 
   void bind_grid() const {
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 7, grid_slots.id());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 8, grid_offsets.id());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 9, grid_meta_buf.id());
     for (int b = 0; b < 4; ++b)
@@ -345,18 +348,21 @@ struct DistanceKernels::Impl {
   // Bins every fragment of the buffer. Returns the bucket count used.
   uint32_t build_grid(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, float cell,
                       uint32_t query_words, uint32_t env_words) {
-    // Buckets: a power of two of about a quarter of the fragment count (a
-    // cell holds many fragments, so the load factor stays low), capped so a
-    // 1-D dispatch over buckets stays under the 32768-group limit.
-    uint32_t buckets = std::clamp<uint32_t>(next_pow2(fb.fragment_count / 4), 1024u, 1u << 22);
+    // Buckets: a power of two of about 1/64 of the fragment count (a cell
+    // holds many fragments, so the load factor stays low), times kGridSlots
+    // id slots each; capped so the scan's dispatches stay under the
+    // 32768-group limit.
+    uint32_t buckets = std::clamp<uint32_t>(next_pow2(fb.fragment_count / 64), 256u, 1u << 18);
     ensure_grid(buckets, fb.fragment_count);
     const uint32_t zero = 0;
-    glClearNamedBufferSubData(grid_offsets.id(), GL_R32UI, 0, GLsizeiptr(buckets + 1) * 4, GL_RED_INTEGER,
-                              GL_UNSIGNED_INT, &zero);
+    glClearNamedBufferSubData(grid_offsets.id(), GL_R32UI, 0, GLsizeiptr(buckets * kGridSlots + 1) * 4,
+                              GL_RED_INTEGER, GL_UNSIGNED_INT, &zero);
     // Summary: (min id, max id, id mask, scatter cursor) = (~0, 0, 0, 0).
     const uint32_t meta_init[4] = {0xffffffffu, 0u, 0u, 0u};
     glClearNamedBufferSubData(grid_meta_buf.id(), GL_RGBA32UI, 0, GLsizeiptr(buckets) * 16, GL_RGBA_INTEGER,
                               GL_UNSIGNED_INT, meta_init);
+    glClearNamedBufferSubData(grid_slots.id(), GL_RGBA32UI, 0, GLsizeiptr(buckets * kGridSlots) * 16,
+                              GL_RGBA_INTEGER, GL_UNSIGNED_INT, meta_init);
     bind_grid();
     for (const gl::Program* p : {&grid_count, &grid_scatter}) {
       set_common(*p, fb, view, params, false, query_words, env_words);
@@ -365,7 +371,7 @@ struct DistanceKernels::Impl {
     grid_count.use();
     dispatch_pixels(view.buffer_width(), view.buffer_height());
     glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
-    scan(grid_offsets.id(), buckets + 1, 0);
+    scan(grid_offsets.id(), buckets * kGridSlots + 1, 0);
     bind_grid();
     grid_scatter.use();
     dispatch_pixels(view.buffer_width(), view.buffer_height());

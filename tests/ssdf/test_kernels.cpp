@@ -8,6 +8,7 @@
 // fragments, and each other (grid == exact-image bit for bit).
 #include "gl_test_context.hpp"
 
+#include <ssdf/abuffer.hpp>
 #include <ssdf/camera.hpp>
 #include <ssdf/colormap.hpp>
 #include <ssdf/fragment_buffer.hpp>
@@ -15,6 +16,7 @@
 
 #include <gtest/gtest.h>
 #include <glm/glm.hpp>
+#include <glm/gtc/matrix_transform.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -828,6 +830,68 @@ TEST(Kernels, ResumedPassesGiveIdenticalResults) {
     }
   }
   EXPECT_THROW(kernels().set_iteration_budget(0), std::invalid_argument);
+}
+
+// Through the real A-buffer (every mode): two parallel quads of different
+// objects d apart, seen obliquely. grid == exact-image bit for bit on the
+// captured buffer, exact-image matches a CPU brute force over the downloaded
+// fragments, and pixels whose foot point lies inside the other quad see d.
+TEST(Kernels, ThroughTheABuffer) {
+  ssdf_test::gl_context();
+  const float gap = 0.2f, radius = 0.8f;
+  // Quad in the z = 0 plane, counter-clockwise from +z; object B sits gap
+  // behind A along A's normal, larger so it shows around A.
+  auto quad_mesh = [](float h) {
+    const float pos[] = {-h, -h, 0, h, -h, 0, h, h, 0, -h, h, 0};
+    const uint32_t idx[] = {0, 1, 2, 0, 2, 3};
+    return GpuMesh(pos, idx);
+  };
+  GpuMesh ma = quad_mesh(0.8f), mb = quad_mesh(1.4f);
+  glm::mat4 tilt = glm::rotate(glm::mat4(1.0f), glm::radians(35.0f), glm::vec3(0, 1, 0));
+  glm::mat4 model_b = tilt * glm::translate(glm::mat4(1.0f), glm::vec3(0, 0, -gap));
+  DrawItem items[] = {{&ma, 1u, tilt}, {&mb, 2u, model_b}};
+  Camera cam;
+  cam.position = {0.3f, 0.2f, 4.0f};
+  cam.target = {0, 0, 0};
+  cam.width = 64;
+  cam.height = 64;
+  cam.near = 0.1f;
+  cam.far = 50.0f;
+  ViewParams view = make_view(cam, 0);
+  glm::mat4 view_to_world = glm::inverse(view.view);
+  for (ABufferMode mode : {ABufferMode::LinkedList, ABufferMode::TwoPass, ABufferMode::StencilRouted}) {
+    ABufferOptions opt;
+    opt.mode = mode;
+    ABuffer abuf(ssdf_test::gl_context(), opt);
+    const FragmentBuffer& fb = abuf.capture(view, items);
+    FragmentBufferData d = download_fragment_buffer(fb);
+    Result ex = run(fb, view, params(KernelType::ExactImage, radius));
+    Result gr = run(fb, view, params(KernelType::Grid, radius));
+    for (size_t i = 0; i < ex.d.size(); ++i) {
+      ASSERT_TRUE(same_bits(ex.d[i], gr.d[i])) << to_string(mode) << " pixel " << i;
+      ASSERT_EQ(ex.id[i], gr.id[i]);
+    }
+    if (mode == ABufferMode::StencilRouted) continue;  // edge pixels may mis-route on llvmpipe (DESIGN §8)
+    expect_matches_reference(ex, reference(d, view, radius), to_string(mode));
+    int checked = 0;
+    for (int y = 0; y < view.height; ++y)
+      for (int x = 0; x < view.width; ++x) {
+        size_t o = size_t(y) * view.width + x;
+        uint32_t a = d.visible_id[o];
+        if (a == 0) continue;
+        glm::vec3 pw = glm::vec3(view_to_world * glm::vec4(view.view_position(float(x), float(y), d.visible_depth[o]), 1.0f));
+        // Local coordinates in the quads' frame: (u, v) in-plane, w along n.
+        glm::vec3 local = glm::vec3(glm::inverse(tilt) * glm::vec4(pw, 1.0f));
+        float half_other = a == 1 ? 1.4f : 0.8f;
+        float margin = 0.1f;  // a few fragment spacings at this distance
+        if (std::fabs(local.x) > half_other - margin || std::fabs(local.y) > half_other - margin) continue;
+        EXPECT_GE(ex.d[o], gap - 2e-3f) << to_string(mode) << " " << x << "," << y;
+        EXPECT_LE(ex.d[o], gap + 0.02f) << to_string(mode) << " " << x << "," << y;
+        EXPECT_EQ(ex.id[o], a == 1 ? 2u : 1u);
+        ++checked;
+      }
+    EXPECT_GT(checked, 300) << to_string(mode);
+  }
 }
 
 TEST(Kernels, RejectsBadParameters) {
