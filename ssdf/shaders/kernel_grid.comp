@@ -77,48 +77,20 @@ void main() {
   ivec3 c0 = cell_of(v.p);
 #ifdef GRID_NAIVE
   const int kmax = 0;
-  if (!u_resume) st.x = 1u;  // no seeding phase: start at shell 0
 #else
   float slack = 1e-3 * u_cell + 1e-6 * length(v.p);
   int kmax = int(ceil(u_radius / u_cell)) + 1;
 #endif
-  // One flat loop; state: shell k (stored + 1), cell index in the shell,
-  // entry cursor (0 = the cell is not yet tested). Shell -1 seeds the
-  // minimum from every fragment of the 3 x 3 pixels around x: near contacts
-  // and layers behind p make it small at once, so fewer shells and cells
-  // survive the distance tests. Seeding with real fragments keeps the
-  // result exact: the minimising fragment lies in a cell no farther than
-  // any bound found on the way, so it is still visited (same tie rule).
-  int k = int(st.x) - 1;
+  // One flat loop; state: shell k, cell index in the shell, entry cursor
+  // (0 = the cell is not yet tested).
+  int k = int(st.x);
   uint c = st.y, cursor = st.z;
   uint it = 0u;
   while (k <= kmax) {
     if (it++ >= u_budget) {
-      suspend_pixel(o, b, uvec3(uint(k + 1), c, cursor));
+      suspend_pixel(o, b, uvec3(uint(k), c, cursor));
       return;
     }
-#ifndef GRID_NAIVE
-    if (k < 0) {
-      ivec2 q = v.pix + ivec2(int(c % 3u) - 1, int(c / 3u) - 1);
-      bool next = true;
-      if (inside_buffer(q)) {
-        uint j0 = frag_offsets[pixel_index(q)] + cursor;
-        uint j1 = frag_offsets[pixel_index(q) + 1u];
-        scan_chunk(q, j0, j1, v.p, v.id, b);
-        next = j0 + 8u >= j1;
-      }
-      if (next) {
-        cursor = 0u;
-        if (++c == 9u) {
-          c = 0u;
-          k = 0;
-        }
-      } else {
-        cursor += 8u;
-      }
-      continue;
-    }
-#endif
 #ifndef GRID_NAIVE
     // Every cell of shell k is at least (k - 1) * cell from p.
     if (c == 0u && cursor == 0u && float(k - 1) * u_cell - slack > b.d) break;

@@ -94,9 +94,10 @@ gl::Texture make_image(GLenum format, int w, int h) {
   return t;
 }
 
-// Default grid cell edge as a fraction of D (measured: bench_kernels
-// --cell-sweep; see the note in kernels.hpp).
-constexpr float kDefaultCellFraction = 0.5f;
+// Default grid cell edge as a fraction of D. Measured (bench_kernels
+// --cell-sweep, 100^2 dense scene, llvmpipe): D 1492 ms, D/2 660, D/4 456,
+// D/8 1307 — larger cells read more fragments, smaller ones visit more cells.
+constexpr float kDefaultCellFraction = 0.25f;
 constexpr uint32_t kGridSlots = 16;  // id slots per bucket (kSlots in kernel_grid_common.glsl)
 
 }  // namespace

@@ -38,7 +38,7 @@ struct KernelParams {
   bool directed_cone = false;           // false: along the normal ("1 Vector")
   float cone_half_angle_deg = 30.0f;
   float threshold_m = 0.0f;             // colour: pixels below it in the warning colour (0 = off)
-  // grid only: cell edge as a fraction of D (0 = the measured default, D/2;
+  // grid only: cell edge as a fraction of D (0 = the measured default, D/4;
   // bench_kernels --cell-sweep), and the naive variant (27 cells of edge D,
   // every fragment read, no id summary) to measure against.
   float grid_cell_fraction = 0.0f;
