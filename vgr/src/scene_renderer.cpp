@@ -24,11 +24,16 @@
 // stop at a fragment just beyond D) and xray-back (which measures from A's
 // back side, possibly more than D behind p(x)) get every frustum candidate
 // instead: conservative, not tight.
-// The visible depth itself is exact once every visible chunk is resident: a
-// chunk left out of the visibility draw has a box whose front faces lie
-// behind the depth of what was drawn (a subset of the scene, so that depth is
-// at or behind the true one), hence every triangle in it is hidden. Until
-// then the depth is too far, which only makes more chunks relevant. The
+// The visible depth itself is exact once every potentially visible chunk is
+// resident: a chunk left out of the visibility draw has a box whose front
+// faces lie behind the depth of what was drawn (a subset of the scene, so
+// that depth is at or behind the true one), hence every triangle in it is
+// hidden. A potentially visible chunk that is not resident is relevant
+// (requested at visible priority) whatever its dilated box meets: its own
+// pixels may have no surface in the depth yet, where the relevance query
+// counts nothing. Until they are in, the depth is too far, which only makes
+// more chunks relevant; the frame is complete only once every chunk found
+// relevant is resident, so the image equals the one with every chunk. The
 // margin ε (1 mm + 1e-5 of the distance) dominates the rounding of
 // rasterised depths (reversed-Z float depth, ~1e-7 relative).
 #include <vgr/scene_renderer.hpp>
@@ -178,10 +183,15 @@ struct SceneRenderer::Impl {
       decoded_triangles += l.mesh.triangle_count();
       const uint32_t c = l.index;
       if (gpu_meshes.count(c)) continue;
-      if (need[c] && upload(c, l.mesh)) {
-        cache(c, std::move(l.mesh), false);
-      } else if (!cache(c, std::move(l.mesh), need[c] != 0) && need[c]) {
-        fs->budget_exceeded = true;  // neither budget holds it now: cannot complete
+      if (!need[c]) {
+        cache(c, std::move(l.mesh), false);  // prefetched, or no longer relevant
+      } else if (upload(c, l.mesh)) {
+        cache(c, std::move(l.mesh), false);  // a copy for re-upload after GPU eviction, while it fits
+      } else {
+        // The GPU holds only chunks in use this round: the relevant set does
+        // not fit, the frame cannot complete (flagged, never hidden).
+        fs->budget_exceeded = true;
+        cache(c, std::move(l.mesh), true);
       }
     }
   }
@@ -234,58 +244,77 @@ struct SceneRenderer::Impl {
   }
 
   // Steps (2)-(3) on what is resident now. Returns the relevant units (a
-  // superset of the truly relevant ones while visible chunks are missing);
-  // visible[] is filled for the candidates.
+  // superset of the truly relevant ones while visible chunks are missing).
+  // visible[u]: 1 = visible in the depth of this round (resident), or
+  // potentially visible and not resident (must be loaded: its pixels are
+  // unknown until it is drawn, so it is relevant whatever lies behind it).
+  // seed[u]: what to draw first (previous round / frame).
   std::vector<uint32_t> visibility_and_relevance(const ssdf::ViewParams& view, const glm::vec3& eye, float radius,
-                                                 const std::vector<uint32_t>& cand, std::vector<uint8_t>& visible) {
+                                                 const std::vector<uint32_t>& cand, const std::vector<uint8_t>& seed,
+                                                 std::vector<uint8_t>& visible) {
+    using DrawMode = glseam::VisibilityPass::DrawMode;
+    using BoxTest = glseam::VisibilityPass::BoxTest;
     // Boxes within this distance of the eye may be clipped by the near plane
     // (the near rectangle of the guarded frustum lies within it): their
     // front faces cannot be trusted, so they count without a query.
     const float tx = 1.0f / view.projection[0][0], ty = 1.0f / view.projection[1][1];
     const float near_r = 1.01f * view.near * std::sqrt(1.0f + tx * tx + ty * ty);
     auto near_hit = [&](const Aabb& b) { return distance_squared(b, eye) <= near_r * near_r; };
+    auto draw_of = [&](uint32_t u) { return glseam::MeshDraw{unit_mesh(u), state.transform(unit_object(u))}; };
 
     auto tv = Clock::now();
     vis->begin(view);
-    // (2a) Previous frame's visible set first, each draw wrapped in a query.
+    // (2a) The seed (previous round's / frame's visible set) front to back,
+    // each draw wrapped in a query (CHC++, Mattausch et al. 2008).
     std::vector<glseam::MeshDraw> draws;
-    std::vector<uint32_t> drawn_units, rest;
+    std::vector<uint32_t> seeded, rest;
     for (uint32_t u : cand) {
-      if (prev_visible[u] && resident(u)) {
-        draws.push_back({unit_mesh(u), state.transform(unit_object(u))});
-        drawn_units.push_back(u);
+      if (seed[u] && resident(u)) {
+        draws.push_back(draw_of(u));
+        seeded.push_back(u);
       } else {
         rest.push_back(u);
       }
     }
-    std::vector<uint8_t> passed = vis->draw(draws, true);
-    for (size_t i = 0; i < drawn_units.size(); ++i) visible[drawn_units[i]] = passed[i];
-    // (2b) The rest by their boxes against that depth.
+    std::vector<uint8_t> passed = vis->draw(draws, DrawMode::WriteQuery);
+    for (size_t i = 0; i < seeded.size(); ++i) visible[seeded[i]] = passed[i];
+    // (2b) The rest by their boxes against that depth: a box whose front
+    // faces are all behind it holds no visible triangle.
     std::vector<Aabb> boxes;
-    std::vector<uint32_t> queried;
+    std::vector<uint32_t> queried, potential;
     for (uint32_t u : rest) {
       const Aabb b = unit_box(u);
       const Aabb g = b.dilated(box_margin(b, eye));
       if (near_hit(g)) {
-        visible[u] = 1;
+        potential.push_back(u);
       } else {
         boxes.push_back(g);
         queried.push_back(u);
       }
     }
-    std::vector<uint8_t> occ = vis->query_boxes(boxes, glseam::VisibilityPass::BoxTest::Occlusion);
-    // (2c) Draw the newly visible resident ones (no query needed: they are
-    // visible candidates by definition now).
-    draws.clear();
+    std::vector<uint8_t> occ = vis->query_boxes(boxes, BoxTest::Occlusion);
     for (size_t i = 0; i < queried.size(); ++i)
-      if (occ[i]) visible[queried[i]] = 1;
-    for (uint32_t u : rest)
-      if (visible[u] && resident(u)) draws.push_back({unit_mesh(u), state.transform(unit_object(u))});
-    vis->draw(draws, false);
+      if (occ[i]) potential.push_back(queried[i]);
+    // (2c) Draw the potentially visible resident ones, then ask which of
+    // them are visible in the final depth; the missing ones must be loaded.
+    draws.clear();
+    std::vector<uint32_t> drawn;
+    for (uint32_t u : potential) {
+      if (resident(u)) {
+        draws.push_back(draw_of(u));
+        drawn.push_back(u);
+      } else {
+        visible[u] = 1;
+      }
+    }
+    vis->draw(draws, DrawMode::Write);
+    std::vector<uint8_t> ver = vis->draw(draws, DrawMode::Verify);
+    for (size_t i = 0; i < drawn.size(); ++i) visible[drawn[i]] = ver[i];
     glFinish();
     fs->visibility_ms += ms_since(tv);
 
-    // (3) Relevance of the others: boxes dilated by D against the visible depth.
+    // (3) Relevance of the others: boxes dilated by D against the visible
+    // depth, only where there is a surface (the argument at the top).
     auto tr = Clock::now();
     std::vector<uint32_t> relevant;
     boxes.clear();
@@ -304,7 +333,7 @@ struct SceneRenderer::Impl {
         queried.push_back(u);
       }
     }
-    std::vector<uint8_t> rel = vis->query_boxes(boxes, glseam::VisibilityPass::BoxTest::Relevance);
+    std::vector<uint8_t> rel = vis->query_boxes(boxes, BoxTest::Relevance);
     for (size_t i = 0; i < queried.size(); ++i)
       if (rel[i]) relevant.push_back(queried[i]);
     vis->end();
@@ -331,6 +360,34 @@ struct SceneRenderer::Impl {
     return out;
   }
 
+  // Absorbs decodes until every chunk of `set` is on the GPU. False at the
+  // deadline (0 = none) or when a chunk of the set could not be kept.
+  bool wait_for(const std::vector<uint32_t>& set, double deadline_ms, Clock::time_point t_start) {
+    auto tw = Clock::now();
+    bool ok = true;
+    for (;;) {
+      bool all = true;
+      for (uint32_t c : set) all = all && gpu_meshes.count(c) != 0;
+      if (all) break;
+      if (fs->budget_exceeded) {
+        ok = false;
+        break;
+      }
+      double wait = 1000.0;
+      if (deadline_ms > 0.0) {
+        const double left = deadline_ms - ms_since(t_start);
+        if (left <= 0.0) {
+          ok = false;
+          break;
+        }
+        wait = std::min(wait, left);
+      }
+      if (streamer.wait_for_completed(wait)) absorb();
+    }
+    fs->wait_ms += ms_since(tw);
+    return ok;
+  }
+
   // The iterated frame of the header: returns the units to draw.
   std::vector<uint32_t> plan_frame(const RenderRequest& req, const ssdf::ViewParams& view) {
     const Manifest& m = package.manifest();
@@ -348,14 +405,15 @@ struct SceneRenderer::Impl {
     fs->chunks_in_frustum = 0;
     for (uint32_t u : cand) fs->chunks_in_frustum += is_chunk(u);
     const auto t_start = Clock::now();
-    std::vector<uint8_t> visible(units, 0);
+    std::vector<uint8_t> visible(units, 0), seed = prev_visible;
     std::vector<uint32_t> relevant;
     for (;;) {
       ++epoch;
       ++fs->iterations;
       absorb();
       std::fill(visible.begin(), visible.end(), 0);
-      relevant = relevance ? visibility_and_relevance(view, eye, radius, cand, visible) : cand;
+      relevant = relevance ? visibility_and_relevance(view, eye, radius, cand, seed, visible) : cand;
+      if (relevance) seed = visible;  // the next round draws these first
 
       // Residency of the relevant chunks, nearest first (relevant keeps the
       // candidates' front-to-back order for the visible ones, then the rest).
@@ -394,23 +452,27 @@ struct SceneRenderer::Impl {
                          std::sqrt(distance_squared(state.chunk_bounds().world[c], eye)));
       }
       fs->cancelled_requests += uint32_t(streamer.retain_only(keep));
-      if (req.progressive) {
+      if (req.progressive && req.deadline_ms <= 0.0) {
         // Use what is already decoded, never wait for more.
         if (!streamer.wait_for_completed(0.0)) break;
         continue;
       }
-      double wait = 1000.0;
-      if (req.deadline_ms > 0.0) {
-        const double left = req.deadline_ms - ms_since(t_start);
-        if (left <= 0.0) {
-          fs->deadline_hit = true;
-          break;
-        }
-        wait = std::min(wait, left);
+      // Wait for the missing visible chunks if there are any (they change
+      // the visible depth and so shrink the relevant set: re-test once they
+      // are in), else for every missing relevant chunk (then the next round
+      // finds the frame complete). Waking on every single decode would
+      // repeat the visibility pass per chunk.
+      std::vector<uint32_t> wait_set;
+      for (uint32_t c : still)
+        if (visible[c]) wait_set.push_back(c);
+      if (wait_set.empty()) wait_set = still;
+      if (!wait_for(wait_set, req.deadline_ms, t_start)) {
+        fs->deadline_hit = !fs->budget_exceeded;
+        // One last round below would only repeat the same answer.
+        fs->missing_relevant = 0;
+        for (uint32_t c : still) fs->missing_relevant += gpu_meshes.count(c) == 0;
+        break;
       }
-      auto tw = Clock::now();
-      streamer.wait_for_completed(wait);
-      fs->wait_ms += ms_since(tw);
     }
     fs->complete = fs->missing_relevant == 0;
     uint32_t nvis = 0, nrel = 0;
@@ -490,6 +552,7 @@ struct SceneRenderer::Impl {
     truth_build_ms = ms_since(t0);
     truth_decode_ms = decode_ms;
     fs->truth_build_ms = truth_build_ms;
+    fs->truth_decode_ms = decode_ms;
   }
 };
 

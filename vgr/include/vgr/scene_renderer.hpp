@@ -60,8 +60,12 @@ struct RenderRequest {
   std::map<uint32_t, glm::mat4> object_transforms;  // object id -> object->world; beats motion and rest pose
   // --- visibility-guided rendering (issue 5) ---
   bool culling = true;              // false: every chunk is relevant (the reference culling must match)
-  bool progressive = false;         // accept an incomplete frame (flagged) instead of waiting for chunks
-  double deadline_ms = 0.0;         // bound on the wait for chunks (0 = wait until complete)
+  // Waiting for chunks: by default until the frame is complete. deadline_ms > 0 bounds the wait
+  // (at the deadline the frame is drawn with what is resident, flagged incomplete). progressive
+  // without a deadline does not wait at all: what is resident or already decoded now is drawn,
+  // the rest stays requested for the next frame (flagged incomplete until it is in).
+  bool progressive = false;
+  double deadline_ms = 0.0;         // 0 = no bound
 };
 
 // Per-frame counters of the visibility-guided path (also in stats_json "vgr").
@@ -95,6 +99,7 @@ struct FrameStats {
   uint32_t objects_moved = 0;       // objects not in their rest pose
   double wait_ms = 0.0, visibility_ms = 0.0, relevance_ms = 0.0, upload_ms = 0.0, dynamics_ms = 0.0;
   double truth_build_ms = 0.0;      // groundtruth: Embree (re)build in this frame, 0 if reused
+  double truth_decode_ms = 0.0;     //   of which decoding chunks that were not in the CPU cache
   std::vector<uint32_t> relevant_chunks;  // sorted chunk indices (tests, debugging)
 };
 

@@ -146,17 +146,27 @@ void VisibilityPass::begin(const ssdf::ViewParams& view) {
   ssdf::gl::check_error("vgr visibility pass: begin");
 }
 
-std::vector<uint8_t> VisibilityPass::draw(std::span<const MeshDraw> draws, bool query_each) {
+std::vector<uint8_t> VisibilityPass::draw(std::span<const MeshDraw> draws, DrawMode mode) {
   if (!active_) throw std::logic_error("VisibilityPass::draw outside begin()/end()");
   std::vector<uint8_t> out;
   if (draws.empty()) return out;
+  const bool query_each = mode != DrawMode::Write;
   mesh_program_.use();
   glEnable(GL_CLIP_DISTANCE0);
   glDisable(GL_CULL_FACE);  // both sides: the A-buffer's visible pass culls nothing either
-  glDepthFunc(GL_GREATER);
-  glDepthMask(GL_TRUE);
-  glStencilFunc(GL_ALWAYS, 1, 0xff);
-  glStencilOp(GL_KEEP, GL_KEEP, GL_REPLACE);
+  if (mode == DrawMode::Verify) {
+    glDepthFunc(GL_GEQUAL);
+    glDepthMask(GL_FALSE);
+    glStencilMask(0x00);
+    glStencilFunc(GL_ALWAYS, 0, 0xff);
+    glStencilOp(GL_KEEP, GL_KEEP, GL_KEEP);
+  } else {
+    glDepthFunc(GL_GREATER);
+    glDepthMask(GL_TRUE);
+    glStencilMask(0xff);
+    glStencilFunc(GL_ALWAYS, 1, 0xff);
+    glStencilOp(GL_KEEP, GL_KEEP, GL_REPLACE);
+  }
   if (query_each) ensure_queries(draws.size());
   for (size_t i = 0; i < draws.size(); ++i) {
     const MeshDraw& d = draws[i];
@@ -172,6 +182,8 @@ std::vector<uint8_t> VisibilityPass::draw(std::span<const MeshDraw> draws, bool 
     }
   }
   glDisable(GL_CLIP_DISTANCE0);
+  glDepthMask(GL_TRUE);
+  glStencilMask(0xff);
   if (query_each) {
     out.assign(draws.size(), 0);
     for (size_t i = 0; i < draws.size(); ++i) {

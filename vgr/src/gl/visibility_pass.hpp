@@ -48,11 +48,15 @@ class VisibilityPass {
   // Binds and clears the target for `view` (buffer size, guarded projection);
   // sets the GL state the passes need. Pair with end().
   void begin(const ssdf::ViewParams& view);
-  // Draws meshes in order (depth GREATER, writes depth, marks stencil). With
-  // query_each, out[i] = 1 if any sample of draw i passed the depth test when
-  // it was drawn (CHC++: a previously visible chunk that no longer passes is
-  // hidden by what was drawn before it); otherwise out is empty.
-  std::vector<uint8_t> draw(std::span<const MeshDraw> draws, bool query_each);
+  enum class DrawMode {
+    Write,       // depth GREATER, writes depth, marks stencil; returns nothing
+    WriteQuery,  // the same, and out[i] = 1 if any sample of draw i passed when it was drawn
+                 // (CHC++: a previously visible chunk that fails is hidden by what came before)
+    Verify,      // depth GEQUAL, no writes: out[i] = 1 if draw i has a sample at the stored
+                 // depth, i.e. is visible in the final depth (the same draw rasterises the
+                 // same depths bit for bit, so its own visible samples compare equal)
+  };
+  std::vector<uint8_t> draw(std::span<const MeshDraw> draws, DrawMode mode);
 
   enum class BoxTest {
     Occlusion,  // could the box hold a visible point? (background counts as infinitely far)

@@ -1,0 +1,370 @@
+// bench_vgr — the visibility-guided renderer at scale (issue 5, DESIGN §5).
+//
+//   bench_vgr [--generate] [--scene DIR]... [--size W H] [--all-frames N]
+//     Generated factories of 1 M, 4 M, 16 M triangles (--generate makes them
+//     once under /tmp/ssdf_bench_vgr_*), the same camera path for each:
+//       * cold start: time to the first complete frame vs the pure Draco
+//         decode time (one thread, Package::load_chunk) of the chunks that
+//         frame decoded;
+//       * warm frame time and triangles drawn with culling vs drawing all
+//         (--no-culling; N frames of the path, after one loading frame);
+//       * the 16 M / 1 M ratio of the culled frame time.
+//     Then on the first scene: per-frame cost of one moving object (the
+//     dynamic car) and one deforming object (the hose) vs a static frame,
+//     beside the Embree rebuild for the same change.
+//   bench_vgr --rss DIR --gpu-budget-mb M --cache-budget-mb C
+//     The camera path under those budgets (run it under /usr/bin/time -v for
+//     the peak RSS); prints the resident high-water marks per frame.
+//
+// Kernel grid, D = 0.5 m, A-buffer two-pass (the fastest mode on llvmpipe,
+// bench_abuffer). Prints tables; asserts nothing (STYLE §10).
+#include <data_tools/factory.hpp>
+#include <vgr/package.hpp>
+#include <vgr/scene_renderer.hpp>
+
+#include <ssdf/camera.hpp>
+#include <ssdf/gl_context.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <mutex>
+#include <numeric>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+ssdf::Camera read_camera(const fs::path& p) {
+  std::vector<uint8_t> b = vgr::read_file_bytes(p);
+  return ssdf::camera_from_json(std::string(b.begin(), b.end()));
+}
+
+// A walk along the line from the package's default camera: 0.6 m per frame
+// along +x, the view swinging slowly (same path for every scale: the
+// generator puts the default camera at the same place).
+std::vector<ssdf::Camera> camera_path(const fs::path& scene, int w, int h, int frames) {
+  ssdf::Camera base = read_camera(scene / "cameras" / "default.json");
+  base.width = w;
+  base.height = h;
+  std::vector<ssdf::Camera> out;
+  for (int f = 0; f < frames; ++f) {
+    ssdf::Camera c = base;
+    const glm::vec3 step(0.6f * f, 0.0f, 0.0f);
+    c.position += step;
+    const float a = 0.25f * std::sin(0.4f * f);
+    glm::vec3 d = base.target - base.position;
+    d = glm::vec3(std::cos(a) * d.x - std::sin(a) * d.z, d.y, std::sin(a) * d.x + std::cos(a) * d.z);
+    c.target = c.position + d;
+    out.push_back(c);
+  }
+  return out;
+}
+
+vgr::RenderRequest request(const ssdf::Camera& c) {
+  vgr::RenderRequest r;
+  r.camera = c;
+  r.params.kernel = ssdf::KernelType::Grid;
+  r.params.radius_m = 0.5f;
+  r.abuffer = ssdf::ABufferMode::TwoPass;
+  return r;
+}
+
+double stat_ms(const vgr::RenderResult& r, const char* key) {
+  return nlohmann::json::parse(r.stats_json)["timings_ms"].value(key, 0.0);
+}
+
+struct ScaleRow {
+  std::string name;
+  uint64_t triangles = 0;
+  uint32_t chunks = 0;
+  double cold_ms = 0, cold_plan_ms = 0, cold_decode_1t_ms = 0, cold_decode_worker_ms = 0;
+  uint32_t cold_decoded = 0, cold_relevant = 0;
+  double cull_ms = 0, cull_plan_ms = 0, cull_abuffer_ms = 0, cull_kernel_ms = 0;
+  double cull_tris = 0, cull_chunks = 0, cull_relevant = 0, cull_visible = 0, cull_frustum = 0;
+  double all_ms = 0, all_abuffer_ms = 0, all_tris = 0, all_load_ms = 0;
+  bool all_complete = true, cull_complete = true;
+};
+
+ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h, int all_frames) {
+  vgr::Package pkg = vgr::Package::open(dir);
+  ScaleRow row;
+  row.name = dir.filename().string();
+  row.triangles = pkg.manifest().triangles;
+  row.chunks = uint32_t(pkg.manifest().chunks.size());
+  const std::vector<ssdf::Camera> path = camera_path(dir, w, h, 12);
+
+  // Cold start: a fresh renderer (nothing resident), the loader records what
+  // it decodes.
+  std::mutex mu;
+  std::vector<uint32_t> decoded;
+  vgr::SceneRendererOptions opt;
+  opt.loader = [&](uint32_t c) {
+    {
+      std::lock_guard lock(mu);
+      decoded.push_back(c);
+    }
+    return pkg.load_chunk(c);
+  };
+  opt.prefetch = false;  // the warm path below measures without prefetch effects on the cold set
+  {
+    vgr::SceneRenderer r(pkg, ctx, opt);
+    auto t0 = Clock::now();
+    vgr::RenderResult first = r.render(request(path[0]));
+    row.cold_ms = ms_since(t0);
+    row.cold_plan_ms = stat_ms(first, "plan");
+    row.cold_decoded = first.vgr.chunks_decoded;
+    row.cold_relevant = first.vgr.chunks_relevant;
+    row.cold_decode_worker_ms = first.vgr.decode_ms;
+    std::vector<uint32_t> set;
+    {
+      std::lock_guard lock(mu);
+      set = decoded;
+    }
+    std::sort(set.begin(), set.end());
+    set.erase(std::unique(set.begin(), set.end()), set.end());
+    auto td = Clock::now();
+    for (uint32_t c : set) {
+      vgr::ChunkMesh m = pkg.load_chunk(c);
+      (void)m;
+    }
+    row.cold_decode_1t_ms = ms_since(td);
+
+    // Warm path with culling: the path twice, the second time measured.
+    for (const ssdf::Camera& c : path) r.render(request(c));
+    std::vector<double> t, plan, ab, kern;
+    double tris = 0, chunks = 0, rel = 0, vis = 0, fr = 0;
+    for (const ssdf::Camera& c : path) {
+      auto tf = Clock::now();
+      vgr::RenderResult res = r.render(request(c));
+      t.push_back(ms_since(tf));
+      plan.push_back(stat_ms(res, "plan"));
+      ab.push_back(stat_ms(res, "abuffer"));
+      kern.push_back(stat_ms(res, "kernel"));
+      tris += double(res.vgr.triangles_drawn);
+      chunks += res.vgr.chunks_drawn;
+      rel += res.vgr.chunks_relevant;
+      vis += res.vgr.chunks_visible;
+      fr += res.vgr.chunks_in_frustum;
+      row.cull_complete = row.cull_complete && res.complete;
+    }
+    const double n = double(path.size());
+    row.cull_ms = median(t);
+    row.cull_plan_ms = median(plan);
+    row.cull_abuffer_ms = median(ab);
+    row.cull_kernel_ms = median(kern);
+    row.cull_tris = tris / n;
+    row.cull_chunks = chunks / n;
+    row.cull_relevant = rel / n;
+    row.cull_visible = vis / n;
+    row.cull_frustum = fr / n;
+  }
+  // Drawing everything: one loading frame, then all_frames of the path.
+  {
+    vgr::SceneRenderer r(pkg, ctx);
+    vgr::RenderRequest q = request(path[0]);
+    q.culling = false;
+    auto tl = Clock::now();
+    r.render(q);
+    row.all_load_ms = ms_since(tl);
+    std::vector<double> t, ab;
+    double tris = 0;
+    for (int f = 0; f < all_frames; ++f) {
+      q.camera = path[size_t(f) % path.size()];
+      auto tf = Clock::now();
+      vgr::RenderResult res = r.render(q);
+      t.push_back(ms_since(tf));
+      ab.push_back(stat_ms(res, "abuffer"));
+      tris += double(res.vgr.triangles_drawn);
+      row.all_complete = row.all_complete && res.complete;
+    }
+    row.all_ms = median(t);
+    row.all_abuffer_ms = median(ab);
+    row.all_tris = tris / std::max(1, all_frames);
+  }
+  return row;
+}
+
+void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
+  vgr::Package pkg = vgr::Package::open(dir);
+  const vgr::Manifest& m = pkg.manifest();
+  const vgr::ObjectInfo *car = nullptr, *hose = nullptr;
+  for (const vgr::ObjectInfo& o : m.objects) {
+    if (!car && !o.motion.empty() && o.name.find("car_body") != std::string::npos) car = &o;
+    if (!hose && !o.deformable.empty()) hose = &o;
+  }
+  if (!car || !hose) {
+    std::printf("dynamics: no dynamic car or deformable hose in %s\n", dir.c_str());
+    return;
+  }
+  std::printf("\n## Dynamic content on %s (%llu triangles), %dx%d, grid D = 0.5 m, median of 10 frames\n\n",
+              dir.filename().c_str(), (unsigned long long)m.triangles, w, h);
+  std::printf("| view | static frame ms | time advancing ms | extra | dynamics ms (pose + deform + upload) | Embree rebuild ms (of which decode) |\n");
+  std::printf("|---|---|---|---|---|---|\n");
+  for (const vgr::ObjectInfo* o : {car, hose}) {
+    ssdf::Camera cam;
+    const glm::vec3 c = o->bounds.center();
+    cam.target = c;
+    cam.position = c + glm::vec3(2.5f, 1.8f, 3.2f);
+    cam.width = w;
+    cam.height = h;
+    cam.near = 0.05f;
+    cam.far = 200.0f;
+    cam.fov_y_deg = 55.0f;
+    vgr::SceneRenderer r(pkg, ctx);
+    vgr::RenderRequest q = request(cam);
+    for (int i = 0; i < 3; ++i) r.render(q);  // load + warm at t = 0
+    std::vector<double> st, dy, dyn_ms;
+    for (int i = 0; i < 10; ++i) {
+      auto t0 = Clock::now();
+      r.render(q);
+      st.push_back(ms_since(t0));
+    }
+    for (int i = 0; i < 10; ++i) {
+      q.time = 0.05 * (i + 1);  // the car moves ~1 cm, the hose waves
+      auto t0 = Clock::now();
+      vgr::RenderResult res = r.render(q);
+      dy.push_back(ms_since(t0));
+      dyn_ms.push_back(res.vgr.dynamics_ms);
+    }
+    // Embree: the same change (time advancing) rebuilds the truth scene.
+    vgr::RenderRequest g = q;
+    g.groundtruth = true;
+    g.params.kernel = ssdf::KernelType::ExactImage;
+    g.time = 0.0;
+    r.render(g);
+    g.time = 0.6;
+    vgr::RenderResult gr = r.render(g);
+    const double s = median(st), d = median(dy);
+    std::printf("| %s (%s) | %.1f | %.1f | %+.1f%% | %.2f | %.0f (%.0f) |\n", o == car ? "moving car" : "deforming hose",
+                o->name.c_str(), s, d, 100.0 * (d - s) / s, median(dyn_ms), gr.vgr.truth_build_ms,
+                gr.vgr.truth_decode_ms);
+  }
+}
+
+int rss_run(const fs::path& dir, double gpu_mb, double cache_mb, int w, int h) {
+  vgr::Package pkg = vgr::Package::open(dir);
+  ssdf::GlContext ctx;
+  vgr::SceneRendererOptions opt;
+  opt.gpu_budget_bytes = uint64_t(gpu_mb * 1048576.0);
+  opt.cache_budget_bytes = uint64_t(cache_mb * 1048576.0);
+  vgr::SceneRenderer r(pkg, ctx, opt);
+  uint64_t gpu_peak = 0, cpu_peak = 0;
+  bool complete = true;
+  int frames = 0;
+  for (const ssdf::Camera& c : camera_path(dir, w, h, 12)) {
+    vgr::RenderResult res = r.render(request(c));
+    gpu_peak = std::max(gpu_peak, res.vgr.gpu_peak_bytes);
+    cpu_peak = std::max(cpu_peak, res.vgr.cpu_peak_bytes);
+    complete = complete && res.complete;
+    ++frames;
+  }
+  std::printf("rss run %s: %d frames, all complete %s, gpu peak %.1f MiB (budget %.0f), cpu peak %.1f MiB (budget %.0f)\n",
+              dir.filename().c_str(), frames, complete ? "yes" : "NO", gpu_peak / 1048576.0, gpu_mb,
+              cpu_peak / 1048576.0, cache_mb);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<fs::path> scenes;
+  bool generate = false;
+  int w = 320, h = 240, all_frames = 3;
+  fs::path rss_dir;
+  double gpu_mb = 0, cache_mb = 0;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "bench_vgr: %s needs a value\n", a.c_str());
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (a == "--generate") generate = true;
+    else if (a == "--scene") scenes.push_back(next());
+    else if (a == "--size") { w = std::stoi(next()); h = std::stoi(next()); }
+    else if (a == "--all-frames") all_frames = std::stoi(next());
+    else if (a == "--rss") rss_dir = next();
+    else if (a == "--gpu-budget-mb") gpu_mb = std::stod(next());
+    else if (a == "--cache-budget-mb") cache_mb = std::stod(next());
+    else {
+      std::fprintf(stderr, "usage: bench_vgr [--generate] [--scene DIR]... [--size W H] [--all-frames N] | --rss DIR --gpu-budget-mb M --cache-budget-mb C\n");
+      return 2;
+    }
+  }
+  try {
+    if (!rss_dir.empty()) return rss_run(rss_dir, gpu_mb > 0 ? gpu_mb : 2048, cache_mb > 0 ? cache_mb : 1024, w, h);
+    if (scenes.empty()) {
+      for (uint64_t n : {1000000ull, 4000000ull, 16000000ull}) {
+        fs::path d = fs::temp_directory_path() / ("ssdf_bench_vgr_" + std::to_string(n / 1000000) + "M");
+        if (!fs::exists(d / "scene.json")) {
+          if (!generate) {
+            std::fprintf(stderr, "bench_vgr: %s missing (pass --generate or --scene DIR)\n", d.c_str());
+            return 2;
+          }
+          auto t0 = Clock::now();
+          data_tools::FactoryOptions opt;
+          opt.target_triangles = n;
+          data_tools::generate_factory(d, opt);
+          std::fprintf(stderr, "generated %s in %.1f s\n", d.c_str(), ms_since(t0) / 1000.0);
+        }
+        scenes.push_back(d);
+      }
+    }
+    ssdf::GlContext ctx;
+    std::printf("# bench_vgr on %s (%s), %dx%d, grid D = 0.5 m, two-pass A-buffer, 12-frame camera path\n\n",
+                ctx.renderer().c_str(), ctx.platform().c_str(), w, h);
+    std::vector<ScaleRow> rows;
+    for (const fs::path& d : scenes) {
+      std::fprintf(stderr, "bench_vgr: %s ...\n", d.c_str());
+      rows.push_back(run_scale(d, ctx, w, h, all_frames));
+    }
+    std::printf("## Culling vs drawing all (warm frames, medians)\n\n");
+    std::printf("| scene | triangles | chunks | in frustum | visible | relevant | drawn | tris drawn (cull) | frame ms (cull) | plan / A-buffer / kernel ms | tris drawn (all) | frame ms (all) | A-buffer ms (all) |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for (const ScaleRow& r : rows)
+      std::printf("| %s | %.2f M | %u | %.0f | %.0f | %.0f | %.0f | %.3f M | %.0f%s | %.0f / %.0f / %.0f | %.2f M | %.0f%s | %.0f |\n",
+                  r.name.c_str(), r.triangles / 1e6, r.chunks, r.cull_frustum, r.cull_visible, r.cull_relevant,
+                  r.cull_chunks, r.cull_tris / 1e6, r.cull_ms, r.cull_complete ? "" : " (INCOMPLETE)", r.cull_plan_ms,
+                  r.cull_abuffer_ms, r.cull_kernel_ms, r.all_tris / 1e6, r.all_ms,
+                  r.all_complete ? "" : " (INCOMPLETE)", r.all_abuffer_ms);
+    if (rows.size() >= 2)
+      std::printf("\nframe-time ratio (culling) %s / %s = %.2f (target <= 1.5); drawing all: %.2f\n",
+                  rows.back().name.c_str(), rows.front().name.c_str(), rows.back().cull_ms / rows.front().cull_ms,
+                  rows.back().all_ms / rows.front().all_ms);
+    std::printf("\n## Cold start (fresh renderer, first complete frame)\n\n");
+    std::printf("| scene | first frame ms | of which plan (cull+stream) ms | chunks decoded | relevant | Draco decode of those, 1 thread ms | worker decode ms | first frame / decode |\n");
+    std::printf("|---|---|---|---|---|---|---|---|\n");
+    for (const ScaleRow& r : rows)
+      std::printf("| %s | %.0f | %.0f | %u | %u | %.0f | %.0f | %.2f |\n", r.name.c_str(), r.cold_ms, r.cold_plan_ms,
+                  r.cold_decoded, r.cold_relevant, r.cold_decode_1t_ms, r.cold_decode_worker_ms,
+                  r.cold_ms / r.cold_decode_1t_ms);
+    std::printf("\n(no-culling loading frame: ");
+    for (const ScaleRow& r : rows) std::printf("%s %.0f ms; ", r.name.c_str(), r.all_load_ms);
+    std::printf(")\n");
+    dynamics(scenes.front(), ctx, w, h);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_vgr: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
