@@ -140,19 +140,27 @@ void SyncClient::send_bytes(std::span<const uint8_t> bytes) {
 }
 
 Frame SyncClient::receive(int timeout_ms) {
+  if (auto f = try_receive(timeout_ms)) return std::move(*f);
+  throw ClientError("receive: timed out after " + std::to_string(timeout_ms) + " ms");
+}
+
+std::optional<Frame> SyncClient::try_receive(int timeout_ms) {
   if (fd_ < 0) throw ClientError("receive on a closed client");
   const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
   std::vector<uint8_t> buf(64 << 10);
-  for (;;) {
-    if (auto f = decoder_.next()) return std::move(*f);
+  for (bool first = true;; first = false) {
+    if (auto f = decoder_.next()) return f;
     if (decoder_.error()) throw ClientError("bad frame from server: " + decoder_.error()->message);
     const int left = int(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count());
-    if (left <= 0) throw ClientError("receive: timed out after " + std::to_string(timeout_ms) + " ms");
+    if (left <= 0 && !first) return std::nullopt;
     pollfd p{fd_, POLLIN, 0};
-    int rc = ::poll(&p, 1, left);
+    int rc = ::poll(&p, 1, left > 0 ? left : 0);
     if (rc < 0 && errno == EINTR) continue;
     if (rc < 0) throw ClientError(sys_error("poll"));
-    if (rc == 0) continue;
+    if (rc == 0) {
+      if (left <= 0) return std::nullopt;
+      continue;
+    }
     ssize_t n = ::recv(fd_, buf.data(), buf.size(), 0);
     if (n < 0 && errno == EINTR) continue;
     if (n < 0) throw ClientError(sys_error("recv"));

@@ -10,6 +10,7 @@
 #include <protocol/messages.hpp>
 
 #include <chrono>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <variant>
@@ -45,6 +46,11 @@ class SyncClient {
   // Next frame; throws ClientError on timeout, EOF or a framing error from the
   // peer's bytes.
   Frame receive(int timeout_ms = 30000);
+  // Like receive(), but a timeout is not an error: nullopt when no complete
+  // frame arrived within timeout_ms (0 = only what is already buffered or
+  // readable now). Lets callers wait in slices (cancellation, deadlines,
+  // pipelined requests). Throws ClientError on EOF or a framing error.
+  std::optional<Frame> try_receive(int timeout_ms);
   // True if the peer closed the connection within timeout_ms (reads and
   // discards what arrives before that).
   bool wait_closed(int timeout_ms);

@@ -1,0 +1,172 @@
+// client/client.hpp — the SSDF client library (DESIGN §7, §9): connect over
+// TCP ("HOST:PORT") or a Unix socket ("unix:PATH"), Hello/Welcome handshake
+// with the auth token, synchronous requests with deadlines and cancellation,
+// a small asynchronous interface (submit / poll / cancel) for the viewer, and
+// results as typed images.
+//
+// Built on protocol::SyncClient (framing, encode/decode, verification): this
+// library adds request bookkeeping, never a second socket layer. It speaks
+// protocol only; it does not link vgr, ssdf or server (DESIGN §1).
+//
+// Thread affinity: one thread at a time per Client (a CancelToken may be set
+// from any thread). Move-only.
+#pragma once
+
+#include <protocol/messages.hpp>
+#include <protocol/sync_client.hpp>
+
+#include <atomic>
+#include <cstdint>
+#include <deque>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace client {
+
+// Every failure of the library. kind() says which stage failed; code() is the
+// server's protocol error code when the server refused (kind Server/Auth).
+class Error : public std::runtime_error {
+ public:
+  enum class Kind { Usage, Connect, Auth, Io, Server, Timeout, Cancelled };
+  Error(Kind kind, const std::string& message, protocol::ErrorCode code = protocol::ErrorCode::None)
+      : std::runtime_error(message), kind_(kind), code_(code) {}
+  Kind kind() const { return kind_; }
+  protocol::ErrorCode code() const { return code_; }
+
+ private:
+  Kind kind_;
+  protocol::ErrorCode code_;
+};
+
+// Reads a token file the way ssdfd does (trailing whitespace/newlines
+// trimmed). Throws Error(Usage) naming the file if unreadable or empty.
+std::string read_token_file(const std::filesystem::path& path);
+
+struct ConnectOptions {
+  std::string address = "127.0.0.1:7450";  // HOST:PORT or unix:PATH
+  std::string token;                       // "" when the server runs without one
+  std::string client_name = "ssdf-client";
+  int timeout_ms = 5000;                   // connect + handshake
+};
+
+// An H x W image, row 0 = top (DESIGN §9).
+template <class T>
+struct Image {
+  int width = 0, height = 0;
+  std::vector<T> pixels;                   // width*height, row-major
+  bool empty() const { return pixels.empty(); }
+  const T& at(int x, int y) const { return pixels[size_t(y) * size_t(width) + size_t(x)]; }
+};
+using DistanceImage = Image<float>;        // metres; +inf clear; NaN no surface / not in the query set
+using IdImage = Image<uint32_t>;           // nearest other object, 0 = none
+
+struct PngImage {
+  int width = 0, height = 0;               // height includes the legend rows below the image
+  std::vector<uint8_t> bytes;              // the PNG file, as the server encoded it
+};
+
+struct RenderOutput {
+  DistanceImage distance;                  // if requested (protocol::kOutDistance)
+  IdImage nearest_id;                      // if requested (kOutNearestId)
+  PngImage color;                          // if requested (kOutColor)
+  std::string stats_json;                  // the server's stats.json (DESIGN §9)
+  bool complete = true;                    // every relevant chunk was drawn
+  bool refined = false;                    // accumulated onto the session's previous frames
+  int frames_accumulated = 0;
+  uint64_t accumulated_samples = 0;
+  double queue_ms = 0, render_ms = 0;      // server side
+  double round_trip_ms = 0;                // send to last byte received, client side
+};
+
+// Shared flag: cancel() from any thread makes the call waiting on it send a
+// Cancel request and throw Error(Cancelled).
+class CancelToken {
+ public:
+  CancelToken() : flag_(std::make_shared<std::atomic<bool>>(false)) {}
+  void cancel() const { flag_->store(true); }
+  bool cancelled() const { return flag_->load(); }
+
+ private:
+  std::shared_ptr<std::atomic<bool>> flag_;
+};
+
+struct CallOptions {
+  int timeout_ms = 300000;                 // local deadline for the answer; on expiry: Cancel + Error(Timeout)
+  std::optional<CancelToken> cancel;       // checked every poll_ms while waiting
+  int poll_ms = 20;
+};
+
+// One answer of an asynchronous request (submit_render / poll).
+struct AsyncAnswer {
+  uint64_t request_id = 0;
+  std::variant<RenderOutput, Error> result;
+  bool ok() const { return result.index() == 0; }
+};
+
+class Client {
+ public:
+  // Connects and says Hello. Throws Error(Connect) naming the address
+  // ("cannot connect to 127.0.0.1:7450: connection refused"), Error(Auth) for
+  // a refused token, Error(Server) for a version mismatch or other refusal.
+  static Client connect(const ConnectOptions& options);
+
+  Client() = default;
+  Client(Client&&) noexcept = default;
+  Client& operator=(Client&&) noexcept = default;
+  Client(const Client&) = delete;
+  Client& operator=(const Client&) = delete;
+  explicit operator bool() const { return bool(sock_); }
+
+  // Drops the connection (and every outstanding request) and connects again
+  // with the same options.
+  void reconnect();
+
+  const protocol::Welcome& welcome() const { return welcome_; }
+  const ConnectOptions& options() const { return options_; }
+
+  protocol::SceneInfo scene_info(const CallOptions& call = {});
+  protocol::Stats stats(const CallOptions& call = {});
+  // Throws Error(Server) with the server's message (InvalidValue: which field,
+  // UnknownObject, QueueFull, ...), Error(Timeout), Error(Cancelled).
+  RenderOutput render(const protocol::RenderRequest& request, const CallOptions& call = {});
+  protocol::PointQueryResult point_query(const protocol::PointQuery& query, const CallOptions& call = {});
+  void set_animation_time(double time_s, const CallOptions& call = {});
+  void set_object_transform(uint32_t object_id, const std::array<float, 16>& matrix, const CallOptions& call = {});
+
+  // Asynchronous renders: submit returns the request id; a newer submit of the
+  // same session supersedes a queued older one on the server (its answer is
+  // Error Superseded). poll() returns the next answer, or nullopt when none
+  // arrived within timeout_ms.
+  uint64_t submit_render(const protocol::RenderRequest& request);
+  std::optional<AsyncAnswer> poll(int timeout_ms);
+  // Asks the server to cancel a submitted request; its answer still arrives
+  // through poll() (Error Cancelled, or the result if it had finished).
+  void cancel(uint64_t request_id);
+  size_t outstanding() const { return outstanding_.size(); }
+
+  // The underlying connection (tests send raw frames through it).
+  protocol::SyncClient& connection() { return sock_; }
+
+ private:
+  protocol::Frame wait_for(uint64_t id, const CallOptions& call);
+  std::optional<protocol::Frame> next_frame(int timeout_ms);
+  void require_connected() const;
+
+  ConnectOptions options_;
+  protocol::SyncClient sock_;
+  protocol::Welcome welcome_;
+  std::set<uint64_t> outstanding_;         // async renders not yet answered
+  std::set<uint64_t> abandoned_;           // answers to drop (cancel requests, timed-out calls)
+  std::deque<protocol::Frame> stash_;      // async answers that arrived during a sync call
+};
+
+// protocol::RenderResult -> typed images (throws Error(Io) on a size mismatch).
+RenderOutput to_output(protocol::RenderResult&& result);
+
+}  // namespace client

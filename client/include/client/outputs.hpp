@@ -1,0 +1,69 @@
+// client/outputs.hpp — what a render leaves on disk (DESIGN §9, the same
+// files as ssdf-render) and the clearance report.
+#pragma once
+
+#include <client/client.hpp>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace client {
+
+// Writes DIR/distance.npy (float32 H x W), DIR/nearest_id.npy (uint32),
+// DIR/color.png (the server's PNG, legend included) and DIR/stats.json,
+// creating DIR. The .npy writer is the one ssdf-render uses (common/npy.hpp).
+// Files are written to temporaries and renamed, stats.json last, so a
+// directory with a stats.json holds a whole frame (flythrough --resume relies
+// on it). Throws Error(Io) naming the file.
+void write_render_files(const std::filesystem::path& dir, const RenderOutput& output);
+
+// True if DIR holds a whole frame written by write_render_files (all four
+// files, stats.json parses).
+bool render_files_complete(const std::filesystem::path& dir);
+
+// Clearance report (issue 7): every pair (A, B) of objects with a pixel x
+// whose visible object is A(x) = A, nearest other object n(x) = B and
+// d(x) < threshold, with the pair's minimum distance, the witness pixel
+// attaining it and the world point p(x) there.
+//
+// The protocol carries d(x) and n(x) but not A(x) or depth, so A(x) and
+// p(x) are recovered with the server's exact point queries by sphere tracing
+// the pixel's ray (Hart 1996: stepping by the unsigned distance to the
+// nearest surface never passes the first surface): the hit is where the
+// distance falls below `hit_epsilon_m`; A(x) is then the nearest object to
+// the hit *excluding n(x)* (A(x) != n(x) by definition), which keeps the
+// answer right where A and B nearly touch. Pixels whose trace does not
+// converge (grazing rays at silhouettes) are counted as unresolved.
+struct ClearancePair {
+  uint32_t a = 0, b = 0;              // visible object, nearest other object
+  std::string name_a, name_b;
+  float min_m = 0.0f;                 // metres
+  int pixel_x = -1, pixel_y = -1;     // witness pixel, row 0 = top
+  protocol::Vec3 world{};             // p(x) at the witness pixel, world metres
+  uint64_t pixels = 0;                // pixels of this pair under the threshold
+};
+
+struct ClearanceReport {
+  float threshold_m = 0.0f;
+  uint64_t pixels_under = 0;          // pixels with d(x) < threshold
+  uint64_t pixels_unresolved = 0;     // their trace did not converge (not in any pair)
+  std::vector<ClearancePair> pairs;   // ascending min_m
+};
+
+struct ClearanceOptions {
+  float hit_epsilon_m = 2e-4f;
+  int max_steps = 256;
+  size_t max_pixels = 1u << 18;       // nearest first; the rest counted as unresolved
+};
+
+ClearanceReport clearance_report(Client& client, const protocol::CameraMsg& camera, const RenderOutput& output,
+                                 float threshold_m, const protocol::SceneInfo* scene = nullptr,
+                                 const ClearanceOptions& options = {});
+
+std::string clearance_json(const ClearanceReport& report);
+std::string clearance_csv(const ClearanceReport& report);
+// DIR/clearance.json and DIR/clearance.csv.
+void write_clearance(const std::filesystem::path& dir, const ClearanceReport& report);
+
+}  // namespace client

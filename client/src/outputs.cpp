@@ -1,0 +1,226 @@
+// Render files on disk and the clearance report (see outputs.hpp).
+#include <client/camera.hpp>
+#include <client/outputs.hpp>
+
+#include <common/npy.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+namespace client {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+void io_guard(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw Error(Error::Kind::Io, e.what());
+  }
+}
+
+void write_bytes(const fs::path& path, const void* data, size_t n) {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) throw Error(Error::Kind::Io, path.string() + ": cannot create");
+  out.write(static_cast<const char*>(data), std::streamsize(n));
+  if (!out) throw Error(Error::Kind::Io, path.string() + ": write failed");
+}
+
+// Writes via a temporary + rename so a killed run never leaves a torn file.
+void publish(const fs::path& path, const std::function<void(const fs::path&)>& write) {
+  const fs::path tmp = path.string() + ".part";
+  write(tmp);
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) throw Error(Error::Kind::Io, path.string() + ": rename failed: " + ec.message());
+}
+
+}  // namespace
+
+void write_render_files(const fs::path& dir, const RenderOutput& o) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw Error(Error::Kind::Io, dir.string() + ": cannot create directory: " + ec.message());
+  io_guard([&] {
+    publish(dir / "distance.npy",
+            [&](const fs::path& p) { common::npy::write(p, o.distance.pixels, o.distance.height, o.distance.width); });
+    publish(dir / "nearest_id.npy", [&](const fs::path& p) {
+      common::npy::write(p, o.nearest_id.pixels, o.nearest_id.height, o.nearest_id.width);
+    });
+    publish(dir / "color.png", [&](const fs::path& p) { write_bytes(p, o.color.bytes.data(), o.color.bytes.size()); });
+    // Last: its presence marks the frame as whole (render_files_complete).
+    publish(dir / "stats.json", [&](const fs::path& p) {
+      const std::string s = o.stats_json + "\n";
+      write_bytes(p, s.data(), s.size());
+    });
+  });
+}
+
+bool render_files_complete(const fs::path& dir) {
+  for (const char* f : {"distance.npy", "nearest_id.npy", "color.png", "stats.json"})
+    if (!fs::is_regular_file(dir / f)) return false;
+  std::ifstream in(dir / "stats.json");
+  return nlohmann::json::accept(in);
+}
+
+ClearanceReport clearance_report(Client& client, const protocol::CameraMsg& camera, const RenderOutput& o,
+                                 float threshold_m, const protocol::SceneInfo* scene, const ClearanceOptions& opt) {
+  ClearanceReport rep;
+  rep.threshold_m = threshold_m;
+  if (!(threshold_m > 0.0f) || o.distance.empty()) return rep;
+  if (o.nearest_id.pixels.size() != o.distance.pixels.size())
+    throw Error(Error::Kind::Usage, "clearance report needs the nearest id image");
+  const int W = o.distance.width;
+  // Pixels under the threshold, nearest first.
+  std::vector<uint32_t> under;
+  for (size_t i = 0; i < o.distance.pixels.size(); ++i) {
+    const float d = o.distance.pixels[i];
+    if (std::isfinite(d) && d < threshold_m) under.push_back(uint32_t(i));
+  }
+  rep.pixels_under = under.size();
+  std::stable_sort(under.begin(), under.end(),
+                   [&](uint32_t a, uint32_t b) { return o.distance.pixels[a] < o.distance.pixels[b]; });
+  if (under.size() > opt.max_pixels) {
+    rep.pixels_unresolved += under.size() - opt.max_pixels;
+    under.resize(opt.max_pixels);
+  }
+
+  // Sphere tracing, all active rays in one point query per step.
+  struct Ray {
+    uint32_t pixel;
+    PixelRay ray;
+    float inv_len, z;
+    bool hit = false;
+  };
+  std::vector<Ray> rays;
+  rays.reserve(under.size());
+  for (uint32_t i : under) {
+    Ray r{i, pixel_ray(camera, float(i % uint32_t(W)), float(i / uint32_t(W))), 0.0f, camera.near};
+    const float len = std::sqrt(r.ray.dir[0] * r.ray.dir[0] + r.ray.dir[1] * r.ray.dir[1] + r.ray.dir[2] * r.ray.dir[2]);
+    r.inv_len = 1.0f / len;
+    rays.push_back(r);
+  }
+  auto point_at = [](const Ray& r) {
+    return protocol::Vec3{r.ray.origin[0] + r.z * r.ray.dir[0], r.ray.origin[1] + r.z * r.ray.dir[1],
+                          r.ray.origin[2] + r.z * r.ray.dir[2]};
+  };
+  std::vector<size_t> active(rays.size());
+  for (size_t k = 0; k < active.size(); ++k) active[k] = k;
+  for (int step = 0; step < opt.max_steps && !active.empty(); ++step) {
+    protocol::PointQuery q;
+    q.points.reserve(active.size());
+    for (size_t k : active) q.points.push_back(point_at(rays[k]));
+    const protocol::PointQueryResult res = client.point_query(q);
+    std::vector<size_t> next;
+    for (size_t j = 0; j < active.size(); ++j) {
+      Ray& r = rays[active[j]];
+      const float d = res.distance[j];
+      if (d < opt.hit_epsilon_m) {
+        r.hit = true;
+        continue;
+      }
+      if (!std::isfinite(d)) continue;  // nothing left along the ray (should not happen for a surface pixel)
+      r.z += d * r.inv_len;
+      if (r.z > camera.far) continue;
+      next.push_back(active[j]);
+    }
+    active.swap(next);
+  }
+
+  // A(x): nearest object at the hit other than n(x); world point = the hit.
+  std::vector<size_t> hits;
+  for (size_t k = 0; k < rays.size(); ++k)
+    if (rays[k].hit) hits.push_back(k);
+  rep.pixels_unresolved += rays.size() - hits.size();
+  std::map<std::pair<uint32_t, uint32_t>, ClearancePair> pairs;
+  // Group by the excluded object: a point query excludes one object id.
+  std::map<uint32_t, std::vector<size_t>> by_nearest;
+  for (size_t k : hits) by_nearest[o.nearest_id.pixels[rays[k].pixel]].push_back(k);
+  for (const auto& [b, ks] : by_nearest) {
+    protocol::PointQuery q;
+    q.exclude_object = b;
+    for (size_t k : ks) q.points.push_back(point_at(rays[k]));
+    const protocol::PointQueryResult res = client.point_query(q);
+    for (size_t j = 0; j < ks.size(); ++j) {
+      const Ray& r = rays[ks[j]];
+      const uint32_t a = res.object_id[j];
+      if (a == 0 || !(res.distance[j] < 4.0f * opt.hit_epsilon_m)) {
+        ++rep.pixels_unresolved;
+        continue;
+      }
+      const float d = o.distance.pixels[r.pixel];
+      auto [it, fresh] = pairs.try_emplace({a, b});
+      ClearancePair& p = it->second;
+      if (fresh || d < p.min_m) {
+        p.a = a;
+        p.b = b;
+        p.min_m = d;
+        p.pixel_x = int(r.pixel % uint32_t(W));
+        p.pixel_y = int(r.pixel / uint32_t(W));
+        p.world = point_at(r);
+      }
+      ++p.pixels;
+    }
+  }
+  for (auto& [key, p] : pairs) {
+    if (scene)
+      for (const auto& obj : scene->objects) {
+        if (obj.id == p.a) p.name_a = obj.name;
+        if (obj.id == p.b) p.name_b = obj.name;
+      }
+    rep.pairs.push_back(p);
+  }
+  std::stable_sort(rep.pairs.begin(), rep.pairs.end(),
+                   [](const ClearancePair& x, const ClearancePair& y) { return x.min_m < y.min_m; });
+  return rep;
+}
+
+std::string clearance_json(const ClearanceReport& r) {
+  nlohmann::json pairs = nlohmann::json::array();
+  for (const auto& p : r.pairs)
+    pairs.push_back({{"objects", {p.a, p.b}},
+                     {"object_names", {p.name_a, p.name_b}},
+                     {"min_distance_m", p.min_m},
+                     {"pixel", {p.pixel_x, p.pixel_y}},
+                     {"world", {p.world[0], p.world[1], p.world[2]}},
+                     {"pixels", p.pixels}});
+  nlohmann::json j = {{"threshold_m", r.threshold_m},
+                      {"pixels_under_threshold", r.pixels_under},
+                      {"pixels_unresolved", r.pixels_unresolved},
+                      {"pairs", pairs}};
+  return j.dump(2);
+}
+
+std::string clearance_csv(const ClearanceReport& r) {
+  std::ostringstream s;
+  s.precision(9);
+  s << "object_a,object_b,name_a,name_b,min_distance_m,pixel_x,pixel_y,world_x,world_y,world_z,pixels\n";
+  auto q = [](const std::string& v) {  // RFC 4180 quoting
+    std::string o = "\"";
+    for (char c : v) o += c == '"' ? std::string("\"\"") : std::string(1, c);
+    return o + "\"";
+  };
+  for (const auto& p : r.pairs)
+    s << p.a << ',' << p.b << ',' << q(p.name_a) << ',' << q(p.name_b) << ',' << p.min_m << ',' << p.pixel_x << ','
+      << p.pixel_y << ',' << p.world[0] << ',' << p.world[1] << ',' << p.world[2] << ',' << p.pixels << '\n';
+  return s.str();
+}
+
+void write_clearance(const fs::path& dir, const ClearanceReport& r) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  for (const auto& [name, text] : {std::pair{"clearance.json", clearance_json(r) + "\n"},
+                                   std::pair{"clearance.csv", clearance_csv(r)}})
+    publish(dir / name, [&](const fs::path& p) { write_bytes(p, text.data(), text.size()); });
+}
+
+}  // namespace client

@@ -1,0 +1,533 @@
+// Integration: the client library and the ssdf-client CLI against the real
+// ssdfd (SSDF_BIN_DIR) on an ephemeral loopback port, serving a small package
+// written here (two unit boxes 0.3 m apart along x), rendered on llvmpipe.
+#include <client/camera.hpp>
+#include <client/client.hpp>
+#include <client/outputs.hpp>
+
+#include <common/npy.hpp>
+#include <data_tools/package_writer.hpp>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <thread>
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#ifdef SSDF_HAVE_SSDFD
+
+namespace fs = std::filesystem;
+
+namespace {
+
+void add_box(data_tools::PackageWriter& w, uint32_t id, glm::vec3 lo, glm::vec3 hi) {
+  std::vector<float> p;
+  for (int i = 0; i < 8; ++i) {
+    p.push_back((i & 1) ? hi.x : lo.x);
+    p.push_back((i & 2) ? hi.y : lo.y);
+    p.push_back((i & 4) ? hi.z : lo.z);
+  }
+  const std::vector<uint32_t> idx = {0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4,
+                                     2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5};
+  w.add_mesh(id, p, idx);
+}
+
+const fs::path& work_dir() {
+  static const fs::path d = [] {
+    fs::path p = fs::temp_directory_path() / ("ssdf_client_test_" + std::to_string(::getpid()));
+    fs::remove_all(p);
+    fs::create_directories(p);
+    return p;
+  }();
+  return d;
+}
+
+const fs::path& scene_dir() {
+  static const fs::path dir = [] {
+    fs::path d = work_dir() / "scene";
+    data_tools::WriterOptions opt;
+    opt.generator = "test_client";
+    data_tools::PackageWriter w(d, opt);
+    uint32_t a = w.add_object("box_a");
+    uint32_t b = w.add_object("box_b");
+    add_box(w, a, {-0.5f, -0.5f, -0.5f}, {0.5f, 0.5f, 0.5f});
+    add_box(w, b, {0.8f, -0.5f, -0.5f}, {1.8f, 0.5f, 0.5f});
+    w.commit();
+    return d;
+  }();
+  return dir;
+}
+
+// ssdfd as a child process; the address comes from its "listening on" line.
+struct Server {
+  pid_t pid = -1;
+  std::string address;
+  explicit Server(std::vector<std::string> extra = {}) {
+    std::vector<std::string> args = {std::string(SSDF_BIN_DIR) + "/ssdfd", "--scene", scene_dir().string(), "--listen",
+                                     "127.0.0.1:0"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    int out[2];
+    if (::pipe(out) != 0) throw std::runtime_error("pipe");
+    pid = ::fork();
+    if (pid == 0) {
+      ::dup2(out[1], 1);
+      int devnull = ::open("/dev/null", O_WRONLY);
+      ::dup2(devnull, 2);
+      ::close(out[0]);
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      _exit(127);
+    }
+    ::close(out[1]);
+    std::string line;
+    char c;
+    pollfd p{out[0], POLLIN, 0};
+    while (::poll(&p, 1, 60000) == 1 && ::read(out[0], &c, 1) == 1) {
+      if (c != '\n') {
+        line += c;
+        continue;
+      }
+      if (line.rfind("ssdfd: listening on ", 0) == 0) {
+        address = line.substr(std::strlen("ssdfd: listening on "));
+        break;
+      }
+      line.clear();
+    }
+    ::close(out[0]);
+  }
+  ~Server() {
+    if (pid > 0) {
+      ::kill(pid, SIGTERM);
+      int st = 0;
+      ::waitpid(pid, &st, 0);
+    }
+  }
+};
+
+client::ConnectOptions opts(const Server& s) {
+  client::ConnectOptions o;
+  o.address = s.address;
+  return o;
+}
+
+Server& shared_server() {
+  static Server s;
+  return s;
+}
+
+struct CmdResult {
+  int code = -1;
+  std::string out, err;
+};
+
+// Runs a shell command, capturing stdout and stderr.
+CmdResult sh(const std::string& cmd) {
+  static int n = 0;
+  const fs::path o = work_dir() / ("cmd_" + std::to_string(n) + ".out");
+  const fs::path e = work_dir() / ("cmd_" + std::to_string(n++) + ".err");
+  const int rc = std::system((cmd + " >" + o.string() + " 2>" + e.string()).c_str());
+  CmdResult r;
+  r.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : 128 + WTERMSIG(rc);
+  std::ifstream fo(o), fe(e);
+  r.out.assign(std::istreambuf_iterator<char>(fo), {});
+  r.err.assign(std::istreambuf_iterator<char>(fe), {});
+  return r;
+}
+
+std::string cli() { return std::string(SSDF_BIN_DIR) + "/ssdf-client"; }
+std::string cli(const Server& s) { return cli() + " --quiet --server " + s.address; }
+
+protocol::CameraMsg test_camera(int size = 48) {
+  protocol::CameraMsg c;
+  c.position = {0.65f, 2.0f, 4.0f};
+  c.target = {0.65f, 0.0f, 0.0f};
+  c.near = 0.05f;
+  c.far = 100.0f;
+  c.width = c.height = size;
+  return c;
+}
+
+fs::path write_file(const std::string& name, const std::string& text) {
+  const fs::path p = work_dir() / name;
+  std::ofstream(p) << text;
+  return p;
+}
+
+fs::path camera_file(int size = 48) { return write_file("camera.json", client::camera_to_json(test_camera(size))); }
+
+bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * 4) == 0);
+}
+
+int free_port() {  // bound then closed: nothing listens there afterwards
+  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t len = sizeof a;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  ::close(fd);
+  return ntohs(a.sin_port);
+}
+
+}  // namespace
+
+TEST(ClientCli, UsageAndUnreachableServer) {
+  EXPECT_EQ(sh(cli() + " --help").code, 0);
+  EXPECT_EQ(sh(cli()).code, 2);  // no subcommand
+  EXPECT_EQ(sh(cli() + " render --kernel nonsense").code, 2);
+  EXPECT_EQ(sh(cli() + " bogus").code, 2);
+  const std::string addr = "127.0.0.1:" + std::to_string(free_port());
+  CmdResult r = sh(cli() + " --server " + addr + " info");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.err, "ssdf-client: cannot connect to " + addr + ": connection refused\n");
+  r = sh(cli() + " --server nonsense info");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("nonsense"), std::string::npos) << r.err;
+}
+
+TEST(ClientCli, InfoAndPoint) {
+  Server& s = shared_server();
+  ASSERT_FALSE(s.address.empty());
+  CmdResult r = sh(cli(s) + " info");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["objects"].size(), 2u);
+  EXPECT_EQ(j["objects"][1]["name"], "box_b");
+  EXPECT_EQ(j["objects"][0]["triangles"], 12);
+  EXPECT_EQ(fs::path(j["scene_dir"].get<std::string>()), scene_dir());
+
+  // (0.7, 0, 0): 0.1 m from box B (closest point x = 0.8), 0.2 m from A.
+  r = sh(cli(s) + " point --at 0.7,0,0 --at 0,0,3");
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::istringstream csv(r.out);
+  std::string header, row1, row2;
+  std::getline(csv, header);
+  std::getline(csv, row1);
+  std::getline(csv, row2);
+  EXPECT_EQ(header, "x,y,z,distance_m,object_id,object_name,closest_x,closest_y,closest_z");
+  EXPECT_EQ(row1.rfind("0.699999988,0,0,0.", 0), 0u) << row1;
+  EXPECT_NE(row1.find(",2,\"box_b\",0.8"), std::string::npos) << row1;
+  EXPECT_NE(row2.find(",1,\"box_a\","), std::string::npos) << row2;  // 2.5 m above A's top face
+
+  const fs::path pts = write_file("points.txt", "# x y z\n0.7 0 0\n\n0.0,0.0,0.0\n");
+  r = sh(cli(s) + " point --format json --exclude 2 --file " + pts.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto pj = nlohmann::json::parse(r.out);
+  ASSERT_EQ(pj["points"].size(), 2u);
+  EXPECT_NEAR(pj["points"][0]["distance_m"].get<double>(), 0.2, 1e-4);  // B excluded: A's face at x = 0.5
+  EXPECT_EQ(pj["points"][0]["object_id"], 1);
+  EXPECT_NEAR(pj["points"][1]["distance_m"].get<double>(), 0.5, 1e-4);
+
+  const fs::path bad = write_file("bad_points.txt", "1 2\n");
+  r = sh(cli(s) + " point --file " + bad.string());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("bad_points.txt:1: expected three numbers"), std::string::npos) << r.err;
+  EXPECT_EQ(sh(cli(s) + " point").code, 2);
+}
+
+TEST(ClientCli, RenderWritesTheSameFilesAsSsdfRender) {
+  Server& s = shared_server();
+  ASSERT_FALSE(s.address.empty());
+  const fs::path cam = camera_file(48);
+  const fs::path out = work_dir() / "render_client";
+  CmdResult r = sh(cli(s) + " render --camera " + cam.string() + " --kernel grid --radius 0.5 --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto dist = common::npy::read(out / "distance.npy");
+  ASSERT_EQ(dist.width, 48);
+  ASSERT_EQ(dist.height, 48);
+  const auto ids = common::npy::read(out / "nearest_id.npy");
+  EXPECT_EQ(ids.dtype, "<u4");
+  std::ifstream png(out / "color.png", std::ios::binary);
+  char magic[8] = {};
+  png.read(magic, 8);
+  EXPECT_EQ(std::memcmp(magic, "\x89PNG\r\n\x1a\n", 8), 0);
+  std::ifstream st(out / "stats.json");
+  const auto stats = nlohmann::json::parse(st);
+  EXPECT_EQ(stats["kernel"], "grid");
+  size_t finite = 0;
+  for (float v : dist.as_float()) finite += std::isfinite(v) ? 1 : 0;
+  EXPECT_GT(finite, 0u);  // the 0.3 m gap is inside D = 0.5
+
+  const std::string render_bin = std::string(SSDF_BIN_DIR) + "/ssdf-render";
+  if (!fs::exists(render_bin)) {
+    std::printf("note: %s not built; client == ssdf-render comparison skipped\n", render_bin.c_str());
+    return;
+  }
+  const fs::path ref = work_dir() / "render_local";
+  r = sh(render_bin + " --quiet --scene " + scene_dir().string() + " --camera " + cam.string() +
+         " --kernel grid --radius 0.5 --out " + ref.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(same_bits(dist.as_float(), common::npy::read(ref / "distance.npy").as_float()));
+  EXPECT_EQ(ids.as_uint32(), common::npy::read(ref / "nearest_id.npy").as_uint32());
+}
+
+// The clearance report against what the images imply: A(x) from query-set
+// renders (pixels of query set {k} are exactly those whose visible object is
+// k), n(x) and d(x) from the plain render.
+TEST(ClientLibrary, ClearanceReportEqualsWhatTheDistanceImageImplies) {
+  Server& s = shared_server();
+  ASSERT_FALSE(s.address.empty());
+  client::Client c = client::Client::connect(opts(s));
+  const protocol::SceneInfo si = c.scene_info();
+  protocol::RenderRequest req;
+  req.camera = test_camera(48);
+  req.kernel = "grid";
+  req.radius_m = 0.5f;
+  req.threshold_m = 0.4f;
+  const client::RenderOutput all = c.render(req);
+  std::vector<uint32_t> visible(all.distance.pixels.size(), 0);
+  for (uint32_t k : {1u, 2u}) {
+    protocol::RenderRequest q = req;
+    q.query_set = {k};
+    const client::RenderOutput only = c.render(q);
+    for (size_t i = 0; i < visible.size(); ++i)
+      if (!std::isnan(only.distance.pixels[i])) visible[i] = k;
+  }
+  struct Truth {
+    float min = INFINITY;
+    int px = -1, py = -1;
+    uint64_t pixels = 0;
+  };
+  std::map<std::pair<uint32_t, uint32_t>, Truth> truth;
+  uint64_t under = 0;
+  for (size_t i = 0; i < visible.size(); ++i) {
+    const float d = all.distance.pixels[i];
+    if (!(std::isfinite(d) && d < req.threshold_m)) continue;
+    ++under;
+    Truth& t = truth[{visible[i], all.nearest_id.pixels[i]}];
+    ++t.pixels;
+    if (d < t.min) {
+      t.min = d;
+      t.px = int(i % 48);
+      t.py = int(i / 48);
+    }
+  }
+  ASSERT_GT(under, 0u);
+  const client::ClearanceReport rep = client::clearance_report(c, req.camera, all, req.threshold_m, &si);
+  EXPECT_EQ(rep.pixels_under, under);
+  EXPECT_EQ(rep.pixels_unresolved, 0u);
+  ASSERT_EQ(rep.pairs.size(), truth.size());
+  for (const auto& p : rep.pairs) {
+    auto it = truth.find({p.a, p.b});
+    ASSERT_NE(it, truth.end()) << p.a << "," << p.b;
+    EXPECT_EQ(p.min_m, it->second.min);
+    EXPECT_EQ(p.pixels, it->second.pixels);
+    EXPECT_EQ(all.distance.at(p.pixel_x, p.pixel_y), it->second.min);
+    EXPECT_EQ(p.name_a, p.a == 1 ? "box_a" : "box_b");
+    // The witness point lies on the visible box's surface.
+    const float lo = p.a == 1 ? -0.5f : 0.8f, hi = p.a == 1 ? 0.5f : 1.8f;
+    EXPECT_GE(p.world[0], lo - 1e-3f);
+    EXPECT_LE(p.world[0], hi + 1e-3f);
+    EXPECT_NEAR(std::max({std::abs(p.world[1]), std::abs(p.world[2]), std::abs(p.world[0] - 0.5f * (lo + hi))}),
+                0.5f, 1e-3f);
+  }
+  // CSV: header + one row per pair.
+  const std::string csv = client::clearance_csv(rep);
+  EXPECT_EQ(size_t(std::count(csv.begin(), csv.end(), '\n')), rep.pairs.size() + 1);
+}
+
+TEST(ClientLibrary, DeadlineCancellationAndAsync) {
+  Server& s = shared_server();
+  ASSERT_FALSE(s.address.empty());
+  client::Client c = client::Client::connect(opts(s));
+  protocol::RenderRequest big;
+  big.camera = test_camera(256);
+  big.kernel = "random";
+  big.samples = 512;
+  big.radius_m = 0.5f;
+  client::CallOptions quick;
+  quick.timeout_ms = 1;
+  try {
+    c.render(big, quick);
+    ADD_FAILURE() << "a 256^2 render answered within 1 ms";
+  } catch (const client::Error& e) {
+    EXPECT_EQ(e.kind(), client::Error::Kind::Timeout) << e.what();
+  }
+  client::CallOptions cancelled;
+  cancelled.cancel = client::CancelToken();
+  cancelled.cancel->cancel();
+  try {
+    c.render(big, cancelled);
+  } catch (const client::Error& e) {
+    EXPECT_EQ(e.kind(), client::Error::Kind::Cancelled) << e.what();
+  }
+  // The connection is still in step: late answers of both were dropped.
+  protocol::RenderRequest small;
+  small.camera = test_camera(16);
+  small.radius_m = 0.5f;
+  EXPECT_EQ(c.render(small).distance.pixels.size(), 256u);
+
+  // Async: two submits; the second supersedes the first if it was still queued.
+  const uint64_t a = c.submit_render(big), b = c.submit_render(small);
+  std::map<uint64_t, bool> answers;
+  while (answers.size() < 2) {
+    auto ans = c.poll(60000);
+    ASSERT_TRUE(ans.has_value());
+    if (!ans->ok()) {
+      const auto& e = std::get<client::Error>(ans->result);
+      EXPECT_TRUE(e.code() == protocol::ErrorCode::Superseded) << e.what();
+    }
+    answers[ans->request_id] = ans->ok();
+  }
+  EXPECT_TRUE(answers.count(a) && answers.count(b));
+  EXPECT_TRUE(answers[b]);
+  EXPECT_EQ(c.outstanding(), 0u);
+}
+
+TEST(ClientCli, WrongTokenAndMissingCamera) {
+  const fs::path token = write_file("token", "s3cret\n");
+  const fs::path wrong = write_file("wrong_token", "guess\n");
+  Server s({"--token-file", token.string()});
+  ASSERT_FALSE(s.address.empty());
+  CmdResult r = sh(cli(s) + " --token-file " + wrong.string() + " info");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.err, "ssdf-client: server " + s.address + " refused the token (wrong token)\n");
+  r = sh(cli(s) + " info");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("refused the token (none given; use --token-file)"), std::string::npos) << r.err;
+  r = sh(cli(s) + " --token-file " + (work_dir() / "no_such_token").string() + " info");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("no_such_token: cannot read"), std::string::npos) << r.err;
+  EXPECT_EQ(sh(cli(s) + " --token-file " + token.string() + " info").code, 0);
+  // The test scene has no cameras/default.json: --camera is required.
+  r = sh(cli(s) + " --token-file " + token.string() + " render --out " + (work_dir() / "nocam").string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--camera is required"), std::string::npos) << r.err;
+}
+
+TEST(CameraPath, KeyframesSplineAndSlerp) {
+  // Two keyframes: the camera orbits a quarter turn about +Y while moving.
+  const std::string text = R"({"fps":4,"keyframes":[
+    {"t":0,"camera":{"position":[0,0,5],"target":[0,0,0],"width":32,"height":24}},
+    {"t":1,"camera":{"position":[5,0,0],"target":[0,0,0]}}]})";
+  const auto frames = client::parse_path(text, "p.json");
+  ASSERT_EQ(frames.size(), 5u);
+  EXPECT_EQ(frames[0].camera.width, 32);
+  EXPECT_NEAR(frames[0].camera.position[2], 5.0f, 1e-5f);
+  EXPECT_NEAR(frames[4].camera.position[0], 5.0f, 1e-5f);
+  EXPECT_NEAR(frames[4].camera.target[0], 0.0f, 1e-4f);
+  EXPECT_DOUBLE_EQ(frames[2].time, 0.5);
+  // Midway: slerp gives the view direction rotated by 45 degrees.
+  const auto& m = frames[2].camera;
+  const float fx = m.target[0] - m.position[0], fz = m.target[2] - m.position[2];
+  EXPECT_NEAR(std::atan2(-fx, -fz), float(M_PI) / 4.0f, 1e-4f);  // forward (-1,0,-1)/sqrt2
+  // Two keyframes: the spline is the Hermite cubic with chord tangents, i.e.
+  // the straight line here.
+  EXPECT_NEAR(m.position[0], 2.5f, 1e-5f);
+  EXPECT_NEAR(m.position[2], 2.5f, 1e-5f);
+
+  auto fails_with = [](const std::string& t, const std::string& what) {
+    try {
+      client::parse_path(t, "p.json");
+    } catch (const client::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+      return;
+    }
+    ADD_FAILURE() << "accepted: " << t;
+  };
+  fails_with("{\"fps\":30,", "p.json: not valid JSON");
+  fails_with(R"({"keyframes":[]})", "p.json: fps: missing");
+  fails_with(R"({"fps":30,"keyframes":[{"t":1,"camera":{"position":[0,0,5],"target":[0,0,0]}},
+                                        {"t":1,"camera":{"position":[0,0,5],"target":[0,0,0]}}]})",
+             "p.json: keyframes[1].t: must increase");
+  fails_with(R"({"frames":[{"camera":{"position":[0,0,5],"target":[0,0,5]}}]})",
+             "p.json: frames[0].camera.target: equals position");
+  fails_with(R"({"frames":[{"time":0}]})", "p.json: frames[0].camera: missing");
+}
+
+TEST(ClientCli, FlythroughWithResumeAfterAKilledRun) {
+  Server& s = shared_server();
+  ASSERT_FALSE(s.address.empty());
+  nlohmann::json frames = nlohmann::json::array();
+  for (int k = 0; k < 8; ++k) {
+    nlohmann::json cam = nlohmann::json::parse(client::camera_to_json(test_camera(64)));
+    cam["position"][0] = 0.65f + 0.1f * float(k);
+    frames.push_back({{"camera", cam}});
+  }
+  const fs::path path = write_file("path.json", nlohmann::json({{"frames", frames}}).dump());
+  const fs::path out = work_dir() / "fly";
+  const std::string cmd = cli(s) + " flythrough --path " + path.string() +
+                          " --kernel random --samples 512 --radius 0.5 --threshold 400 --out " + out.string();
+
+  // Kill the first run once two frames are on disk.
+  pid_t pid = ::fork();
+  if (pid == 0) {
+    ::execl("/bin/sh", "sh", "-c", ("exec " + cmd + " >/dev/null 2>&1").c_str(), nullptr);
+    _exit(127);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!fs::exists(out / "frame_00001" / "stats.json") &&
+         std::chrono::steady_clock::now() - t0 < std::chrono::seconds(30))
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ::kill(pid, SIGKILL);
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  ASSERT_TRUE(fs::exists(out / "frame_00000" / "stats.json"));
+  const bool finished_anyway = fs::exists(out / "frames.csv");
+  EXPECT_FALSE(finished_anyway) << "the first run finished before it was killed";
+  const auto stamp = fs::last_write_time(out / "frame_00000" / "distance.npy");
+  const auto before = common::npy::read(out / "frame_00000" / "distance.npy").as_float();
+
+  CmdResult r = sh(cmd + " --resume");
+  ASSERT_EQ(r.code, 0) << r.err;
+  if (!finished_anyway) {
+    EXPECT_NE(r.out.find(" resumed)"), std::string::npos) << r.out;
+  }
+  EXPECT_EQ(r.out.find(" 0 resumed"), std::string::npos) << r.out;
+  EXPECT_EQ(fs::last_write_time(out / "frame_00000" / "distance.npy"), stamp);  // not redone
+  EXPECT_TRUE(same_bits(before, common::npy::read(out / "frame_00000" / "distance.npy").as_float()));
+
+  std::ifstream csv(out / "frames.csv");
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "frame,ms,min_distance_m,object_a,object_b,pixels_under_threshold,complete");
+  int rows = 0;
+  double worst = INFINITY;
+  while (std::getline(csv, line)) {
+    EXPECT_EQ(line.rfind(std::to_string(rows) + ",", 0), 0u) << line;
+    EXPECT_NE(line.find(",true"), std::string::npos) << line;
+    worst = std::min(worst, std::stod(line.substr(line.find(',', line.find(',') + 1) + 1)));
+    ++rows;
+  }
+  EXPECT_EQ(rows, 8);
+  for (int k = 0; k < 8; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%05d", k);
+    EXPECT_TRUE(client::render_files_complete(out / name)) << name;
+    EXPECT_TRUE(fs::exists(out / name / "clearance.json")) << name;
+  }
+  EXPECT_NE(r.out.find("worst frame"), std::string::npos) << r.out;
+  EXPECT_LT(worst, 0.4);
+  // Whole-run clearance: the minimum over frames per pair equals the frames' minimum.
+  std::ifstream cj(out / "clearance.json");
+  const auto clear = nlohmann::json::parse(cj);
+  ASSERT_FALSE(clear["pairs"].empty());
+  EXPECT_FLOAT_EQ(clear["pairs"][0]["min_distance_m"].get<float>(), float(worst));
+
+  // Malformed path file: exit 1 naming the file.
+  const fs::path bad = write_file("bad_path.json", R"({"fps":30,"keyframes":[{"t":0}]})");
+  r = sh(cli(s) + " flythrough --path " + bad.string() + " --out " + (work_dir() / "fly_bad").string());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("bad_path.json: keyframes[0].camera: missing"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(work_dir() / "fly_bad"));
+}
+
+#endif  // SSDF_HAVE_SSDFD
