@@ -127,7 +127,7 @@ int main(int argc, char** argv) {
   float radius = 1.0f, threshold_mm = 0.0f, error_scale = 0.10f;
   int res = 400;
   uint32_t query_object = 0;
-  bool quick = false, skip_naive = false;
+  bool quick = false, skip_naive = false, no_exact = false;
   app.add_option("--scene", scene, "Scene package directory")->required();
   app.add_option("--camera", cameras, "Camera JSON (repeatable); default SCENE/cameras/default.json, else a camera "
                                       "framing the scene bounds (written to OUT/camera.json)");
@@ -147,6 +147,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--quick", quick, "Fewer rows and curve points (smoke runs)");
   app.add_flag("--skip-naive", skip_naive, "Leave out the naive grid row");
+  app.add_flag("--no-exact", no_exact, "Leave out exact-image (grid becomes the image-space reference)");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -300,36 +301,69 @@ int main(int argc, char** argv) {
       }
       rows.push_back({"halton 64 x 8 frames (refined)", ssdf::KernelType::Halton, 64, 8});
 
+      // The image-space reference: exact-image, or — where it cannot run
+      // (--no-exact, or the driver's loop cap stops it) — grid, which is
+      // exact over the same A-buffer by construction (DESIGN §4).
       vgr::RenderResult exact;
+      std::string reference = "exact-image", exact_failure = no_exact ? "left out (--no-exact)" : "";
+      if (!no_exact) {
+        try {
+          exact = render(rows[0], false);
+        } catch (const std::exception& e) {
+          exact_failure = std::string("failed: ") + e.what();
+        }
+      }
+      if (!exact_failure.empty()) {
+        reference = "grid";
+        exact = render(rows[1], false);
+        emit("exact-image " + exact_failure + "; the image-space reference below is grid.\n\n");
+      }
       double grid_ms = 0, grid_err = 0, exact_err = 0;
-      emit("### Distance kernels vs geometric truth (and vs exact-image, the paper's image-space truth)\n\n");
+      emit("### Distance kernels vs geometric truth (and vs " + reference + ", the image-space truth of the paper)\n\n");
       emit("| kernel | A-buffer ms | kernel ms | truth ms / (A-buffer + kernel) | mean rel. err | p95 rel. err | "
            "> 5 % | max abs (mm) | within 2 fp | below truth | false clears (all / beyond 2 fp) | "
-           "missed alarms T (all / beyond 2 fp) | false alarms T | vs exact-image: mean / p95 |\n"
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+           "missed alarms T (all / beyond 2 fp) | false alarms T | vs " + reference + ": mean / p95 | "
+           "q* in view only: mean rel. / within 2 fp / false clears beyond 2 fp |\n"
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
       for (const Row& row : rows) {
-        vgr::RenderResult r = render(row, false);
+        if (row.kernel == ssdf::KernelType::ExactImage && !exact_failure.empty()) {
+          emit("| exact-image | — | — | — | " + exact_failure + " | | | | | | | | | | |\n");
+          continue;
+        }
+        vgr::RenderResult r;
+        try {
+          r = (row.kernel == ssdf::KernelType::ExactImage || (reference == "grid" && row.name == "grid")) ? exact
+                                                                                                       : render(row, false);
+        } catch (const std::exception& e) {
+          emit("| " + row.name + " | — | — | — | failed: " + e.what() + " | | | | | | | | | | |\n");
+          continue;
+        }
         const Timing t = timing_of(r);
-        if (row.kernel == ssdf::KernelType::ExactImage) exact = r;
         std::vector<float> rel_map;
         ssdf::CompareMetrics m =
             ssdf::compare(r.distance, r.visible_id, truth.distance, truth.visible_id, &geom, copt, &rel_map);
+        ssdf::CompareOptions vopt = copt;
+        vopt.exclude_out_of_view = true;
+        ssdf::CompareMetrics mv =
+            ssdf::compare(r.distance, r.visible_id, truth.distance, truth.visible_id, &geom, vopt);
         ssdf::CompareOptions eopt = copt;
         ssdf::CompareMetrics ve = ssdf::compare(r.distance, r.visible_id, exact.distance, exact.visible_id, nullptr, eopt);
         if (row.kernel == ssdf::KernelType::Grid && !row.naive) {
           grid_ms = t.abuffer + t.kernel;
           grid_err = m.mean_rel;
         }
-        if (row.kernel == ssdf::KernelType::ExactImage) exact_err = m.mean_rel;
+        if (row.name == reference) exact_err = m.mean_rel;
         const double ratio = tt.kernel / std::max(1e-9, t.abuffer + t.kernel);
-        emit(fmt("| %s%s | %.0f | %.0f | %.2f | %s | %s | %s | %.1f | %s | %llu | %llu / %llu | %llu / %llu | %llu | %s / %s |\n",
+        emit(fmt("| %s%s | %.0f | %.0f | %.2f | %s | %s | %s | %.1f | %s | %llu | %llu / %llu | %llu / %llu | %llu | %s / %s | %s / %s / %llu |\n",
                  row.name.c_str(), t.exact_capture ? "" : " (capture not exact!)", t.abuffer, t.kernel, ratio,
                  pct(m.mean_rel).c_str(), pct(m.p95_rel).c_str(), pct(m.share_over_5pct).c_str(), 1e3 * m.max_abs_m,
                  pct(m.finite_truth ? double(m.within_bound) / double(m.finite_truth) : 0.0).c_str(),
                  (unsigned long long)m.under_truth, (unsigned long long)m.false_clears,
                  (unsigned long long)m.false_clears_beyond_margin, (unsigned long long)m.missed_alarms,
                  (unsigned long long)m.missed_alarms_beyond_margin, (unsigned long long)m.false_alarms,
-                 pct(ve.mean_rel).c_str(), pct(ve.p95_rel).c_str()));
+                 pct(ve.mean_rel).c_str(), pct(ve.p95_rel).c_str(), pct(mv.mean_rel).c_str(),
+                 pct(mv.finite_truth ? double(mv.within_bound) / double(mv.finite_truth) : 0.0).c_str(),
+                 (unsigned long long)mv.false_clears_beyond_margin));
         csv << ci << ",distance," << '"' << row.name << '"' << "," << row.samples << "," << row.frames << ","
             << t.visible << "," << t.abuffer << "," << t.kernel << "," << t.build << "," << t.total << ","
             << m.mean_rel << "," << m.p95_rel << "," << m.share_over_5pct << "," << 1e3 * m.max_abs_m << ","
@@ -343,7 +377,7 @@ int main(int argc, char** argv) {
         if (row.kernel == ssdf::KernelType::Grid && !row.naive)
           ssdf::write_png(fs::path(out) / ("grid_" + cs + ".png"), r.color, r.width, r.color_height);
       }
-      emit(fmt("| Embree ground truth | — | %.0f (BVH %.0f once) | 1 | 0 | 0 | 0 | 0 | — | — | — | — | — | — |\n\n",
+      emit(fmt("| Embree ground truth | — | %.0f (BVH %.0f once) | 1 | 0 | 0 | 0 | 0 | — | — | — | — | — | — | — |\n\n",
                tt.kernel, tt.build));
       emit(fmt("Grid: %.2f %% mean relative error vs geometric truth in %.0f ms (A-buffer + kernel); the Embree truth "
                "took %.0f ms, %.1fx the grid's time. exact-image: %.2f %%. Error maps (shared scale 0 .. %.0f %%): "
@@ -419,7 +453,14 @@ int main(int argc, char** argv) {
                                         {"halton 64", ssdf::KernelType::Halton, 64},
                                         {"halton 64 x 8 frames (refined)", ssdf::KernelType::Halton, 64, 8}};
         for (const Row& row : qrows) {
-          vgr::RenderResult r = render(row, false, qs, env);
+          if (row.kernel == ssdf::KernelType::ExactImage && no_exact) continue;
+          vgr::RenderResult r;
+          try {
+            r = render(row, false, qs, env);
+          } catch (const std::exception& e) {
+            emit("| " + row.name + " | — | — | failed: " + e.what() + " | | | | | | | | |\n");
+            continue;
+          }
           const Timing t = timing_of(r);
           std::vector<float> rel_map;
           ssdf::CompareMetrics m =
@@ -492,15 +533,15 @@ int main(int argc, char** argv) {
 
       // ---- Error vs samples --------------------------------------------------
       emit("### Error vs samples per pixel (mean relative error)\n\n"
-           "| samples | random vs truth | halton vs truth | halton refined (8/frame) vs truth | random vs exact-image "
-           "| halton vs exact-image | refined vs exact-image |\n|---|---|---|---|---|---|---|\n");
+           "| samples | random vs truth | halton vs truth | halton refined (8/frame) vs truth | random vs " + reference +
+           " | halton vs " + reference + " | refined vs " + reference + " |\n|---|---|---|---|---|---|---|\n");
       std::vector<ssdf::PlotSeries> series(6);
       const ssdf::Rgba8 col[3] = {{200, 40, 40, 255}, {30, 90, 200, 255}, {20, 150, 60, 255}};
       const char* names[3] = {"random", "halton", "halton refined 8/frame"};
       for (int c = 0; c < 3; ++c) {
         series[c].label = std::string(names[c]) + " vs truth";
         series[c].color = col[c];
-        series[c + 3].label = std::string(names[c]) + " vs exact-image";
+        series[c + 3].label = std::string(names[c]) + " vs " + reference;
         series[c + 3].color = col[c];
         series[c + 3].dashed = true;
       }
@@ -526,7 +567,7 @@ int main(int argc, char** argv) {
       }
       // The floor: exact-image (= grid) vs the geometric truth.
       ssdf::PlotSeries floor;
-      floor.label = "exact-image / grid vs truth";
+      floor.label = reference + " vs truth";
       floor.color = {0, 0, 0, 255};
       floor.dashed = true;
       floor.markers = false;

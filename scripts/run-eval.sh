@@ -56,8 +56,12 @@ car=$("$bin/ssdf-data" info "$factory" --json | python3 -c \
 bake "$factory" 0.5 50 "$car"
 mkdir -p "$out/factory"
 grep -v '^\[' "$factory/bake-vdb.log" > "$out/factory/bake-vdb.log"   # drop progress lines
+# exact-image is left out here: at 400^2 with D = 0.5 m it ran ~7 min on
+# llvmpipe and then stopped at the driver's loop-iteration cap (kernel_exact
+# has no resumption); grid — exact over the same A-buffer — is the image-space
+# reference instead. The naive grid is as slow: left out too.
 "$bin/eval_accuracy" --scene "$factory" --label "factory-default (200k triangles, seed 1)" --radius 0.5 \
-  --threshold-mm 50 --res "$res" --query-object "$car" --vdb-log "$out/factory/bake-vdb.log" \
+  --no-exact --skip-naive --threshold-mm 50 --res "$res" --query-object "$car" --vdb-log "$out/factory/bake-vdb.log" \
   --out "$out/factory" "${quick[@]}"
 
 # --- the 2CylinderEngine (Khronos glTF sample via assimp-testmodels), parts as
