@@ -16,7 +16,9 @@
 //     The camera path under those budgets (run it under /usr/bin/time -v for
 //     the peak RSS); prints the resident high-water marks per frame.
 //
-// Kernel grid, D = 0.5 m, A-buffer two-pass (the fastest mode on llvmpipe,
+// Kernel xray by default (--kernel K: the kernel's cost does not depend on
+// the scene size, only on the view; a cheap one keeps the renderer's share
+// visible), D = 0.5 m, A-buffer two-pass (the fastest mode on llvmpipe,
 // bench_abuffer). Prints tables; asserts nothing (STYLE §10).
 #include <data_tools/factory.hpp>
 #include <vgr/package.hpp>
@@ -78,10 +80,12 @@ std::vector<ssdf::Camera> camera_path(const fs::path& scene, int w, int h, int f
   return out;
 }
 
+ssdf::KernelType g_kernel = ssdf::KernelType::XRay;
+
 vgr::RenderRequest request(const ssdf::Camera& c) {
   vgr::RenderRequest r;
   r.camera = c;
-  r.params.kernel = ssdf::KernelType::Grid;
+  r.params.kernel = g_kernel;
   r.params.radius_m = 0.5f;
   r.abuffer = ssdf::ABufferMode::TwoPass;
   return r;
@@ -95,7 +99,7 @@ struct ScaleRow {
   std::string name;
   uint64_t triangles = 0;
   uint32_t chunks = 0;
-  double cold_ms = 0, cold_plan_ms = 0, cold_decode_1t_ms = 0, cold_decode_worker_ms = 0;
+  double cold_ms = 0, cold_plan_ms = 0, cold_decode_1t_ms = 0, cold_decode_worker_ms = 0, cold_warm_ms = 0;
   uint32_t cold_decoded = 0, cold_relevant = 0;
   double cull_ms = 0, cull_plan_ms = 0, cull_abuffer_ms = 0, cull_kernel_ms = 0;
   double cull_tris = 0, cull_chunks = 0, cull_relevant = 0, cull_visible = 0, cull_frustum = 0;
@@ -146,6 +150,14 @@ ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h
       (void)m;
     }
     row.cold_decode_1t_ms = ms_since(td);
+    // The same view again, everything resident: what the frame costs without streaming.
+    std::vector<double> again;
+    for (int i = 0; i < 3; ++i) {
+      auto tw = Clock::now();
+      r.render(request(path[0]));
+      again.push_back(ms_since(tw));
+    }
+    row.cold_warm_ms = median(again);
 
     // Warm path with culling: the path twice, the second time measured.
     for (const ssdf::Camera& c : path) r.render(request(c));
@@ -214,8 +226,8 @@ void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
     std::printf("dynamics: no dynamic car or deformable hose in %s\n", dir.c_str());
     return;
   }
-  std::printf("\n## Dynamic content on %s (%llu triangles), %dx%d, grid D = 0.5 m, median of 10 frames\n\n",
-              dir.filename().c_str(), (unsigned long long)m.triangles, w, h);
+  std::printf("\n## Dynamic content on %s (%llu triangles), %dx%d, kernel %s, D = 0.5 m, median of 12 alternating pairs\n\n",
+              dir.filename().c_str(), (unsigned long long)m.triangles, w, h, ssdf::to_string(g_kernel));
   std::printf("| view | static frame ms | time advancing ms | extra | dynamics ms (pose + deform + upload) | Embree rebuild ms (of which decode) |\n");
   std::printf("|---|---|---|---|---|---|\n");
   for (const vgr::ObjectInfo* o : {car, hose}) {
@@ -231,18 +243,18 @@ void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
     vgr::SceneRenderer r(pkg, ctx);
     vgr::RenderRequest q = request(cam);
     for (int i = 0; i < 3; ++i) r.render(q);  // load + warm at t = 0
+    // Alternating pairs (time advanced, then the same time again) so that
+    // load from other processes hits both alike.
     std::vector<double> st, dy, dyn_ms;
-    for (int i = 0; i < 10; ++i) {
-      auto t0 = Clock::now();
-      r.render(q);
-      st.push_back(ms_since(t0));
-    }
-    for (int i = 0; i < 10; ++i) {
+    for (int i = 0; i < 12; ++i) {
       q.time = 0.05 * (i + 1);  // the car moves ~1 cm, the hose waves
       auto t0 = Clock::now();
       vgr::RenderResult res = r.render(q);
       dy.push_back(ms_since(t0));
       dyn_ms.push_back(res.vgr.dynamics_ms);
+      t0 = Clock::now();
+      r.render(q);  // nothing changed: a static frame
+      st.push_back(ms_since(t0));
     }
     // Embree: the same change (time advancing) rebuilds the truth scene.
     vgr::RenderRequest g = q;
@@ -303,11 +315,12 @@ int main(int argc, char** argv) {
     else if (a == "--scene") scenes.push_back(next());
     else if (a == "--size") { w = std::stoi(next()); h = std::stoi(next()); }
     else if (a == "--all-frames") all_frames = std::stoi(next());
+    else if (a == "--kernel") g_kernel = ssdf::kernel_from_string(next());
     else if (a == "--rss") rss_dir = next();
     else if (a == "--gpu-budget-mb") gpu_mb = std::stod(next());
     else if (a == "--cache-budget-mb") cache_mb = std::stod(next());
     else {
-      std::fprintf(stderr, "usage: bench_vgr [--generate] [--scene DIR]... [--size W H] [--all-frames N] | --rss DIR --gpu-budget-mb M --cache-budget-mb C\n");
+      std::fprintf(stderr, "usage: bench_vgr [--generate] [--scene DIR]... [--size W H] [--all-frames N] [--kernel K] | --rss DIR --gpu-budget-mb M --cache-budget-mb C\n");
       return 2;
     }
   }
@@ -331,8 +344,8 @@ int main(int argc, char** argv) {
       }
     }
     ssdf::GlContext ctx;
-    std::printf("# bench_vgr on %s (%s), %dx%d, grid D = 0.5 m, two-pass A-buffer, 12-frame camera path\n\n",
-                ctx.renderer().c_str(), ctx.platform().c_str(), w, h);
+    std::printf("# bench_vgr on %s (%s), %dx%d, kernel %s, D = 0.5 m, two-pass A-buffer, 12-frame camera path\n\n",
+                ctx.renderer().c_str(), ctx.platform().c_str(), w, h, ssdf::to_string(g_kernel));
     std::vector<ScaleRow> rows;
     for (const fs::path& d : scenes) {
       std::fprintf(stderr, "bench_vgr: %s ...\n", d.c_str());
@@ -351,13 +364,14 @@ int main(int argc, char** argv) {
       std::printf("\nframe-time ratio (culling) %s / %s = %.2f (target <= 1.5); drawing all: %.2f\n",
                   rows.back().name.c_str(), rows.front().name.c_str(), rows.back().cull_ms / rows.front().cull_ms,
                   rows.back().all_ms / rows.front().all_ms);
-    std::printf("\n## Cold start (fresh renderer, first complete frame)\n\n");
-    std::printf("| scene | first frame ms | of which plan (cull+stream) ms | chunks decoded | relevant | Draco decode of those, 1 thread ms | worker decode ms | first frame / decode |\n");
-    std::printf("|---|---|---|---|---|---|---|---|\n");
+    std::printf("\n## Cold start (fresh renderer, first complete frame at the path's first camera)\n\n");
+    std::printf("| scene | first frame ms | of which plan (cull + stream + upload) ms | same frame warm ms | chunks decoded | relevant | Draco decode of those, 1 thread ms | worker decode ms | first / decode | (first - warm) / decode |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
     for (const ScaleRow& r : rows)
-      std::printf("| %s | %.0f | %.0f | %u | %u | %.0f | %.0f | %.2f |\n", r.name.c_str(), r.cold_ms, r.cold_plan_ms,
-                  r.cold_decoded, r.cold_relevant, r.cold_decode_1t_ms, r.cold_decode_worker_ms,
-                  r.cold_ms / r.cold_decode_1t_ms);
+      std::printf("| %s | %.0f | %.0f | %.0f | %u | %u | %.0f | %.0f | %.2f | %.2f |\n", r.name.c_str(), r.cold_ms,
+                  r.cold_plan_ms, r.cold_warm_ms, r.cold_decoded, r.cold_relevant, r.cold_decode_1t_ms,
+                  r.cold_decode_worker_ms, r.cold_ms / r.cold_decode_1t_ms,
+                  (r.cold_ms - r.cold_warm_ms) / r.cold_decode_1t_ms);
     std::printf("\n(no-culling loading frame: ");
     for (const ScaleRow& r : rows) std::printf("%s %.0f ms; ", r.name.c_str(), r.all_load_ms);
     std::printf(")\n");

@@ -295,32 +295,32 @@ struct SceneRenderer::Impl {
     std::vector<uint8_t> occ = vis->query_boxes(boxes, BoxTest::Occlusion);
     for (size_t i = 0; i < queried.size(); ++i)
       if (occ[i]) potential.push_back(queried[i]);
-    // (2c) Draw the potentially visible resident ones, then ask which of
-    // them are visible in the final depth; the missing ones must be loaded.
+    // (2c) Draw the potentially visible resident ones; the missing ones
+    // must be loaded (relevant without a test).
     draws.clear();
-    std::vector<uint32_t> drawn;
+    std::vector<uint8_t> must(visible.size(), 0);
     for (uint32_t u : potential) {
-      if (resident(u)) {
+      visible[u] = 1;  // drawn first next round / frame
+      if (resident(u))
         draws.push_back(draw_of(u));
-        drawn.push_back(u);
-      } else {
-        visible[u] = 1;
-      }
+      else
+        must[u] = 1;
     }
     vis->draw(draws, DrawMode::Write);
-    std::vector<uint8_t> ver = vis->draw(draws, DrawMode::Verify);
-    for (size_t i = 0; i < drawn.size(); ++i) visible[drawn[i]] = ver[i];
     glFinish();
     fs->visibility_ms += ms_since(tv);
 
-    // (3) Relevance of the others: boxes dilated by D against the visible
-    // depth, only where there is a surface (the argument at the top).
+    // (3) Relevance of every resident candidate (visible ones pass: their
+    // own samples are the depth, and their dilated box lies in front of
+    // them): boxes dilated by D against the visible depth, only where there
+    // is a surface (the argument at the top). Testing instead of trusting
+    // `visible` keeps a chunk drawn before its occluder out of the set.
     auto tr = Clock::now();
     std::vector<uint32_t> relevant;
     boxes.clear();
     queried.clear();
     for (uint32_t u : cand) {
-      if (visible[u]) {
+      if (must[u]) {
         relevant.push_back(u);
         continue;
       }
@@ -466,11 +466,22 @@ struct SceneRenderer::Impl {
       for (uint32_t c : still)
         if (visible[c]) wait_set.push_back(c);
       if (wait_set.empty()) wait_set = still;
+      const bool final_set = wait_set.size() == still.size() && !std::any_of(still.begin(), still.end(), [&](uint32_t c) {
+        return visible[c] != 0;
+      });
       if (!wait_for(wait_set, req.deadline_ms, t_start)) {
         fs->deadline_hit = !fs->budget_exceeded;
         // One last round below would only repeat the same answer.
         fs->missing_relevant = 0;
         for (uint32_t c : still) fs->missing_relevant += gpu_meshes.count(c) == 0;
+        break;
+      }
+      if (final_set) {
+        // Every potentially visible chunk was resident in this round, so its
+        // depth was exact and its relevant set final (only a superset can
+        // come from a later round): now that all of it is in, the frame is
+        // complete without another visibility pass.
+        fs->missing_relevant = 0;
         break;
       }
     }

@@ -77,8 +77,10 @@ struct FrameStats {
   bool relevance_test = false;      // false: kernel needs every frustum candidate (directed, xray-back) or culling off
   uint32_t chunks_total = 0;
   uint32_t chunks_in_frustum = 0;   // candidates after frustum culling (boxes dilated by D)
-  uint32_t chunks_visible = 0;      // candidates with a sample in front of the visible depth
-  uint32_t chunks_relevant = 0;     // candidates whose D-dilated box reaches the visible depth
+  uint32_t chunks_visible = 0;      // potentially visible: drawn in the visibility pass (box or own samples
+                                    // in front of the depth drawn before them), or missing
+  uint32_t chunks_relevant = 0;     // candidates whose D-dilated box reaches the visible depth (+ missing
+                                    // potentially visible ones, + boxes at the near plane)
   uint32_t chunks_drawn = 0;        // drawn into the A-buffer (relevant and resident)
   uint32_t deformables_drawn = 0;
   uint64_t triangles_total = 0;

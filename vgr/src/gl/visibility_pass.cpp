@@ -154,19 +154,11 @@ std::vector<uint8_t> VisibilityPass::draw(std::span<const MeshDraw> draws, DrawM
   mesh_program_.use();
   glEnable(GL_CLIP_DISTANCE0);
   glDisable(GL_CULL_FACE);  // both sides: the A-buffer's visible pass culls nothing either
-  if (mode == DrawMode::Verify) {
-    glDepthFunc(GL_GEQUAL);
-    glDepthMask(GL_FALSE);
-    glStencilMask(0x00);
-    glStencilFunc(GL_ALWAYS, 0, 0xff);
-    glStencilOp(GL_KEEP, GL_KEEP, GL_KEEP);
-  } else {
-    glDepthFunc(GL_GREATER);
-    glDepthMask(GL_TRUE);
-    glStencilMask(0xff);
-    glStencilFunc(GL_ALWAYS, 1, 0xff);
-    glStencilOp(GL_KEEP, GL_KEEP, GL_REPLACE);
-  }
+  glDepthFunc(GL_GREATER);  // reversed Z: nearer is greater
+  glDepthMask(GL_TRUE);
+  glStencilMask(0xff);
+  glStencilFunc(GL_ALWAYS, 1, 0xff);
+  glStencilOp(GL_KEEP, GL_KEEP, GL_REPLACE);
   if (query_each) ensure_queries(draws.size());
   for (size_t i = 0; i < draws.size(); ++i) {
     const MeshDraw& d = draws[i];

@@ -52,9 +52,6 @@ class VisibilityPass {
     Write,       // depth GREATER, writes depth, marks stencil; returns nothing
     WriteQuery,  // the same, and out[i] = 1 if any sample of draw i passed when it was drawn
                  // (CHC++: a previously visible chunk that fails is hidden by what came before)
-    Verify,      // depth GEQUAL, no writes: out[i] = 1 if draw i has a sample at the stored
-                 // depth, i.e. is visible in the final depth (the same draw rasterises the
-                 // same depths bit for bit, so its own visible samples compare equal)
   };
   std::vector<uint8_t> draw(std::span<const MeshDraw> draws, DrawMode mode);
 
