@@ -1,0 +1,177 @@
+// bench_table1: the paper's Table 1 on this machine, with real packages.
+//
+// For each scene and A-buffer resolution: A-buffer ms (and per pass), kernel
+// ms for random/halton at 64/128/256 samples with their mean relative error
+// against the image-space exact result (the paper's "image-space ground
+// truth"), exact-image, grid, xray and 1-vector (directed along the normal).
+// One Markdown table per scene, all numbers from this run.
+//
+// The error reference is `grid`, which equals exact-image bit for bit (tested
+// in tests/ssdf/test_kernels.cpp, and checked here wherever exact-image runs);
+// exact-image costs ~resolution^4 and only runs up to --exact-max-res.
+//
+// usage: bench_table1 [--scene DIR [--camera CAM.json] [--radius D]]...
+//                     [--res 200,400,800] [--exact-max-res 200]
+//                     [--abuffer list|two-pass|stencil]
+#include <vgr/package.hpp>
+#include <vgr/scene_renderer.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+struct SceneArg {
+  std::string dir, camera;
+  float radius = 1.0f;
+};
+
+std::vector<int> parse_list(const char* s) {
+  std::vector<int> v;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) v.push_back(std::stoi(item));
+  return v;
+}
+
+ssdf::Camera default_camera(const vgr::Manifest& m, const std::string& camera_file) {
+  if (!camera_file.empty()) {
+    std::ifstream in(camera_file);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ssdf::camera_from_json(ss.str());
+  }
+  // Diagonal view of the whole scene.
+  ssdf::Camera c;
+  glm::vec3 centre = m.bounds.center();
+  float r = 0.5f * glm::length(m.bounds.extent());
+  c.target = centre;
+  c.position = centre + glm::normalize(glm::vec3(1.0f, 0.7f, 1.2f)) * (r * 1.8f);
+  c.near = std::max(1e-3f, r * 0.01f);
+  c.far = r * 10.0f;
+  return c;
+}
+
+// Mean relative error of `a` against `ref` over pixels where ref is finite
+// (a clear pixel where ref is finite counts as error 1, like the paper's
+// relative error saturating at D).
+double mean_rel_error(const std::vector<float>& a, const std::vector<float>& ref, float D) {
+  double sum = 0;
+  size_t n = 0;
+  for (size_t i = 0; i < ref.size(); ++i) {
+    if (!std::isfinite(ref[i])) continue;
+    float v = std::isfinite(a[i]) ? a[i] : D;
+    sum += std::abs(double(v) - ref[i]) / std::max(double(ref[i]), 1e-6);
+    ++n;
+  }
+  return n ? sum / n : 0.0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<SceneArg> scenes;
+  std::vector<int> resolutions = {200, 400, 800};
+  int exact_max_res = 200;
+  ssdf::ABufferMode mode = ssdf::ABufferMode::LinkedList;
+  for (int i = 1; i < argc; ++i) {
+    auto next = [&]() -> const char* {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "missing value after %s\n", argv[i]);
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (!std::strcmp(argv[i], "--scene")) scenes.push_back({next(), "", 1.0f});
+    else if (!std::strcmp(argv[i], "--camera") && !scenes.empty()) scenes.back().camera = next();
+    else if (!std::strcmp(argv[i], "--radius") && !scenes.empty()) scenes.back().radius = std::stof(next());
+    else if (!std::strcmp(argv[i], "--res")) resolutions = parse_list(next());
+    else if (!std::strcmp(argv[i], "--abuffer")) mode = ssdf::abuffer_mode_from_string(next());
+    else if (!std::strcmp(argv[i], "--exact-max-res")) exact_max_res = std::stoi(next());
+    else {
+      std::fprintf(stderr,
+                   "usage: bench_table1 [--scene DIR [--camera CAM.json] [--radius D]]... [--res 200,400,800] "
+                   "[--exact-max-res 200] [--abuffer list|two-pass|stencil]\n");
+      return 2;
+    }
+  }
+  if (scenes.empty()) {
+    std::fprintf(stderr, "bench_table1: give at least one --scene\n");
+    return 2;
+  }
+
+  ssdf::GlContext context;
+  std::printf("# Table 1 on %s (%s), A-buffer mode %s\n\n", context.renderer().c_str(), context.platform().c_str(),
+              ssdf::to_string(mode));
+  for (const SceneArg& sa : scenes) {
+    vgr::Package pkg = vgr::Package::open(sa.dir);
+    ssdf::Camera base = default_camera(pkg.manifest(), sa.camera.empty() && std::ifstream(sa.dir + "/cameras/default.json")
+                                                           ? sa.dir + "/cameras/default.json"
+                                                           : sa.camera);
+    vgr::SceneRenderer renderer(pkg, context);
+    std::printf("## %s — %llu triangles, %zu objects, D = %.3g m\n\n", sa.dir.c_str(),
+                (unsigned long long)pkg.manifest().triangles, pkg.manifest().objects.size(), sa.radius);
+    std::printf("| res | A-buffer | fragments | exact-image | grid | random 64 | random 128 | random 256 | halton 64 | "
+                "halton 128 | halton 256 | xray | 1 vector | grid vs halton128 |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for (int res : resolutions) {
+      ssdf::Camera cam = base;
+      cam.width = cam.height = res;
+      auto run = [&](ssdf::KernelType k, int samples, std::vector<float>* dist, double* abuf_ms, int* passes,
+                     uint64_t* frags) {
+        vgr::RenderRequest req;
+        req.camera = cam;
+        req.params.kernel = k;
+        req.params.samples = samples;
+        req.params.radius_m = sa.radius;
+        req.abuffer = mode;
+        vgr::RenderResult r = renderer.render(req);
+        nlohmann::json st = nlohmann::json::parse(r.stats_json);
+        if (dist) *dist = std::move(r.distance);
+        if (abuf_ms) *abuf_ms = st["timings_ms"]["abuffer"].get<double>();
+        if (passes) *passes = st["abuffer"]["passes"].get<int>();
+        if (frags) *frags = st["abuffer"]["fragments"].get<uint64_t>();
+        return st["timings_ms"]["kernel"].get<double>();
+      };
+      std::vector<float> exact, grid, tmp;
+      double abuf_ms = 0;
+      int passes = 0;
+      uint64_t frags = 0;
+      double grid_ms = run(ssdf::KernelType::Grid, 1, &grid, &abuf_ms, &passes, &frags);
+      std::string exact_cell = "not run (> --exact-max-res)", grid_note;
+      if (res <= exact_max_res) {
+        double exact_ms = run(ssdf::KernelType::ExactImage, 1, &exact, nullptr, nullptr, nullptr);
+        size_t mismatch = 0;
+        for (size_t i = 0; i < exact.size(); ++i)
+          if (!(exact[i] == grid[i] || (std::isnan(exact[i]) && std::isnan(grid[i])))) ++mismatch;
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%.1f ms", exact_ms);
+        exact_cell = buf;
+        grid_note = mismatch ? " (" + std::to_string(mismatch) + " px differ from exact-image)" : " (= exact-image)";
+      }
+      exact = grid;  // the image-space exact reference for the sampling errors
+      std::printf("| %d² | %.1f ms (%d × %.1f) | %.2f M | %s | %.1f ms%s |", res, abuf_ms, passes,
+                  passes ? abuf_ms / passes : 0.0, frags / 1e6, exact_cell.c_str(), grid_ms, grid_note.c_str());
+      double halton128 = 0;
+      for (ssdf::KernelType k : {ssdf::KernelType::Random, ssdf::KernelType::Halton})
+        for (int s : {64, 128, 256}) {
+          double ms = run(k, s, &tmp, nullptr, nullptr, nullptr);
+          if (k == ssdf::KernelType::Halton && s == 128) halton128 = ms;
+          std::printf(" %.1f ms & %.1f%% |", ms, 100.0 * mean_rel_error(tmp, exact, sa.radius));
+        }
+      double xray_ms = run(ssdf::KernelType::XRay, 1, nullptr, nullptr, nullptr, nullptr);
+      double dir_ms = run(ssdf::KernelType::Directed, 1, nullptr, nullptr, nullptr, nullptr);
+      std::printf(" %.1f ms | %.1f ms | %.2f× |\n", xray_ms, dir_ms, grid_ms > 0 ? halton128 / grid_ms : 0.0);
+      std::fflush(stdout);
+    }
+    std::printf("\n");
+  }
+  return 0;
+}
