@@ -14,3 +14,13 @@ target_link_libraries(client
 
 add_executable(ssdf-client tools/ssdf_client_main.cpp)
 target_link_libraries(ssdf-client PRIVATE client CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# The viewer (GLFW + OpenGL 4.5 through libepoxy), apart from the library so
+# that programs using only the protocol client do not pull in a window system.
+find_package(glfw3 3.3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CLIENT_EPOXY REQUIRED IMPORTED_TARGET epoxy)
+add_library(client_viewer src/viewer.cpp)
+add_library(client::viewer ALIAS client_viewer)
+target_link_libraries(client_viewer PUBLIC client PRIVATE glfw PkgConfig::CLIENT_EPOXY glm::glm)
+target_link_libraries(ssdf-client PRIVATE client_viewer)

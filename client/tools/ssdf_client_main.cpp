@@ -6,6 +6,7 @@
 #include <client/camera.hpp>
 #include <client/client.hpp>
 #include <client/outputs.hpp>
+#include <client/viewer.hpp>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -281,6 +282,18 @@ int main(int argc, char** argv) {
   add_render_options(fly_cmd, fo, false);
   fly_cmd->add_flag("--resume", resume, "Skip frames already complete on disk");
 
+  RenderOptions vo;
+  client::ViewerOptions view_opt;
+  CLI::App* view_cmd = app.add_subcommand(
+      "viewer", "Interactive window: WASD/QE + mouse drag fly, K kernel, [ ] samples, R/F radius, T/G threshold, P "
+                "screenshot, Esc quit; the title shows distance + nearest object under the cursor");
+  add_render_options(view_cmd, vo, true);
+  view_cmd->add_option("--show-frames", view_opt.frames, "Scripted: quit after this many images were shown (0 = interactive)")
+      ->check(CLI::Range(0, 100000));
+  view_cmd->add_option("--screenshot", view_opt.screenshot, "Scripted: write the last frame to this PNG before quitting");
+  view_cmd->add_option("--refine-rounds", view_opt.refine_rounds, "Refinement requests while the camera rests")
+      ->check(CLI::Range(0, 64))->capture_default_str();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -393,6 +406,15 @@ int main(int argc, char** argv) {
       }
       if (point_out.empty()) std::cout << s.str();
       else write_text_atomic(point_out, s.str());
+      return 0;
+    }
+
+    if (view_cmd->parsed()) {
+      what = "viewer";
+      const protocol::SceneInfo si = c.scene_info(call);
+      view_opt.request = make_request(vo, resolve_camera(vo, si));
+      view_opt.objects = si.objects;
+      client::run_viewer(c, view_opt);
       return 0;
     }
 
