@@ -21,6 +21,8 @@ packages=(
   assimp-testmodels
   # peak-memory figures in benchmarks (/usr/bin/time -v)
   time
+  # Python client tests (client/python): pip for its PyPI packages below
+  python3 python3-pip
 )
 
 SUDO=""
@@ -32,8 +34,21 @@ for p in "${packages[@]}"; do
 done
 if ((${#missing[@]} == 0)); then
   echo "install-deps: all ${#packages[@]} packages present"
-  exit 0
+else
+  echo "install-deps: installing ${#missing[@]} packages: ${missing[*]}"
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
-echo "install-deps: installing ${#missing[@]} packages: ${missing[*]}"
-$SUDO apt-get update -q
-$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+
+# Python client (client/python) and its tests: FlatBuffers runtime, numpy,
+# pytest from PyPI. Debian 12's python3 is "externally managed" (PEP 668),
+# hence --break-system-packages; the CTest skips if these are missing.
+py_missing=()
+for m in flatbuffers numpy pytest; do
+  python3 -c "import $m" 2>/dev/null || py_missing+=("$m")
+done
+if ((${#py_missing[@]})); then
+  echo "install-deps: pip installing ${py_missing[*]}"
+  $SUDO python3 -m pip install -q --break-system-packages "${py_missing[@]}" ||
+    $SUDO python3 -m pip install -q "${py_missing[@]}"
+fi

@@ -71,3 +71,20 @@ if(CLIENT_TESTS AND TARGET ssdfd)
   endif()
   target_compile_definitions(test_client PRIVATE SSDF_HAVE_SSDFD=1)
 endif()
+
+# Python client (client/python) against a real ssdfd, and its generated
+# FlatBuffers code checked against the schema. Skipped (exit 77) when python3
+# lacks pytest/numpy/flatbuffers (scripts/install-deps.sh pip-installs them).
+find_program(SSDF_PYTHON3 python3)
+if(SSDF_PYTHON3 AND TARGET ssdfd)
+  add_test(NAME python_client
+    COMMAND sh -c "${SSDF_PYTHON3} -c 'import pytest, numpy, flatbuffers' 2>/dev/null || { echo 'skip: python3 lacks pytest/numpy/flatbuffers (pip install pytest numpy flatbuffers)'; exit 77; }; exec ${SSDF_PYTHON3} -m pytest -q -p no:cacheprovider client/python/tests"
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python_client PROPERTIES ENVIRONMENT "SSDF_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+                       SKIP_RETURN_CODE 77 LABELS integration TIMEOUT 300)
+endif()
+if(SSDF_FLATC)
+  add_test(NAME python_wire_up_to_date
+    COMMAND sh -c "d=$(mktemp -d) && bash client/python/generate.sh $d/wire && diff -r $d/wire client/python/ssdf_client/wire; rc=$?; rm -rf $d; exit $rc"
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endif()

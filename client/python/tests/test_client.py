@@ -1,0 +1,102 @@
+"""ssdf_client against a real ssdfd: info, render (== the C++ ssdf-client's
+files, bit for bit), point queries, the fly-through helper (same cameras as
+ssdf-client flythrough), bad input."""
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+from ssdf_client import Client, SsdfError, path_frames
+
+CAMERA = {"position": [0.65, 2.0, 4.0], "target": [0.65, 0.0, 0.0], "near": 0.05, "far": 100.0,
+          "width": 48, "height": 40}
+
+
+def test_info(server):
+    with Client(server.address) as c:
+        info = c.scene_info()
+    assert [o["name"] for o in info["objects"]] == ["box_a", "box_b"]
+    assert info["triangles"] == 24
+
+
+def test_render_equals_cpp_client(server, bin_dir, tmp_path):
+    with Client(server.address) as c:
+        r = c.render(CAMERA, kernel="grid", radius=0.5, threshold=0.4)
+    assert r.distance.shape == (40, 48) and r.distance.dtype == np.float32
+    assert r.nearest_id.dtype == np.uint32
+    assert r.color_png[:8] == b"\x89PNG\r\n\x1a\n"
+    finite = np.isfinite(r.distance)
+    assert finite.any() and np.all(r.distance[finite] < 0.5)
+    assert set(np.unique(r.nearest_id[finite])) <= {1, 2}
+    assert r.stats["pixels_under_threshold"] == int(np.sum(r.distance[finite] < 0.4))
+    cam = tmp_path / "cam.json"
+    cam.write_text(json.dumps(CAMERA))
+    out = tmp_path / "cpp"
+    subprocess.run([os.path.join(bin_dir, "ssdf-client"), "--quiet", "--server", server.address, "render",
+                    "--camera", str(cam), "--radius", "0.5", "--threshold", "400", "--no-clearance", "--out",
+                    str(out)], check=True, stdout=subprocess.DEVNULL)
+    assert np.load(out / "distance.npy").tobytes() == r.distance.tobytes()
+    assert np.array_equal(np.load(out / "nearest_id.npy"), r.nearest_id)
+    r.save(tmp_path / "py")
+    assert (tmp_path / "py" / "distance.npy").read_bytes() == (out / "distance.npy").read_bytes()
+
+
+def test_point_query(server):
+    with Client(server.address) as c:
+        d, ids, closest = c.point_query([[0.7, 0, 0], [0, 0, 0]])
+        assert d[0] == pytest.approx(0.1, abs=1e-4) and ids[0] == 2
+        assert closest[0][0] == pytest.approx(0.8, abs=1e-4)
+        assert d[1] == pytest.approx(0.5, abs=1e-4) and ids[1] == 1
+        d, ids, _ = c.point_query([[0.7, 0, 0]], exclude=2)
+        assert d[0] == pytest.approx(0.2, abs=1e-4) and ids[0] == 1
+
+
+def test_flythrough_helper_matches_cpp_cameras(server, bin_dir, tmp_path):
+    path = {"fps": 2, "keyframes": [
+        {"t": 0.0, "camera": dict(CAMERA)},
+        {"t": 1.0, "camera": dict(CAMERA, position=[1.5, 2.0, 3.0])},
+        {"t": 1.5, "camera": dict(CAMERA, position=[2.0, 1.5, 3.0], target=[0.8, 0.0, 0.0])}]}
+    pf = tmp_path / "path.json"
+    pf.write_text(json.dumps(path))
+    frames = path_frames(str(pf))
+    assert len(frames) == 4
+    out = tmp_path / "cpp_fly"
+    subprocess.run([os.path.join(bin_dir, "ssdf-client"), "--quiet", "--server", server.address, "flythrough",
+                    "--path", str(pf), "--radius", "0.5", "--out", str(out)], check=True, stdout=subprocess.DEVNULL)
+    with Client(server.address) as c:
+        results = list(c.flythrough(path, out_dir=str(tmp_path / "py_fly"), radius=0.5))
+    assert len(results) == 4
+    for k, f in enumerate(frames):
+        cpp = json.loads((out / f"frame_{k:05d}" / "frame.json").read_text())["camera"]
+        for key in ("position", "target", "up"):
+            assert np.allclose(cpp[key], f["camera"][key], atol=1e-4), (k, key, cpp[key], f["camera"][key])
+        assert (tmp_path / "py_fly" / f"frame_{k:05d}" / "distance.npy").exists()
+    rows = (out / "frames.csv").read_text().splitlines()
+    assert rows[0].startswith("frame,ms,min_distance_m") and len(rows) == 5
+
+
+def test_bad_input(token_server):
+    with pytest.raises(SsdfError, match="refused the token \\(wrong token\\)"):
+        Client(token_server.address, token="nope")
+    with pytest.raises(SsdfError, match="refused the token \\(none given\\)"):
+        Client(token_server.address)
+    with Client(token_server.address, token="open sesame") as c:
+        with pytest.raises(SsdfError, match="InvalidValue"):
+            c.render(dict(CAMERA, width=0))
+        with pytest.raises(SsdfError, match="UnknownObject"):
+            c.render(CAMERA, query=[99])
+        assert c.render(dict(CAMERA, width=8, height=8)).distance.shape == (8, 8)  # session still healthy
+    with pytest.raises(ValueError, match="camera.target"):
+        Client.render(None, {"position": [0, 0, 1]})
+
+
+def test_unreachable():
+    import socket
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    with pytest.raises(SsdfError, match=f"cannot connect to 127.0.0.1:{port}: connection refused"):
+        Client(f"127.0.0.1:{port}")
