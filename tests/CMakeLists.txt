@@ -80,7 +80,7 @@ if(SSDF_PYTHON3 AND TARGET ssdfd)
   add_test(NAME python_client
     COMMAND sh -c "${SSDF_PYTHON3} -c 'import pytest, numpy, flatbuffers' 2>/dev/null || { echo 'skip: python3 lacks pytest/numpy/flatbuffers (pip install pytest numpy flatbuffers)'; exit 77; }; exec ${SSDF_PYTHON3} -m pytest -q -p no:cacheprovider client/python/tests"
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(python_client PROPERTIES ENVIRONMENT "SSDF_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+  set_tests_properties(python_client PROPERTIES ENVIRONMENT "SSDF_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};PYTHONDONTWRITEBYTECODE=1"
                        SKIP_RETURN_CODE 77 LABELS integration TIMEOUT 300)
 endif()
 if(SSDF_FLATC)
