@@ -12,21 +12,28 @@
 //     Then on the first scene: per-frame cost of one moving object (the
 //     dynamic car) and one deforming object (the hose) vs a static frame,
 //     beside the Embree rebuild for the same change.
+//   bench_vgr --tile ...
+//     The 1 M factory and copies of it tiled 4 and 16 times side by side (the
+//     same level of detail; the generator raises the detail with the target,
+//     so its own 16 M scene has more triangles in view).
 //   bench_vgr --rss DIR --gpu-budget-mb M --cache-budget-mb C
 //     The camera path under those budgets (run it under /usr/bin/time -v for
-//     the peak RSS); prints the resident high-water marks per frame.
+//     the peak RSS); prints the resident high-water marks. --no-culling: the
+//     same with every chunk drawn (the old load-everything footprint).
 //
 // Kernel xray by default (--kernel K: the kernel's cost does not depend on
 // the scene size, only on the view; a cheap one keeps the renderer's share
 // visible), D = 0.5 m, A-buffer two-pass (the fastest mode on llvmpipe,
 // bench_abuffer). Prints tables; asserts nothing (STYLE §10).
 #include <data_tools/factory.hpp>
+#include <data_tools/package_writer.hpp>
 #include <vgr/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
 
+#include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -271,7 +278,41 @@ void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
   }
 }
 
-int rss_run(const fs::path& dir, double gpu_mb, double cache_mb, int w, int h) {
+// `copies` copies of a package side by side along +z (hall walls between
+// them), copy 0 unchanged (motion, deformable, cameras), the others static:
+// N x the triangles at the same level of detail, the camera path in copy 0.
+void tile_package(const fs::path& src, const fs::path& dst, int copies) {
+  vgr::Package pkg = vgr::Package::open(src);
+  const vgr::Manifest& m = pkg.manifest();
+  data_tools::WriterOptions wo;
+  wo.generator = "bench_vgr tile of " + src.filename().string();
+  data_tools::PackageWriter w(dst, wo);
+  const float pitch = m.bounds.extent().z + 4.0f;
+  for (int k = 0; k < copies; ++k) {
+    const glm::mat4 shift = glm::translate(glm::mat4(1.0f), glm::vec3(0.0f, 0.0f, pitch * float(k)));
+    for (const vgr::ObjectInfo& o : m.objects) {
+      const uint32_t id = w.add_object(k ? o.name + "#" + std::to_string(k) : o.name,
+                                       k ? vgr::ObjectKind::Static : o.kind, shift * o.transform);
+      for (uint32_t c : o.chunks) {
+        vgr::ChunkMesh mesh = pkg.load_chunk(c);
+        w.add_mesh(id, mesh.positions, mesh.indices);
+      }
+      if (k == 0 && !o.deformable.empty()) {
+        w.add_file(o.deformable, vgr::read_file_bytes(src / o.deformable));
+        w.set_deformable(id, o.deformable);
+      }
+      if (k == 0 && !o.motion.empty()) {
+        w.add_file(o.motion, vgr::read_file_bytes(src / o.motion));
+        w.set_motion(id, o.motion);
+      }
+    }
+  }
+  for (const char* cam : {"cameras/default.json", "cameras/overview.json"})
+    if (fs::exists(src / cam)) w.add_file(cam, vgr::read_file_bytes(src / cam));
+  w.commit();
+}
+
+int rss_run(const fs::path& dir, double gpu_mb, double cache_mb, int w, int h, bool culling) {
   vgr::Package pkg = vgr::Package::open(dir);
   ssdf::GlContext ctx;
   vgr::SceneRendererOptions opt;
@@ -282,14 +323,16 @@ int rss_run(const fs::path& dir, double gpu_mb, double cache_mb, int w, int h) {
   bool complete = true;
   int frames = 0;
   for (const ssdf::Camera& c : camera_path(dir, w, h, 12)) {
-    vgr::RenderResult res = r.render(request(c));
+    vgr::RenderRequest q = request(c);
+    q.culling = culling;
+    vgr::RenderResult res = r.render(q);
     gpu_peak = std::max(gpu_peak, res.vgr.gpu_peak_bytes);
     cpu_peak = std::max(cpu_peak, res.vgr.cpu_peak_bytes);
     complete = complete && res.complete;
     ++frames;
   }
-  std::printf("rss run %s: %d frames, all complete %s, gpu peak %.1f MiB (budget %.0f), cpu peak %.1f MiB (budget %.0f)\n",
-              dir.filename().c_str(), frames, complete ? "yes" : "NO", gpu_peak / 1048576.0, gpu_mb,
+  std::printf("rss run %s%s: %d frames, all complete %s, gpu peak %.1f MiB (budget %.0f), cpu peak %.1f MiB (budget %.0f)\n",
+              dir.filename().c_str(), culling ? "" : " (no culling)", frames, complete ? "yes" : "NO", gpu_peak / 1048576.0, gpu_mb,
               cpu_peak / 1048576.0, cache_mb);
   return 0;
 }
@@ -298,7 +341,7 @@ int rss_run(const fs::path& dir, double gpu_mb, double cache_mb, int w, int h) {
 
 int main(int argc, char** argv) {
   std::vector<fs::path> scenes;
-  bool generate = false;
+  bool generate = false, tile = false, rss_all = false;
   int w = 320, h = 240, all_frames = 3;
   fs::path rss_dir;
   double gpu_mb = 0, cache_mb = 0;
@@ -316,16 +359,33 @@ int main(int argc, char** argv) {
     else if (a == "--size") { w = std::stoi(next()); h = std::stoi(next()); }
     else if (a == "--all-frames") all_frames = std::stoi(next());
     else if (a == "--kernel") g_kernel = ssdf::kernel_from_string(next());
+    else if (a == "--tile") tile = true;
+    else if (a == "--no-culling") rss_all = true;
     else if (a == "--rss") rss_dir = next();
     else if (a == "--gpu-budget-mb") gpu_mb = std::stod(next());
     else if (a == "--cache-budget-mb") cache_mb = std::stod(next());
     else {
-      std::fprintf(stderr, "usage: bench_vgr [--generate] [--scene DIR]... [--size W H] [--all-frames N] [--kernel K] | --rss DIR --gpu-budget-mb M --cache-budget-mb C\n");
+      std::fprintf(stderr, "usage: bench_vgr [--generate] [--tile] [--scene DIR]... [--size W H] [--all-frames N] [--kernel K] | --rss DIR --gpu-budget-mb M --cache-budget-mb C [--no-culling]\n");
       return 2;
     }
   }
   try {
-    if (!rss_dir.empty()) return rss_run(rss_dir, gpu_mb > 0 ? gpu_mb : 2048, cache_mb > 0 ? cache_mb : 1024, w, h);
+    if (!rss_dir.empty())
+      return rss_run(rss_dir, gpu_mb > 0 ? gpu_mb : 2048, cache_mb > 0 ? cache_mb : 1024, w, h, !rss_all);
+    if (tile) {
+      // Same level of detail at every size: the 1 M factory tiled 4 and 16 times.
+      const fs::path base = fs::temp_directory_path() / "ssdf_bench_vgr_1M";
+      scenes = {base};
+      for (int n : {4, 16}) {
+        fs::path d = fs::temp_directory_path() / ("ssdf_bench_vgr_1Mx" + std::to_string(n));
+        if (!fs::exists(d / "scene.json")) {
+          auto t0 = Clock::now();
+          tile_package(base, d, n);
+          std::fprintf(stderr, "tiled %s in %.1f s\n", d.c_str(), ms_since(t0) / 1000.0);
+        }
+        scenes.push_back(d);
+      }
+    }
     if (scenes.empty()) {
       for (uint64_t n : {1000000ull, 4000000ull, 16000000ull}) {
         fs::path d = fs::temp_directory_path() / ("ssdf_bench_vgr_" + std::to_string(n / 1000000) + "M");
