@@ -39,7 +39,6 @@ find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 
-add_subdirectory(common)
 add_subdirectory(protocol)
 add_subdirectory(vgr)
 add_subdirectory(ssdf)

@@ -10,7 +10,7 @@ add_library(client::client ALIAS client)
 target_include_directories(client PUBLIC include)
 target_link_libraries(client
   PUBLIC protocol::protocol
-  PRIVATE common::common glm::glm nlohmann_json::nlohmann_json)
+  PRIVATE glm::glm nlohmann_json::nlohmann_json)
 
 add_executable(ssdf-client tools/ssdf_client_main.cpp)
 target_link_libraries(ssdf-client PRIVATE client CLI11::CLI11 nlohmann_json::nlohmann_json)

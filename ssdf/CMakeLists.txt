@@ -26,7 +26,7 @@ add_library(ssdf::ssdf ALIAS ssdf)
 target_include_directories(ssdf PUBLIC include)
 target_link_libraries(ssdf
   PUBLIC glm::glm PkgConfig::EPOXY
-  PRIVATE embree OpenVDB::openvdb nlohmann_json::nlohmann_json Threads::Threads common::common)
+  PRIVATE embree OpenVDB::openvdb nlohmann_json::nlohmann_json Threads::Threads)
 if(SSDF_SHADERS)
   ssdf_embed_files(TARGET ssdf NAMESPACE ssdf::shaders FILES ${SSDF_SHADERS})
 endif()

@@ -56,14 +56,14 @@ elseif(SSDF_FUZZ)
 endif()
 
 # Command-line contracts of the tools (DESIGN §9), run as real processes.
-ssdf_add_test(test_tools SOURCES tools/test_render_cli.cpp LIBS ssdf::ssdf nlohmann_json::nlohmann_json LABELS "gl;integration")
+ssdf_add_test(test_tools SOURCES tools/test_render_cli.cpp LIBS protocol::protocol nlohmann_json::nlohmann_json LABELS "gl;integration")
 add_dependencies(test_tools ssdf-data ssdf-render)
 
 # Client library + ssdf-client CLI against a real ssdfd (issue 7).
 file(GLOB CLIENT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/client/test_*.cpp)
 if(CLIENT_TESTS AND TARGET ssdfd)
   ssdf_add_test(test_client SOURCES ${CLIENT_TESTS}
-                LIBS client::client common::common data_tools::data_tools nlohmann_json::nlohmann_json
+                LIBS client::client data_tools::data_tools nlohmann_json::nlohmann_json
                 LABELS integration)
   add_dependencies(test_client ssdfd ssdf-client)
   if(TARGET ssdf-render)

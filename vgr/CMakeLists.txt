@@ -14,4 +14,4 @@ add_library(vgr::vgr ALIAS vgr)
 target_include_directories(vgr PUBLIC include PRIVATE ${OSD_INCLUDE_DIR})
 target_link_libraries(vgr
   PUBLIC glm::glm ssdf::ssdf
-  PRIVATE nlohmann_json::nlohmann_json draco::draco ${OSD_CPU_LIBRARY})
+  PRIVATE protocol::protocol nlohmann_json::nlohmann_json draco::draco ${OSD_CPU_LIBRARY})

@@ -2,7 +2,7 @@
 #include <client/camera.hpp>
 #include <client/outputs.hpp>
 
-#include <common/npy.hpp>
+#include <protocol/npy.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -52,9 +52,9 @@ void write_render_files(const fs::path& dir, const RenderOutput& o) {
   if (ec) throw Error(Error::Kind::Io, dir.string() + ": cannot create directory: " + ec.message());
   io_guard([&] {
     publish(dir / "distance.npy",
-            [&](const fs::path& p) { common::npy::write(p, o.distance.pixels, o.distance.height, o.distance.width); });
+            [&](const fs::path& p) { protocol::npy::write(p, o.distance.pixels, o.distance.height, o.distance.width); });
     publish(dir / "nearest_id.npy", [&](const fs::path& p) {
-      common::npy::write(p, o.nearest_id.pixels, o.nearest_id.height, o.nearest_id.width);
+      protocol::npy::write(p, o.nearest_id.pixels, o.nearest_id.height, o.nearest_id.width);
     });
     publish(dir / "color.png", [&](const fs::path& p) { write_bytes(p, o.color.bytes.data(), o.color.bytes.size()); });
     // Last: its presence marks the frame as whole (render_files_complete).

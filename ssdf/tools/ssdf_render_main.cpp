@@ -2,9 +2,9 @@
 // (DESIGN §9). Exit codes: 0 success, 2 bad usage, 1 failed job with a
 // one-line reason on stderr.
 #include <vgr/package.hpp>
+#include <vgr/render_outputs.hpp>
 #include <vgr/scene_renderer.hpp>
 
-#include <ssdf/image_io.hpp>
 
 #include <CLI/CLI.hpp>
 
@@ -128,14 +128,7 @@ int main(int argc, char** argv) {
     });
     vgr::RenderResult r = renderer.render(req);
 
-    fs::create_directories(out);
-    ssdf::write_npy(fs::path(out) / "distance.npy", r.distance, r.height, r.width);
-    ssdf::write_npy(fs::path(out) / "nearest_id.npy", r.nearest_id, r.height, r.width);
-    ssdf::write_png(fs::path(out) / "color.png", r.color, r.width, r.color_height);
-    std::ofstream(fs::path(out) / "stats.json") << r.stats_json << "\n";
-    if (!r.complete)
-      std::fprintf(stderr, "ssdf-render: warning: incomplete frame: %u relevant chunks missing%s (stats.json \"complete\": false)\n",
-                   r.vgr.missing_relevant, r.vgr.budget_exceeded ? ", budget too small for the relevant set" : "");
+    vgr::write_render_outputs(out, r);
     double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::printf("wrote %s/{distance.npy,nearest_id.npy,color.png,stats.json} (%dx%d, kernel %s, %.2f s)\n",
                 out.c_str(), r.width, r.height, kernel.c_str(), s);

@@ -5,7 +5,7 @@
 #include <client/client.hpp>
 #include <client/outputs.hpp>
 
-#include <common/npy.hpp>
+#include <protocol/npy.hpp>
 #include <data_tools/package_writer.hpp>
 
 #include <gtest/gtest.h>
@@ -256,10 +256,10 @@ TEST(ClientCli, RenderWritesTheSameFilesAsSsdfRender) {
   const fs::path out = work_dir() / "render_client";
   CmdResult r = sh(cli(s) + " render --camera " + cam.string() + " --kernel grid --radius 0.5 --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.err;
-  const auto dist = common::npy::read(out / "distance.npy");
+  const auto dist = protocol::npy::read(out / "distance.npy");
   ASSERT_EQ(dist.width, 48);
   ASSERT_EQ(dist.height, 48);
-  const auto ids = common::npy::read(out / "nearest_id.npy");
+  const auto ids = protocol::npy::read(out / "nearest_id.npy");
   EXPECT_EQ(ids.dtype, "<u4");
   std::ifstream png(out / "color.png", std::ios::binary);
   char magic[8] = {};
@@ -281,8 +281,8 @@ TEST(ClientCli, RenderWritesTheSameFilesAsSsdfRender) {
   r = sh(render_bin + " --quiet --scene " + scene_dir().string() + " --camera " + cam.string() +
          " --kernel grid --radius 0.5 --out " + ref.string());
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_TRUE(same_bits(dist.as_float(), common::npy::read(ref / "distance.npy").as_float()));
-  EXPECT_EQ(ids.as_uint32(), common::npy::read(ref / "nearest_id.npy").as_uint32());
+  EXPECT_TRUE(same_bits(dist.as_float(), protocol::npy::read(ref / "distance.npy").as_float()));
+  EXPECT_EQ(ids.as_uint32(), protocol::npy::read(ref / "nearest_id.npy").as_uint32());
 }
 
 // The clearance report against what the images imply: A(x) from query-set
@@ -490,7 +490,7 @@ TEST(ClientCli, FlythroughWithResumeAfterAKilledRun) {
   const bool finished_anyway = fs::exists(out / "frames.csv");
   EXPECT_FALSE(finished_anyway) << "the first run finished before it was killed";
   const auto stamp = fs::last_write_time(out / "frame_00000" / "distance.npy");
-  const auto before = common::npy::read(out / "frame_00000" / "distance.npy").as_float();
+  const auto before = protocol::npy::read(out / "frame_00000" / "distance.npy").as_float();
 
   CmdResult r = sh(cmd + " --resume");
   ASSERT_EQ(r.code, 0) << r.err;
@@ -499,7 +499,7 @@ TEST(ClientCli, FlythroughWithResumeAfterAKilledRun) {
   }
   EXPECT_EQ(r.out.find(" 0 resumed"), std::string::npos) << r.out;
   EXPECT_EQ(fs::last_write_time(out / "frame_00000" / "distance.npy"), stamp);  // not redone
-  EXPECT_TRUE(same_bits(before, common::npy::read(out / "frame_00000" / "distance.npy").as_float()));
+  EXPECT_TRUE(same_bits(before, protocol::npy::read(out / "frame_00000" / "distance.npy").as_float()));
 
   std::ifstream csv(out / "frames.csv");
   std::string line;

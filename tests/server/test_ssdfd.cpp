@@ -9,7 +9,7 @@
 
 #include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
-#include <ssdf/image_io.hpp>
+#include <protocol/npy.hpp>
 
 #include <gtest/gtest.h>
 
@@ -228,11 +228,11 @@ TEST(Ssdfd, RenderMatchesInProcessRendererAndPointQueryIsExact) {
                             " --camera " + (out / "camera.json").string() + " --kernel grid --radius 0.5 --out " +
                             out.string() + " >/dev/null 2>&1";
     ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-    ssdf::NpyArray npy = ssdf::read_npy(out / "distance.npy");
+    protocol::npy::Array npy = protocol::npy::read(out / "distance.npy");
     ASSERT_EQ(npy.width, 64);
     ASSERT_EQ(npy.height, 64);
     EXPECT_TRUE(same_bits(remote.distance, npy.as_float()));
-    EXPECT_EQ(remote.nearest_id, ssdf::read_npy(out / "nearest_id.npy").as_uint32());
+    EXPECT_EQ(remote.nearest_id, protocol::npy::read(out / "nearest_id.npy").as_uint32());
     fs::remove_all(out);
   } else {
     // A full build always has it; a targeted `ninja test_server` may not.

@@ -12,7 +12,7 @@ namespace client {
 
 // Writes DIR/distance.npy (float32 H x W), DIR/nearest_id.npy (uint32),
 // DIR/color.png (the server's PNG, legend included) and DIR/stats.json,
-// creating DIR. The .npy writer is the one ssdf-render uses (common/npy.hpp).
+// creating DIR. The .npy writer is the one ssdf-render uses (protocol/npy.hpp).
 // Files are written to temporaries and renamed, stats.json last, so a
 // directory with a stats.json holds a whole frame (flythrough --resume relies
 // on it). Throws Error(Io) naming the file.

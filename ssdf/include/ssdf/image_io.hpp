@@ -1,5 +1,6 @@
-// ssdf/image_io.hpp — the files a render writes (DESIGN §9): NumPy .npy
-// arrays (H x W, row 0 = top, little-endian, C order) and PNG images.
+// ssdf/image_io.hpp — PNG output and row-order helpers for rendered images.
+// The .npy arrays of DESIGN §9 are written by vgr::write_render_outputs with
+// protocol/npy.hpp (shared with the client; ssdf/ never includes protocol/).
 #pragma once
 
 #include <cstdint>
@@ -8,21 +9,6 @@
 #include <vector>
 
 namespace ssdf {
-
-// Writes an H x W array; throws std::runtime_error naming the file.
-void write_npy(const std::filesystem::path& path, const std::vector<float>& data, int height, int width);
-void write_npy(const std::filesystem::path& path, const std::vector<uint32_t>& data, int height, int width);
-
-// Reads what write_npy wrote (float32 '<f4' or uint32 '<u4', 2-D, C order).
-// Throws std::runtime_error naming the file and the defect.
-struct NpyArray {
-  std::string dtype;             // "<f4" or "<u4"
-  int height = 0, width = 0;
-  std::vector<uint8_t> bytes;    // height*width*4
-  std::vector<float> as_float() const;
-  std::vector<uint32_t> as_uint32() const;
-};
-NpyArray read_npy(const std::filesystem::path& path);
 
 // RGBA8, row 0 = top.
 void write_png(const std::filesystem::path& path, const std::vector<uint8_t>& rgba, int width, int height);

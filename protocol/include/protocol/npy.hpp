@@ -1,7 +1,9 @@
-// common/npy.hpp — NumPy .npy arrays as written by every render (DESIGN §9):
-// H x W, row 0 = top, little-endian, C order, dtype float32 '<f4' or uint32
-// '<u4'. Header-only so that ssdf (ssdf::write_npy/read_npy) and client
-// (which links neither ssdf nor vgr) share one implementation.
+// protocol/npy.hpp — NumPy .npy arrays: the on-disk form of the protocol's
+// image blobs, as every render writes them (DESIGN §9): H x W, row 0 = top,
+// little-endian, C order, dtype float32 '<f4' (distance) or uint32 '<u4'
+// (nearest id). Header-only and dependency-free, so that the client and the
+// in-process writer (vgr::write_render_outputs, used by ssdf-render) share one
+// implementation without ssdf/ including protocol/ (DESIGN §1).
 //
 // Format: NPY 1.0 (numpy/lib/format.py): 6-byte magic "\x93NUMPY", version
 // 1.0, uint16 LE header length, a Python dict literal padded with spaces so
@@ -22,7 +24,7 @@
 #include <string>
 #include <vector>
 
-namespace common::npy {
+namespace protocol::npy {
 
 static_assert(std::endian::native == std::endian::little, "npy I/O writes host bytes as little-endian");
 
@@ -105,4 +107,4 @@ inline Array read(const std::filesystem::path& path) {
   return a;
 }
 
-}  // namespace common::npy
+}  // namespace protocol::npy
