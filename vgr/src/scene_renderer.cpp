@@ -437,7 +437,12 @@ struct SceneRenderer::Impl {
       for (uint32_t c : missing) {
         auto it = cpu_cache.find(c);
         if (it != cpu_cache.end() && upload(c, it->second)) continue;
-        if (it != cpu_cache.end()) cpu.touch(c, epoch);  // protect until it fits
+        if (it != cpu_cache.end()) {
+          // Everything the GPU would have to keep is relevant now: the set
+          // does not fit (flagged; never waited for).
+          fs->budget_exceeded = true;
+          cpu.touch(c, epoch);
+        }
         still.push_back(c);
       }
       fs->missing_relevant = uint32_t(still.size());
