@@ -32,6 +32,7 @@ endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(Embed)
+include(SsdfDependencies)
 
 # Dependencies shared by several folders; the folder-specific ones are found
 # where they are used (STYLE §12).

@@ -1,23 +1,10 @@
 # data_tools: importers, factory generator, package writer, check, VDB bake
 # (DESIGN §6, §9). ssdf-data is a thin main over this library.
 
-# Pitfall (DESIGN §8): Debian's OpenSubdivConfig.cmake names static libraries
-# it does not ship, so find the CPU library directly.
-find_path(OSD_INCLUDE_DIR opensubdiv/far/topologyRefiner.h REQUIRED)
-find_library(OSD_CPU_LIBRARY osdCPU REQUIRED)
-
-# OpenVDB's FindOpenVDB module (Debian ships it, not a config file; it needs
-# libboost-iostreams-dev, DESIGN §8). Only src/vdb_bake.cpp includes it.
-find_path(DATA_TOOLS_OPENVDB_MODULE_DIR FindOpenVDB.cmake
-  PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/lib/cmake/OpenVDB /usr/local/lib/cmake/OpenVDB
-  REQUIRED NO_DEFAULT_PATH)
-list(APPEND CMAKE_MODULE_PATH ${DATA_TOOLS_OPENVDB_MODULE_DIR})
-# Pitfall: FindOpenVDB.cmake does set(BUILD_SHARED_LIBS ON) in the caller's
-# scope, which silently turns every later add_library() here into a shared
-# library (and breaks linking the non-PIC static vgr): save and restore it.
-set(DATA_TOOLS_SAVED_BUILD_SHARED_LIBS ${BUILD_SHARED_LIBS})
-find_package(OpenVDB REQUIRED)
-set(BUILD_SHARED_LIBS ${DATA_TOOLS_SAVED_BUILD_SHARED_LIBS})
+# OpenSubdiv (factory cages) and OpenVDB (bake-vdb; only src/vdb_bake.cpp
+# includes it): cmake/SsdfDependencies.cmake has the Debian pitfalls.
+ssdf_find_opensubdiv()
+ssdf_find_openvdb()
 
 # Importers (src/import_*.cpp): tinygltf header-only (its implementation in
 # src/import_tinygltf.cpp; Debian's libtinygltf.so is not linked) and libdraco

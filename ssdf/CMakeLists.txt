@@ -3,18 +3,8 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
 find_package(embree 3 REQUIRED)
-# OpenVDB's FindOpenVDB module (Debian ships it, not a config file; it needs
-# libboost-iostreams-dev, DESIGN §8). Only src/distance_grid.cpp includes it.
-find_path(SSDF_OPENVDB_MODULE_DIR FindOpenVDB.cmake
-  PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/lib/cmake/OpenVDB /usr/local/lib/cmake/OpenVDB
-  REQUIRED NO_DEFAULT_PATH)
-list(APPEND CMAKE_MODULE_PATH ${SSDF_OPENVDB_MODULE_DIR})
-# Pitfall: FindOpenVDB.cmake does set(BUILD_SHARED_LIBS ON) in the caller's
-# scope, which silently turns every later add_library() here into a shared
-# library (and breaks linking the non-PIC static vgr): save and restore it.
-set(SSDF_SAVED_BUILD_SHARED_LIBS ${BUILD_SHARED_LIBS})
-find_package(OpenVDB REQUIRED)
-set(BUILD_SHARED_LIBS ${SSDF_SAVED_BUILD_SHARED_LIBS})
+# OpenVDB: only src/distance_grid.cpp includes it (cmake/SsdfDependencies.cmake).
+ssdf_find_openvdb()
 
 file(GLOB SSDF_SHADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.comp
      ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.vert ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.frag

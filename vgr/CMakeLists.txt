@@ -1,10 +1,8 @@
 # vgr: scene package reader, chunk hierarchy, culling, streaming, dynamic and
 # deformable objects (DESIGN §5-6).
 find_package(draco REQUIRED)
-# Pitfall (DESIGN §8): Debian's OpenSubdivConfig.cmake names static libraries
-# it does not ship, so find the CPU library directly.
-find_path(OSD_INCLUDE_DIR opensubdiv/far/topologyRefiner.h REQUIRED)
-find_library(OSD_CPU_LIBRARY osdCPU REQUIRED)
+# OpenSubdiv for deformables (cmake/SsdfDependencies.cmake: Debian pitfall).
+ssdf_find_opensubdiv()
 
 # Every src/*.cpp (package, codec, dynamics, culling, residency, streaming,
 # render path) and the GL seam in src/gl/ (STYLE §3).
