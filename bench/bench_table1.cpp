@@ -59,16 +59,16 @@ ssdf::Camera default_camera(const vgr::Manifest& m, const std::string& camera_fi
   return c;
 }
 
-// Mean relative error of `a` against `ref` over pixels where ref is finite
-// (a clear pixel where ref is finite counts as error 1, like the paper's
-// relative error saturating at D).
+// Mean relative error of `a` against `ref` over pixels where ref is finite;
+// a clear pixel there counts as D (saturated). The denominator is floored at
+// D/1000 (as in eval_accuracy), or touching parts (ref ~ 1e-6 m) dominate.
 double mean_rel_error(const std::vector<float>& a, const std::vector<float>& ref, float D) {
   double sum = 0;
   size_t n = 0;
   for (size_t i = 0; i < ref.size(); ++i) {
     if (!std::isfinite(ref[i])) continue;
     float v = std::isfinite(a[i]) ? a[i] : D;
-    sum += std::abs(double(v) - ref[i]) / std::max(double(ref[i]), 1e-6);
+    sum += std::abs(double(v) - ref[i]) / std::max(double(ref[i]), 1e-3 * double(D));
     ++n;
   }
   return n ? sum / n : 0.0;
