@@ -18,6 +18,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <utility>
 
 namespace ssdf {
 
@@ -29,38 +30,31 @@ namespace {
 constexpr float kInf = std::numeric_limits<float>::infinity();
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
-// Move-only owners (STYLE §4): copy deleted, move clears the source.
-class Device {
+// Move-only owner of an Embree handle (STYLE §4): copy deleted, move clears
+// the source, released with the Embree call for its type.
+template <class Handle, void (*Release)(Handle)>
+class EmbreeHandle {
  public:
-  Device() = default;
-  explicit Device(RTCDevice d) : d_(d) {}
-  ~Device() { if (d_) rtcReleaseDevice(d_); }
-  Device(Device&& o) noexcept : d_(o.d_) { o.d_ = nullptr; }
-  Device& operator=(Device&& o) noexcept { std::swap(d_, o.d_); return *this; }
-  Device(const Device&) = delete;
-  Device& operator=(const Device&) = delete;
-  RTCDevice get() const { return d_; }
-  explicit operator bool() const { return d_ != nullptr; }
+  EmbreeHandle() = default;
+  explicit EmbreeHandle(Handle h) : h_(h) {}
+  ~EmbreeHandle() {
+    if (h_) Release(h_);
+  }
+  EmbreeHandle(EmbreeHandle&& o) noexcept : h_(std::exchange(o.h_, nullptr)) {}
+  EmbreeHandle& operator=(EmbreeHandle&& o) noexcept {
+    std::swap(h_, o.h_);
+    return *this;
+  }
+  EmbreeHandle(const EmbreeHandle&) = delete;
+  EmbreeHandle& operator=(const EmbreeHandle&) = delete;
+  Handle get() const { return h_; }
+  explicit operator bool() const { return h_ != nullptr; }
 
  private:
-  RTCDevice d_ = nullptr;
+  Handle h_ = nullptr;
 };
-
-class Scene {
- public:
-  Scene() = default;
-  explicit Scene(RTCScene s) : s_(s) {}
-  ~Scene() { if (s_) rtcReleaseScene(s_); }
-  Scene(Scene&& o) noexcept : s_(o.s_) { o.s_ = nullptr; }
-  Scene& operator=(Scene&& o) noexcept { std::swap(s_, o.s_); return *this; }
-  Scene(const Scene&) = delete;
-  Scene& operator=(const Scene&) = delete;
-  RTCScene get() const { return s_; }
-  explicit operator bool() const { return s_ != nullptr; }
-
- private:
-  RTCScene s_ = nullptr;
-};
+using Device = EmbreeHandle<RTCDevice, rtcReleaseDevice>;
+using Scene = EmbreeHandle<RTCScene, rtcReleaseScene>;
 
 const char* embree_error_name(RTCError e) {
   switch (e) {
