@@ -14,6 +14,8 @@
 #include <vgr/scene_renderer.hpp>
 
 #include <ssdf/gl_context.hpp>
+
+#include "../tests/support/ssdfd_process.hpp"
 #endif
 
 #include <algorithm>
@@ -51,50 +53,10 @@ double median(std::vector<double> v) {
   return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
-struct Daemon {
-  pid_t pid = -1;
-  std::string address;
-  Daemon(const fs::path& scene, const std::vector<std::string>& extra) {
-    std::vector<std::string> args = {std::string(SSDF_BIN_DIR) + "/ssdfd", "--scene", scene.string(), "--listen",
-                                     "127.0.0.1:0"};
-    args.insert(args.end(), extra.begin(), extra.end());
-    int out[2];
-    if (::pipe(out) != 0) return;
-    pid = ::fork();
-    if (pid == 0) {
-      ::dup2(out[1], 1);
-      int devnull = ::open("/dev/null", O_WRONLY);
-      ::dup2(devnull, 2);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      _exit(127);
-    }
-    ::close(out[1]);
-    std::string line;
-    char c;
-    pollfd p{out[0], POLLIN, 0};
-    while (::poll(&p, 1, 300000) == 1 && ::read(out[0], &c, 1) == 1) {
-      if (c != '\n') {
-        line += c;
-        continue;
-      }
-      if (line.rfind("ssdfd: listening on ", 0) == 0) {
-        address = line.substr(20);
-        break;
-      }
-      line.clear();
-    }
-    ::close(out[0]);
-  }
-  ~Daemon() {
-    if (pid > 0) {
-      ::kill(pid, SIGTERM);
-      int st;
-      ::waitpid(pid, &st, 0);
-    }
-  }
+// The real server, started once (a 16 M scene takes minutes to load).
+struct Daemon : ssdf_test::SsdfdProcess {
+  Daemon(const fs::path& scene, const std::vector<std::string>& extra)
+      : SsdfdProcess(std::string(SSDF_BIN_DIR) + "/ssdfd", scene, extra, {}, 300000) {}
 };
 
 }  // namespace

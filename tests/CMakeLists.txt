@@ -10,6 +10,7 @@ function(ssdf_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # "support/..."
   target_compile_definitions(${name} PRIVATE
     SSDF_TESTMODELS_DIR="${SSDF_TESTMODELS_DIR}"
     SSDF_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"

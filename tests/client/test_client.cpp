@@ -34,23 +34,15 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "support/ssdfd_process.hpp"
+
 #ifdef SSDF_HAVE_SSDFD
 
 namespace fs = std::filesystem;
 
 namespace {
 
-void add_box(data_tools::PackageWriter& w, uint32_t id, glm::vec3 lo, glm::vec3 hi) {
-  std::vector<float> p;
-  for (int i = 0; i < 8; ++i) {
-    p.push_back((i & 1) ? hi.x : lo.x);
-    p.push_back((i & 2) ? hi.y : lo.y);
-    p.push_back((i & 4) ? hi.z : lo.z);
-  }
-  const std::vector<uint32_t> idx = {0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4,
-                                     2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5};
-  w.add_mesh(id, p, idx);
-}
+using ssdf_test::add_box;
 
 const fs::path& work_dir() {
   static const fs::path d = [] {
@@ -78,52 +70,10 @@ const fs::path& scene_dir() {
   return dir;
 }
 
-// ssdfd as a child process; the address comes from its "listening on" line.
-struct Server {
-  pid_t pid = -1;
-  std::string address;
-  explicit Server(std::vector<std::string> extra = {}) {
-    std::vector<std::string> args = {std::string(SSDF_BIN_DIR) + "/ssdfd", "--scene", scene_dir().string(), "--listen",
-                                     "127.0.0.1:0"};
-    args.insert(args.end(), extra.begin(), extra.end());
-    int out[2];
-    if (::pipe(out) != 0) throw std::runtime_error("pipe");
-    pid = ::fork();
-    if (pid == 0) {
-      ::dup2(out[1], 1);
-      int devnull = ::open("/dev/null", O_WRONLY);
-      ::dup2(devnull, 2);
-      ::close(out[0]);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      _exit(127);
-    }
-    ::close(out[1]);
-    std::string line;
-    char c;
-    pollfd p{out[0], POLLIN, 0};
-    while (::poll(&p, 1, 60000) == 1 && ::read(out[0], &c, 1) == 1) {
-      if (c != '\n') {
-        line += c;
-        continue;
-      }
-      if (line.rfind("ssdfd: listening on ", 0) == 0) {
-        address = line.substr(std::strlen("ssdfd: listening on "));
-        break;
-      }
-      line.clear();
-    }
-    ::close(out[0]);
-  }
-  ~Server() {
-    if (pid > 0) {
-      ::kill(pid, SIGTERM);
-      int st = 0;
-      ::waitpid(pid, &st, 0);
-    }
-  }
+// ssdfd as a child process (tests/support/ssdfd_process.hpp).
+struct Server : ssdf_test::SsdfdProcess {
+  explicit Server(std::vector<std::string> extra = {})
+      : SsdfdProcess(std::string(SSDF_BIN_DIR) + "/ssdfd", scene_dir(), std::move(extra)) {}
 };
 
 client::ConnectOptions opts(const Server& s) {

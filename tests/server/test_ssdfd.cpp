@@ -26,6 +26,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "support/ssdfd_process.hpp"
+
 #ifdef SSDF_HAVE_SSDFD
 
 using namespace protocol;
@@ -33,18 +35,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Box [lo, hi] as 12 triangles, outward winding.
-void add_box(data_tools::PackageWriter& w, uint32_t id, glm::vec3 lo, glm::vec3 hi) {
-  std::vector<float> p;
-  for (int i = 0; i < 8; ++i) {
-    p.push_back((i & 1) ? hi.x : lo.x);
-    p.push_back((i & 2) ? hi.y : lo.y);
-    p.push_back((i & 4) ? hi.z : lo.z);
-  }
-  const std::vector<uint32_t> idx = {0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4,
-                                     2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5};
-  w.add_mesh(id, p, idx);
-}
+using ssdf_test::add_box;
 
 const fs::path& scene_dir() {
   static const fs::path dir = [] {
@@ -63,63 +54,27 @@ const fs::path& scene_dir() {
   return dir;
 }
 
-struct Ssdfd {
-  pid_t pid = -1;
-  std::string address;
-  fs::path log;
-  int status = -1;
+// The real binary (tests/support/ssdfd_process.hpp) with its stderr kept
+// in a log file for failure messages.
+fs::path next_log_path() {
+  static int n = 0;
+  return fs::temp_directory_path() / ("ssdfd_test_" + std::to_string(::getpid()) + "_" + std::to_string(n++) + ".log");
+}
 
-  explicit Ssdfd(std::vector<std::string> extra = {}) {
-    log = fs::temp_directory_path() / ("ssdfd_test_" + std::to_string(::getpid()) + "_" +
-                                       std::to_string(counter()++) + ".log");
-    std::vector<std::string> args = {std::string(SSDF_BIN_DIR) + "/ssdfd", "--scene", scene_dir().string(),
-                                     "--listen", "127.0.0.1:0"};
-    args.insert(args.end(), extra.begin(), extra.end());
-    int out[2];
-    if (::pipe(out) != 0) throw std::runtime_error("pipe");
-    pid = ::fork();
-    if (pid == 0) {
-      ::dup2(out[1], 1);
-      int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      ::dup2(fd, 2);
-      ::close(out[0]);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      _exit(127);
-    }
-    ::close(out[1]);
-    // Read the "ssdfd: listening on HOST:PORT" line (start-up loads the
-    // scene and compiles the kernels first).
-    std::string line;
-    char c;
-    pollfd p{out[0], POLLIN, 0};
-    while (::poll(&p, 1, 60000) == 1 && ::read(out[0], &c, 1) == 1) {
-      if (c == '\n') {
-        if (line.rfind("ssdfd: listening on ", 0) == 0) {
-          address = line.substr(std::strlen("ssdfd: listening on "));
-          break;
-        }
-        line.clear();
-      } else {
-        line += c;
-      }
-    }
-    ::close(out[0]);
+struct Ssdfd : ssdf_test::SsdfdProcess {
+  fs::path log;
+
+  explicit Ssdfd(std::vector<std::string> extra = {}, fs::path log_path = next_log_path())
+      : SsdfdProcess(std::string(SSDF_BIN_DIR) + "/ssdfd", scene_dir(), std::move(extra), log_path),
+        log(std::move(log_path)) {
     if (address.empty()) ADD_FAILURE() << "ssdfd did not start; log:\n" << log_text();
   }
   ~Ssdfd() {
     if (pid > 0 && status < 0) {
-      ::kill(pid, SIGKILL);
+      ::kill(pid, SIGKILL);  // a test that wants a clean stop calls terminate()
       ::waitpid(pid, &status, 0);
     }
     fs::remove(log);
-  }
-  int terminate(int sig = SIGTERM) {
-    ::kill(pid, sig);
-    ::waitpid(pid, &status, 0);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   }
   std::string log_text() const {
     std::ifstream f(log);
@@ -130,10 +85,6 @@ struct Ssdfd {
     auto w = c.hello(token);
     EXPECT_EQ(w.index(), 0u) << (w.index() ? std::get<1>(w).message : "");
     return c;
-  }
-  static int& counter() {
-    static int n = 0;
-    return n;
   }
 };
 
