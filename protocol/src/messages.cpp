@@ -63,6 +63,25 @@ bool unwrap(std::variant<const T*, ProtocolError>& r, Decoded<Out>& out, const T
 
 std::string str(const fb::String* s) { return s ? s->str() : std::string(); }
 
+// Messages without fields (scene-info request, ack, stats request): only the
+// frame type and a verifiable empty table matter.
+template <class Create>
+std::vector<uint8_t> encode_empty(uint64_t id, MessageType type, Create create) {
+  fb::FlatBufferBuilder b(64);
+  b.Finish(create(b));
+  return finish(b, type, id);
+}
+
+template <class Wire, class Msg>
+Decoded<Msg> decode_empty(const Frame& f, MessageType type) {
+  Decoded<Msg> out;
+  auto r = verified<Wire>(f, type);
+  const Wire* h;
+  if (!unwrap(r, out, h)) return out;
+  out.v = Msg{};
+  return out;
+}
+
 bool finite3(const Vec3& v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
 
 std::vector<uint32_t> ids(const fb::Vector<uint32_t>* v) {
@@ -220,18 +239,11 @@ Decoded<ProtocolError> decode_error(const Frame& f, const Limits&) {
 
 // ---- Scene info --------------------------------------------------------------
 std::vector<uint8_t> encode(uint64_t id, const SceneInfoRequest&) {
-  fb::FlatBufferBuilder b(64);
-  b.Finish(w::CreateSceneInfoRequest(b));
-  return finish(b, MessageType::SceneInfoRequest, id);
+  return encode_empty(id, MessageType::SceneInfoRequest, [](fb::FlatBufferBuilder& b) { return w::CreateSceneInfoRequest(b); });
 }
 
 Decoded<SceneInfoRequest> decode_scene_info_request(const Frame& f, const Limits&) {
-  Decoded<SceneInfoRequest> out;
-  auto r = verified<w::SceneInfoRequest>(f, MessageType::SceneInfoRequest);
-  const w::SceneInfoRequest* h;
-  if (!unwrap(r, out, h)) return out;
-  out.v = SceneInfoRequest{};
-  return out;
+  return decode_empty<w::SceneInfoRequest, SceneInfoRequest>(f, MessageType::SceneInfoRequest);
 }
 
 std::vector<uint8_t> encode(uint64_t id, const SceneInfo& m) {
@@ -445,18 +457,11 @@ Decoded<SetAnimationTime> decode_set_animation_time(const Frame& f, const Limits
 }
 
 std::vector<uint8_t> encode(uint64_t id, const Ack&) {
-  fb::FlatBufferBuilder b(64);
-  b.Finish(w::CreateAck(b));
-  return finish(b, MessageType::Ack, id);
+  return encode_empty(id, MessageType::Ack, [](fb::FlatBufferBuilder& b) { return w::CreateAck(b); });
 }
 
 Decoded<Ack> decode_ack(const Frame& f, const Limits&) {
-  Decoded<Ack> out;
-  auto r = verified<w::Ack>(f, MessageType::Ack);
-  const w::Ack* h;
-  if (!unwrap(r, out, h)) return out;
-  out.v = Ack{};
-  return out;
+  return decode_empty<w::Ack, Ack>(f, MessageType::Ack);
 }
 
 // ---- Point query ------------------------------------------------------------------
@@ -556,18 +561,11 @@ Decoded<CancelResult> decode_cancel_result(const Frame& f, const Limits&) {
 }
 
 std::vector<uint8_t> encode(uint64_t id, const StatsRequest&) {
-  fb::FlatBufferBuilder b(64);
-  b.Finish(w::CreateStatsRequest(b));
-  return finish(b, MessageType::StatsRequest, id);
+  return encode_empty(id, MessageType::StatsRequest, [](fb::FlatBufferBuilder& b) { return w::CreateStatsRequest(b); });
 }
 
 Decoded<StatsRequest> decode_stats_request(const Frame& f, const Limits&) {
-  Decoded<StatsRequest> out;
-  auto r = verified<w::StatsRequest>(f, MessageType::StatsRequest);
-  const w::StatsRequest* h;
-  if (!unwrap(r, out, h)) return out;
-  out.v = StatsRequest{};
-  return out;
+  return decode_empty<w::StatsRequest, StatsRequest>(f, MessageType::StatsRequest);
 }
 
 std::vector<uint8_t> encode(uint64_t id, const Stats& m) {
