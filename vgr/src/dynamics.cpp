@@ -3,6 +3,8 @@
 // one-shot static parts, a factorised StencilTable for per-frame deformation).
 #include <vgr/dynamics.hpp>
 
+#include "json_fields.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <opensubdiv/far/primvarRefiner.h>
@@ -29,20 +31,9 @@ namespace {
 
 inline constexpr int kMaxLevel = 8;  // 4^8 quads per cage quad: far beyond any budget
 
-// Field access that names the file and the JSON path on every failure (the
-// same convention as the manifest reader in package.cpp).
-struct Fields {
-  const std::string& file;
-
-  [[noreturn]] void fail(const std::string& where, const std::string& what) const {
-    throw PackageError(file + ": " + where + ": " + what);
-  }
-  const json& field(const json& obj, const char* key, const std::string& where) const {
-    if (!obj.is_object()) fail(where, "expected an object");
-    auto it = obj.find(key);
-    if (it == obj.end()) fail(where, std::string("missing field '") + key + "'");
-    return *it;
-  }
+// Field access that names the file and the JSON path on every failure
+// (json_fields.hpp, shared with the manifest reader).
+struct Fields : detail::JsonFields {
   double number(const json& v, const std::string& where) const {
     if (!v.is_number()) fail(where, std::string("expected a number, got ") + v.type_name());
     double x = v.get<double>();

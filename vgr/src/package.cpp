@@ -1,6 +1,8 @@
 // Scene package format v1: manifest parsing/validation and chunk access.
 #include <vgr/package.hpp>
 
+#include "json_fields.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -47,18 +49,7 @@ const ObjectInfo* Manifest::find_object(uint32_t id) const {
 namespace {
 
 // Field access that names the file and the JSON path on every failure.
-struct Reader {
-  const std::string& file;
-
-  [[noreturn]] void fail(const std::string& where, const std::string& what) const {
-    throw PackageError(file + ": " + where + ": " + what);
-  }
-  const json& field(const json& obj, const char* key, const std::string& where) const {
-    if (!obj.is_object()) fail(where, "expected an object");
-    auto it = obj.find(key);
-    if (it == obj.end()) fail(where, std::string("missing field '") + key + "'");
-    return *it;
-  }
+struct Reader : detail::JsonFields {
   template <class T>
   T number(const json& obj, const char* key, const std::string& where) const {
     const json& v = field(obj, key, where);
