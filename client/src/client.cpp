@@ -208,9 +208,17 @@ void Client::set_animation_time(double time_s, const CallOptions& call) {
 void Client::set_object_transform(uint32_t object_id, const std::array<float, 16>& matrix, const CallOptions& call) {
   require_connected();
   const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, protocol::SetObjectTransform{object_id, matrix}));
+  sock_.send(protocol::encode(id, protocol::SetObjectTransform{object_id, matrix, false}));
   decode_or_throw<protocol::Ack>(wait_for(id, call), protocol::decode_ack, sock_.limits,
                                  "set transform of object " + std::to_string(object_id));
+}
+
+void Client::reset_object_transform(uint32_t object_id, const CallOptions& call) {
+  require_connected();
+  const uint64_t id = sock_.next_id();
+  sock_.send(protocol::encode(id, protocol::SetObjectTransform{object_id, {}, true}));
+  decode_or_throw<protocol::Ack>(wait_for(id, call), protocol::decode_ack, sock_.limits,
+                                 "reset transform of object " + std::to_string(object_id));
 }
 
 uint64_t Client::submit_render(const protocol::RenderRequest& request) {

@@ -418,7 +418,8 @@ Decoded<RenderResult> decode_render_result(const Frame& f, const Limits& limits)
 // ---- Dynamic scene state ---------------------------------------------------------
 std::vector<uint8_t> encode(uint64_t id, const SetObjectTransform& m) {
   fb::FlatBufferBuilder b(256);
-  auto mat = b.CreateVector(m.matrix.data(), m.matrix.size());
+  fb::Offset<fb::Vector<float>> mat;
+  if (!m.reset) mat = b.CreateVector(m.matrix.data(), m.matrix.size());
   b.Finish(w::CreateSetObjectTransform(b, m.object_id, mat));
   return finish(b, MessageType::SetObjectTransform, id);
 }
@@ -431,11 +432,27 @@ Decoded<SetObjectTransform> decode_set_object_transform(const Frame& f, const Li
   SetObjectTransform m;
   m.object_id = h->object_id();
   if (m.object_id == 0) return {invalid("set_object_transform.object_id: 0 is reserved")};
-  if (!h->matrix() || h->matrix()->size() != 16) return {invalid("set_object_transform.matrix: needs 16 floats")};
+  if (!h->matrix() || h->matrix()->size() == 0) {
+    m.reset = true;  // no matrix: back to the scene's own pose
+    out.v = m;
+    return out;
+  }
+  if (h->matrix()->size() != 16)
+    return {invalid("set_object_transform.matrix: needs 16 floats (or none to reset), got " +
+                    std::to_string(h->matrix()->size()))};
   for (size_t i = 0; i < 16; ++i) {
     m.matrix[i] = h->matrix()->Get(fb::uoffset_t(i));
     if (!std::isfinite(m.matrix[i])) return {invalid("set_object_transform.matrix: must be finite")};
   }
+  // Column-major: the last row is elements 3, 7, 11, 15. A projective or
+  // singular matrix would turn culling bounds and distances into nonsense.
+  if (m.matrix[3] != 0.0f || m.matrix[7] != 0.0f || m.matrix[11] != 0.0f || m.matrix[15] != 1.0f)
+    return {invalid("set_object_transform.matrix: must be affine (last row 0 0 0 1)")};
+  const auto& a = m.matrix;
+  const double det = double(a[0]) * (double(a[5]) * a[10] - double(a[9]) * a[6]) -
+                     double(a[4]) * (double(a[1]) * a[10] - double(a[9]) * a[2]) +
+                     double(a[8]) * (double(a[1]) * a[6] - double(a[5]) * a[2]);
+  if (!(std::abs(det) > 1e-12)) return {invalid("set_object_transform.matrix: the 3x3 part is singular")};
   out.v = m;
   return out;
 }

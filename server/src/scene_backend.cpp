@@ -6,12 +6,16 @@
 
 #include <vgr/package.hpp>
 #include <vgr/scene_renderer.hpp>
+#include <vgr/scene_state.hpp>
 
 #include <ssdf/gl_context.hpp>
 #include <ssdf/groundtruth.hpp>
 
+#include <glm/gtc/type_ptr.hpp>
+
 #include <chrono>
 #include <optional>
+#include <stdexcept>
 
 namespace server {
 
@@ -20,9 +24,16 @@ namespace {
 glm::vec3 vec(const protocol::Vec3& v) { return {v[0], v[1], v[2]}; }
 protocol::Vec3 vec(const glm::vec3& v) { return {v.x, v.y, v.z}; }
 
+std::map<uint32_t, glm::mat4> overrides_of(const SessionScene& scene) {
+  std::map<uint32_t, glm::mat4> out;
+  for (const auto& [id, m] : scene.transforms) out.emplace(id, glm::make_mat4(m.data()));  // both column-major
+  return out;
+}
+
 class SceneBackend final : public RenderBackend {
  public:
-  explicit SceneBackend(const std::filesystem::path& dir) : package_(vgr::Package::open(dir)) {
+  SceneBackend(const std::filesystem::path& dir, const SceneBackendOptions& options)
+      : package_(vgr::Package::open(dir)), options_(options) {
     const vgr::Manifest& m = package_.manifest();
     for (const vgr::ObjectInfo& o : m.objects)
       info_.objects.push_back(protocol::ObjectEntry{o.id, o.name, vgr::to_string(o.kind), o.triangles,
@@ -37,7 +48,11 @@ class SceneBackend final : public RenderBackend {
   void start() override {
     const auto t0 = std::chrono::steady_clock::now();
     context_.emplace();
-    renderer_.emplace(package_, *context_);
+    vgr::SceneRendererOptions o;
+    o.gpu_budget_bytes = options_.gpu_budget_bytes;
+    o.cache_budget_bytes = options_.cache_budget_bytes;
+    o.decode_workers = options_.decode_workers;
+    renderer_.emplace(package_, *context_, o);
     describe_ = context_->renderer() + " (" + context_->platform() + ")";
     log_event(LogLevel::Info, "scene_loaded",
               {{"dir", info_.scene_dir}, {"objects", info_.objects.size()}, {"chunks", info_.chunks},
@@ -45,7 +60,8 @@ class SceneBackend final : public RenderBackend {
                {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
   }
 
-  BackendImage render(const protocol::RenderRequest& r, uint32_t frame_seed) override {
+  BackendImage render(const protocol::RenderRequest& r, const SessionScene& scene, uint32_t frame_seed,
+                      double wait_ms) override {
     vgr::RenderRequest req;
     req.camera.position = vec(r.camera.position);
     req.camera.target = vec(r.camera.target);
@@ -73,7 +89,16 @@ class SceneBackend final : public RenderBackend {
     req.params.threshold_m = r.threshold_m;
     req.frames = r.frames;
     req.guard_px = r.guard_px;
-    vgr::RenderResult res = renderer_->render(req);
+    req.time = scene.time_s;
+    req.object_transforms = overrides_of(scene);
+    req.progressive = r.progressive;
+    req.deadline_ms = wait_ms;
+    vgr::RenderResult res;
+    try {
+      res = renderer_->render(req);
+    } catch (const std::invalid_argument& e) {
+      throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
+    }
     BackendImage img;
     img.width = res.width;
     img.height = res.height;
@@ -82,26 +107,41 @@ class SceneBackend final : public RenderBackend {
     img.color_rgba = std::move(res.color);
     img.color_height = res.color_height;
     img.stats_json = std::move(res.stats_json);
-    // The load-everything path draws every chunk; the streaming VGR will
-    // report incompleteness here.
-    img.complete = img.stats_json.find("\"complete\": false") == std::string::npos;
+    img.complete = res.complete;
+    img.cpu_resident_bytes = res.vgr.cpu_resident_bytes;
+    img.gpu_resident_bytes = res.vgr.gpu_resident_bytes;
     return img;
   }
 
-  protocol::PointQueryResult point_query(const protocol::PointQuery& q) override {
-    if (!truth_) {
-      // Built once, at the first query: the true triangles in world space.
+  protocol::PointQueryResult point_query(const protocol::PointQuery& q, const SessionScene& scene) override {
+    if (!pose_) pose_.emplace(package_);
+    try {
+      pose_->update(scene.time_s, overrides_of(scene));
+    } catch (const std::invalid_argument& e) {
+      throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
+    }
+    if (!truth_ || truth_key_ != pose_->pose_key()) {
+      // The true triangles in world space, in this pose: every static chunk
+      // under its object's current transform, deformables from their
+      // evaluated mesh (their chunks hold the t = 0 surface, see
+      // vgr/scene_state.hpp). Decoded again per pose: the renderer's caches
+      // live on its own budgets, this path must not grow them.
       const auto t0 = std::chrono::steady_clock::now();
-      ssdf::GroundTruthScene scene;
+      truth_.reset();
+      ssdf::GroundTruthScene truth;
       const vgr::Manifest& m = package_.manifest();
       for (const vgr::ChunkInfo& c : m.chunks) {
+        if (pose_->chunk_is_deformable(c.index)) continue;
         vgr::ChunkMesh mesh = package_.load_chunk(c.index);
-        scene.add_mesh(c.object_id, mesh.positions, mesh.indices, m.objects[c.object_id - 1].transform);
+        truth.add_mesh(c.object_id, mesh.positions, mesh.indices, pose_->transform(c.object_id));
       }
-      scene.commit();
-      truth_.emplace(std::move(scene));
+      for (const vgr::SceneState::Deformable& d : pose_->deformables())
+        truth.add_mesh(d.object_id, d.positions, d.model->indices(), pose_->transform(d.object_id));
+      truth.commit();
+      truth_.emplace(std::move(truth));
+      truth_key_ = pose_->pose_key();
       log_event(LogLevel::Info, "groundtruth_built",
-                {{"triangles", truth_->triangle_count()},
+                {{"triangles", truth_->triangle_count()}, {"objects_moved", pose_->objects_moved()},
                  {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
     }
     std::vector<glm::vec3> pts;
@@ -120,6 +160,7 @@ class SceneBackend final : public RenderBackend {
 
   void stop() override {
     truth_.reset();
+    pose_.reset();
     renderer_.reset();  // GL objects before the context
     context_.reset();
   }
@@ -130,17 +171,21 @@ class SceneBackend final : public RenderBackend {
 
  private:
   vgr::Package package_;
+  SceneBackendOptions options_;
   protocol::SceneInfo info_;
   std::optional<ssdf::GlContext> context_;
   std::optional<vgr::SceneRenderer> renderer_;
+  std::optional<vgr::SceneState> pose_;        // point queries' pose
   std::optional<ssdf::GroundTruthScene> truth_;
+  std::vector<double> truth_key_;             // pose_->pose_key() truth_ was built in
   std::string describe_;
 };
 
 }  // namespace
 
-std::unique_ptr<RenderBackend> make_scene_backend(const std::filesystem::path& scene_dir) {
-  return std::make_unique<SceneBackend>(scene_dir);
+std::unique_ptr<RenderBackend> make_scene_backend(const std::filesystem::path& scene_dir,
+                                                  const SceneBackendOptions& options) {
+  return std::make_unique<SceneBackend>(scene_dir, options);
 }
 
 }  // namespace server

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <condition_variable>
 #include <cstring>
@@ -93,6 +94,7 @@ struct Job {
   uint64_t session = 0, request = 0;
   protocol::RenderRequest render;
   protocol::PointQuery point;
+  SessionScene scene;              // the session's scene state when the request arrived
   Clock::time_point received{};
   Clock::time_point deadline = Clock::time_point::max();
 };
@@ -194,8 +196,9 @@ struct RefineState {
 
 // Canonical bytes of everything that makes two renders "the same view"
 // (DESIGN §4 refinement): camera, kernel parameters, A-buffer mode, guard
-// band, scene state. Not: refine/progressive/deadline/outputs/frames.
-std::string refine_key(const protocol::RenderRequest& r, uint64_t scene_version) {
+// band, scene state (time and every transform the session set).
+// Not: refine/progressive/deadline/outputs/frames.
+std::string refine_key(const protocol::RenderRequest& r, const SessionScene& scene) {
   std::string k;
   auto put = [&](const void* p, size_t n) { k.append(static_cast<const char*>(p), n); };
   put(&r.camera, sizeof r.camera);  // plain floats/ints, no padding (3*12 + 12 + 8 bytes)
@@ -214,7 +217,11 @@ std::string refine_key(const protocol::RenderRequest& r, uint64_t scene_version)
   put(&r.threshold_m, sizeof r.threshold_m);
   put(&r.directed_cone, sizeof r.directed_cone);
   put(&r.cone_half_angle_deg, sizeof r.cone_half_angle_deg);
-  put(&scene_version, sizeof scene_version);
+  put(&scene.time_s, sizeof scene.time_s);
+  for (const auto& [id, m] : scene.transforms) {
+    put(&id, sizeof id);
+    put(m.data(), sizeof(float) * 16);
+  }
   return k;
 }
 static_assert(sizeof(protocol::CameraMsg) == 3 * 12 + 12 + 8, "CameraMsg must have no padding for refine_key");
@@ -250,6 +257,7 @@ struct Session {
   Clock::time_point last_activity = Clock::now();
   Clock::time_point last_write_progress = Clock::now();
   uint64_t requests = 0;
+  SessionScene scene;              // SetAnimationTime / SetObjectTransform of this session
 };
 using SessionPtr = std::shared_ptr<Session>;
 
@@ -281,6 +289,7 @@ struct Server::Impl {
 
   // Stats shared with the render thread.
   std::mutex stats_mutex;
+  std::atomic<uint64_t> renderer_cpu_bytes{0}, renderer_gpu_bytes{0};  // the backend's caches after the last render
   uint64_t renders = 0;
   double frame_ms_last = 0, frame_ms_sum = 0, frame_ms_max = 0;
   // Loop-thread-only counters.
@@ -485,20 +494,27 @@ struct Server::Impl {
       case MessageType::SetObjectTransform: {
         auto d = protocol::decode_set_object_transform(f, cfg.limits);
         if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
-        if (!object_ids.count(d.value().object_id))
+        const protocol::SetObjectTransform& t = d.value();
+        if (!object_ids.count(t.object_id))
           return send_error(s, rid, ErrorCode::UnknownObject,
-                            "set_object_transform: object " + std::to_string(d.value().object_id) +
-                                " is not in the scene");
-        return send_error(s, rid, ErrorCode::Unsupported,
-                          "set_object_transform: moving objects needs the VGR's dynamic objects (issue 5), "
-                          "which this renderer does not have yet");
+                            "set_object_transform: object " + std::to_string(t.object_id) + " is not in the scene");
+        // Applies to this session's later requests; queued ones keep the
+        // state they were sent in (requests are answered in arrival state).
+        if (t.reset)
+          s->scene.transforms.erase(t.object_id);
+        else
+          s->scene.transforms[t.object_id] = t.matrix;
+        log_event(LogLevel::Info, "set_object_transform",
+                  {{"session", s->id}, {"object", t.object_id}, {"reset", t.reset ? "true" : "false"}});
+        send(s, protocol::encode(rid, protocol::Ack{}));
+        return;
       }
       case MessageType::SetAnimationTime: {
         auto d = protocol::decode_set_animation_time(f, cfg.limits);
         if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
-        return send_error(s, rid, ErrorCode::Unsupported,
-                          "set_animation_time: animation needs the VGR's dynamic/deformable objects (issue 5), "
-                          "which this renderer does not have yet");
+        s->scene.time_s = d.value().time_s;
+        send(s, protocol::encode(rid, protocol::Ack{}));
+        return;
       }
       default:
         return send_error(s, rid, ErrorCode::UnknownMessage,
@@ -593,6 +609,7 @@ struct Server::Impl {
     job.received = Clock::now();
     if (r.deadline_ms > 0) job.deadline = job.received + std::chrono::milliseconds(r.deadline_ms);
     job.render = std::move(r);
+    job.scene = s->scene;
     admit(s, rid, std::move(job));
   }
 
@@ -614,6 +631,7 @@ struct Server::Impl {
     job.request = rid;
     job.received = Clock::now();
     job.point = std::move(d.value());
+    job.scene = s->scene;
     admit(s, rid, std::move(job));
   }
 
@@ -663,6 +681,8 @@ struct Server::Impl {
       << ",\"renders\":" << st.renders << ",\"requests\":" << requests_total
       << ",\"frame_ms\":{\"last\":" << st.frame_ms_last << ",\"mean\":" << st.frame_ms_mean
       << ",\"max\":" << st.frame_ms_max << "},\"resident_bytes\":" << st.resident_bytes
+      << ",\"renderer_cpu_resident_bytes\":" << renderer_cpu_bytes.load()
+      << ",\"renderer_gpu_resident_bytes\":" << renderer_gpu_bytes.load()
       << ",\"write_queue_bytes\":" << write_bytes << ",\"paused_sessions\":" << paused
       << ",\"uptime_s\":" << st.uptime_s << ",\"shutting_down\":" << (shutting_down ? "true" : "false")
       << ",\"errors\":{";
@@ -725,7 +745,7 @@ struct Server::Impl {
           if (job->kind == Job::Kind::Render) {
             frame = run_render(*job, refine[job->session], t0);
           } else {
-            frame = protocol::encode(job->request, backend->point_query(job->point));
+            frame = protocol::encode(job->request, backend->point_query(job->point, job->scene));
           }
         } catch (const BackendError& e) {
           code = e.code;
@@ -750,10 +770,17 @@ struct Server::Impl {
 
   std::vector<uint8_t> run_render(const Job& job, RefineState& st, Clock::time_point t0) {
     const protocol::RenderRequest& r = job.render;
-    const std::string key = refine_key(r, /*scene_version=*/0);
+    const std::string key = refine_key(r, job.scene);
     const bool refined = r.refine && st.valid && st.key == key;
     const uint32_t seed = refined ? uint32_t(st.frames) : 0u;
-    BackendImage img = backend->render(r, seed);
+    // What is left of the deadline bounds the renderer's wait for chunks
+    // (DESIGN §5 completeness: at the bound the frame is drawn with what is
+    // resident and flagged incomplete, never silently).
+    double wait_ms = 0.0;
+    if (job.deadline != Clock::time_point::max()) wait_ms = std::max(1.0, ms_between(t0, job.deadline));
+    BackendImage img = backend->render(r, job.scene, seed, wait_ms);
+    renderer_cpu_bytes = img.cpu_resident_bytes;
+    renderer_gpu_bytes = img.gpu_resident_bytes;
     const size_t n = size_t(r.camera.width) * size_t(r.camera.height);
     if (img.width != r.camera.width || img.height != r.camera.height || img.distance.size() != n ||
         img.nearest_id.size() != n || img.color_height < img.height ||

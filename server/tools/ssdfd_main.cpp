@@ -37,6 +37,8 @@ int main(int argc, char** argv) {
   int max_resolution = 4096;
   double idle_timeout_s = 300.0, drain_timeout_s = 30.0;
   double max_write_queue_mb = 64.0;
+  double gpu_budget_mb = 2048.0, cache_budget_mb = 1024.0;
+  unsigned decode_workers = 0;
   app.add_option("--scene", scene, "scene package directory")->required();
   auto* listen_opt = app.add_option("--listen", listen, "TCP listen address HOST:PORT (default 127.0.0.1:7450; "
                                                         "port 0 = ephemeral)");
@@ -62,6 +64,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.01, 1e7));
   app.add_option("--drain-timeout", drain_timeout_s, "on SIGTERM/SIGINT, wait at most this long for in-flight work")
       ->check(CLI::Range(0.0, 1e6));
+  app.add_option("--gpu-budget-mb", gpu_budget_mb, "GPU memory for resident chunk meshes, MiB (LRU beyond it)")
+      ->check(CLI::Range(1.0, 1048576.0));
+  app.add_option("--cache-budget-mb", cache_budget_mb, "CPU cache of decoded chunks, MiB (LRU beyond it)")
+      ->check(CLI::Range(1.0, 1048576.0));
+  app.add_option("--decode-workers", decode_workers, "Draco decode threads (0 = one per hardware thread)")
+      ->check(CLI::Range(0u, 256u));
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -110,7 +118,11 @@ int main(int argc, char** argv) {
   }
 
   try {
-    server::Server srv(cfg, server::make_scene_backend(scene));
+    server::SceneBackendOptions bo;
+    bo.gpu_budget_bytes = uint64_t(gpu_budget_mb * 1024.0 * 1024.0);
+    bo.cache_budget_bytes = uint64_t(cache_budget_mb * 1024.0 * 1024.0);
+    bo.decode_workers = decode_workers;
+    server::Server srv(cfg, server::make_scene_backend(scene, bo));
     srv.start();
     if (srv.port() >= 0) std::printf("ssdfd: listening on %s\n", srv.tcp_endpoint().c_str());
     if (!cfg.unix_path.empty()) std::printf("ssdfd: listening on unix:%s\n", cfg.unix_path.c_str());

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <tuple>
+
 #include <cmath>
 #include <limits>
 
@@ -285,13 +287,32 @@ TEST(Messages, SceneInfoRoundTrip) {
 }
 
 TEST(Messages, DynamicStateAndPointQueryRoundTrip) {
-  SetObjectTransform t{3, {}};
-  for (int i = 0; i < 16; ++i) t.matrix[size_t(i)] = float(i);
+  // An affine matrix with a rotation/scale part and a translation.
+  SetObjectTransform t{3, {0, 1, 0, 0, -2, 0, 0, 0, 0, 0, 1, 0, 4, 5, 6, 1}};
   auto td = decode_set_object_transform(to_frame(encode(1, t)));
   ASSERT_TRUE(td.ok());
   EXPECT_EQ(td.value().matrix, t.matrix);
-  t.matrix[5] = std::numeric_limits<float>::quiet_NaN();
-  EXPECT_EQ(decode_set_object_transform(to_frame(encode(1, t))).error().code, ErrorCode::InvalidValue);
+  EXPECT_FALSE(td.value().reset);
+  // No matrix = back to the scene's own pose.
+  SetObjectTransform reset;
+  reset.object_id = 3;
+  reset.reset = true;
+  auto rd = decode_set_object_transform(to_frame(encode(1, reset)));
+  ASSERT_TRUE(rd.ok());
+  EXPECT_TRUE(rd.value().reset);
+  EXPECT_EQ(rd.value().object_id, 3u);
+  for (auto [index, value, what] : {std::tuple{5, std::numeric_limits<float>::quiet_NaN(), "finite"},
+                                    std::tuple{3, 0.5f, "affine"}, std::tuple{15, 2.0f, "affine"}}) {
+    SetObjectTransform bad = t;
+    bad.matrix[size_t(index)] = value;
+    auto e = decode_set_object_transform(to_frame(encode(1, bad)));
+    ASSERT_FALSE(e.ok()) << what;
+    EXPECT_EQ(e.error().code, ErrorCode::InvalidValue);
+    EXPECT_NE(e.error().message.find(what), std::string::npos) << e.error().message;
+  }
+  SetObjectTransform flat{3, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1}};  // z collapsed
+  EXPECT_NE(decode_set_object_transform(to_frame(encode(1, flat))).error().message.find("singular"),
+            std::string::npos);
 
   auto at = decode_set_animation_time(to_frame(encode(1, SetAnimationTime{2.25})));
   ASSERT_TRUE(at.ok());

@@ -37,7 +37,13 @@ class FakeBackend final : public server::RenderBackend {
   void start() override {}
   void stop() override {}
 
-  server::BackendImage render(const protocol::RenderRequest& r, uint32_t seed) override {
+  server::BackendImage render(const protocol::RenderRequest& r, const server::SessionScene& scene, uint32_t seed,
+                              double wait_ms) override {
+    {
+      std::lock_guard lock(m_);
+      last_scene_ = scene;
+      last_wait_ms_ = wait_ms;
+    }
     {
       std::unique_lock lock(m_);
       ++started_;
@@ -54,10 +60,13 @@ class FakeBackend final : public server::RenderBackend {
     img.distance.resize(n);
     img.nearest_id.resize(n);
     img.color_rgba.resize(4 * n);
+    // The session's scene state shifts every distance (time, and +1 per
+    // moved object), so a test sees which state a render was made in.
+    const float shift = float(scene.time_s) + float(scene.transforms.size());
     for (size_t i = 0; i < n; ++i) {
       float d = 0;
       for (int f = 0; f < r.frames; ++f) {
-        float df = fake_distance(r.camera.position[0], i, seed + uint32_t(f));
+        float df = shift + fake_distance(r.camera.position[0], i, seed + uint32_t(f));
         if (f == 0 || df < d) {
           d = df;
           img.nearest_id[i] = fake_nearest(i, seed + uint32_t(f));
@@ -71,11 +80,14 @@ class FakeBackend final : public server::RenderBackend {
       img.color_rgba[4 * i + 3] = 255;
     }
     img.stats_json = "{\"fake\":true}";
+    // progressive / a deadline bound: the fake is "missing chunks" exactly
+    // when asked not to wait, so the flag's plumbing is observable.
+    img.complete = !(r.progressive && wait_ms == 0.0);
     ++finished_;
     return img;
   }
 
-  protocol::PointQueryResult point_query(const protocol::PointQuery&) override {
+  protocol::PointQueryResult point_query(const protocol::PointQuery&, const server::SessionScene&) override {
     throw std::logic_error("not supported");
   }
   const protocol::SceneInfo& scene_info() const override { return info_; }
@@ -102,6 +114,14 @@ class FakeBackend final : public server::RenderBackend {
     return started_;
   }
   int finished() const { return finished_; }
+  server::SessionScene last_scene() {
+    std::lock_guard lock(m_);
+    return last_scene_;
+  }
+  double last_wait_ms() {
+    std::lock_guard lock(m_);
+    return last_wait_ms_;
+  }
   std::atomic<int> delay_ms_{0};
 
  private:
@@ -109,6 +129,8 @@ class FakeBackend final : public server::RenderBackend {
   std::mutex m_;
   std::condition_variable cv_;
   bool hold_ = false;
+  server::SessionScene last_scene_;
+  double last_wait_ms_ = -1.0;
   int started_ = 0;
   std::atomic<int> finished_{0};
 };

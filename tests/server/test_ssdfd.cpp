@@ -206,6 +206,67 @@ TEST(Ssdfd, RenderMatchesInProcessRendererAndPointQueryIsExact) {
   EXPECT_EQ(d.terminate(), 0) << d.log_text();
 }
 
+// Moving box B 0.1 m towards A through the protocol: the render equals the
+// in-process renderer with the same object transform bit for bit, the point
+// query follows the pose, and another session still sees the rest pose.
+TEST(Ssdfd, ObjectTransformAndAnimationTimeFollowTheSession) {
+  Ssdfd d;
+  ASSERT_FALSE(d.address.empty());
+  SyncClient c = d.client(), other = d.client();
+  const RenderRequest req = view(48);
+  const RenderResult rest = must_render(c, req);
+  const std::array<float, 16> towards_a{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, -0.1f, 0, 0, 1};
+  SetObjectTransform t{2, towards_a};
+  c.send(encode(101, t));
+  Frame ack = c.receive(5000);
+  ASSERT_EQ(ack.type(), MessageType::Ack) << (ack.type() == MessageType::Error ? decode_error(ack).value().message : "");
+  c.send(encode(102, SetAnimationTime{1.5}));
+  ASSERT_EQ(c.receive(5000).type(), MessageType::Ack);
+  const RenderResult moved = must_render(c, req);
+  EXPECT_FALSE(same_bits(rest.distance, moved.distance));
+
+  vgr::Package pkg = vgr::Package::open(scene_dir());
+  ssdf::GlContext ctx;
+  vgr::SceneRenderer renderer(pkg, ctx);
+  vgr::RenderRequest local;
+  local.camera.position = {req.camera.position[0], req.camera.position[1], req.camera.position[2]};
+  local.camera.target = {req.camera.target[0], req.camera.target[1], req.camera.target[2]};
+  local.camera.width = local.camera.height = 48;
+  local.camera.near = req.camera.near;
+  local.camera.far = req.camera.far;
+  local.params.kernel = ssdf::KernelType::Grid;
+  local.params.samples = req.samples;
+  local.params.radius_m = req.radius_m;
+  local.time = 1.5;
+  local.object_transforms[2] = glm::mat4(1.0f);
+  local.object_transforms[2][3] = glm::vec4(-0.1f, 0.0f, 0.0f, 1.0f);
+  const vgr::RenderResult ref = renderer.render(local);
+  EXPECT_TRUE(same_bits(moved.distance, ref.distance));
+  EXPECT_EQ(moved.nearest_id, ref.nearest_id);
+
+  // (0.6, 0, 0), excluding A: B's face is at 0.8 at rest, 0.7 moved.
+  PointQuery q;
+  q.points = {{0.6f, 0.0f, 0.0f}};
+  q.exclude_object = 1;
+  auto pm = c.point_query(q);
+  ASSERT_EQ(pm.index(), 0u) << std::get<1>(pm).message;
+  EXPECT_NEAR(std::get<0>(pm).distance[0], 0.1f, 1e-4f);
+  EXPECT_NEAR(std::get<0>(pm).closest[0][0], 0.7f, 1e-4f);
+  auto pr = other.point_query(q);
+  ASSERT_EQ(pr.index(), 0u) << std::get<1>(pr).message;
+  EXPECT_NEAR(std::get<0>(pr).distance[0], 0.2f, 1e-4f);
+  EXPECT_TRUE(same_bits(must_render(other, req).distance, rest.distance));
+
+  // Reset: back to the rest pose, bit for bit.
+  SetObjectTransform reset;
+  reset.object_id = 2;
+  reset.reset = true;
+  c.send(encode(103, reset));
+  ASSERT_EQ(c.receive(5000).type(), MessageType::Ack);
+  EXPECT_TRUE(same_bits(must_render(c, req).distance, rest.distance));
+  EXPECT_EQ(d.terminate(), 0) << d.log_text();
+}
+
 TEST(Ssdfd, HostileInputsEachFollowedByAHealthyRequest) {
   const fs::path token = fs::temp_directory_path() / ("ssdfd_token_" + std::to_string(::getpid()));
   std::ofstream(token) << "correct horse battery\n";
@@ -289,8 +350,13 @@ TEST(Ssdfd, HostileInputsEachFollowedByAHealthyRequest) {
     c.send(encode(6, r));
     EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::UnknownObject);
     SetObjectTransform t{1, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}};
+    t.matrix[15] = 2.0f;  // not affine
     c.send(encode(7, t));
-    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::Unsupported);
+    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::InvalidValue);
+    t.object_id = 9;
+    t.matrix[15] = 1.0f;
+    c.send(encode(8, t));
+    EXPECT_EQ(code_of(c.receive(5000)), ErrorCode::UnknownObject);
     EXPECT_EQ(must_render(c, view(32)).distance.size(), 32u * 32u);  // same session still works
   }
   healthy();

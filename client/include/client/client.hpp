@@ -136,8 +136,13 @@ class Client {
   // UnknownObject, QueueFull, ...), Error(Timeout), Error(Cancelled).
   RenderOutput render(const protocol::RenderRequest& request, const CallOptions& call = {});
   protocol::PointQueryResult point_query(const protocol::PointQuery& query, const CallOptions& call = {});
+  // Scene state of this session (the server keeps it per session: other
+  // clients never see it). Later renders and point queries use it.
   void set_animation_time(double time_s, const CallOptions& call = {});
+  // matrix: column-major object -> world, affine and invertible.
   void set_object_transform(uint32_t object_id, const std::array<float, 16>& matrix, const CallOptions& call = {});
+  // Back to the scene's own pose (rest transform or motion file).
+  void reset_object_transform(uint32_t object_id, const CallOptions& call = {});
 
   // Asynchronous renders: submit returns the request id; a newer submit of the
   // same session supersedes a queued older one on the server (its answer is

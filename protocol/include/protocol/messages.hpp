@@ -112,7 +112,8 @@ struct RenderResult {
 
 struct SetObjectTransform {
   uint32_t object_id = 0;
-  std::array<float, 16> matrix{};   // column-major, object -> world
+  std::array<float, 16> matrix{};   // column-major, object -> world: affine (last row 0 0 0 1), invertible
+  bool reset = false;               // true: no matrix on the wire; the object returns to the scene's own pose
 };
 
 struct SetAnimationTime {

@@ -13,11 +13,23 @@
 
 #include <protocol/messages.hpp>
 
+#include <array>
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
 namespace server {
+
+// The scene state a session has set (SetAnimationTime, SetObjectTransform):
+// per session, so that one reviewer moving a car body never changes what
+// another sees, and so that refinement can key on it. A render or point query
+// is answered in the state its session had when the request arrived.
+struct SessionScene {
+  double time_s = 0.0;                                    // animation time
+  std::map<uint32_t, std::array<float, 16>> transforms;   // object id -> object->world, column-major
+  bool operator==(const SessionScene&) const = default;
+};
 
 // One rendered frame (possibly several refinement frames inside the backend).
 struct BackendImage {
@@ -28,6 +40,8 @@ struct BackendImage {
   int color_height = 0;
   std::string stats_json;           // DESIGN §9 stats.json
   bool complete = true;             // every relevant chunk was drawn
+  uint64_t cpu_resident_bytes = 0;  // renderer caches after the frame (0 if unknown)
+  uint64_t gpu_resident_bytes = 0;
 };
 
 // Thrown by a backend for a request it cannot serve: the server answers with
@@ -44,13 +58,19 @@ class RenderBackend {
   // Render thread, once: create the GL context, load the scene. Throws
   // std::exception with a message naming what failed.
   virtual void start() = 0;
-  // Render thread: one render. `frame_seed` offsets the kernels' RNG /
-  // Halton index (KernelParams::frame) so that refinement across requests
-  // draws new samples. Throws BackendError or std::exception.
-  virtual BackendImage render(const protocol::RenderRequest& request, uint32_t frame_seed) = 0;
-  // Render thread: world-space closest points. Only called if
-  // supports_point_query(). Throws BackendError or std::exception.
-  virtual protocol::PointQueryResult point_query(const protocol::PointQuery& query) = 0;
+  // Render thread: one render of `request` in the session's scene state.
+  // `frame_seed` offsets the kernels' RNG / Halton index (KernelParams::frame)
+  // so that refinement across requests draws new samples. `wait_ms` > 0
+  // bounds how long the renderer may wait for missing chunks (what is left of
+  // the request's deadline; at the bound it draws what is resident and flags
+  // the image incomplete); 0 = wait until complete (or, for a progressive
+  // request, not at all). Throws BackendError or std::exception.
+  virtual BackendImage render(const protocol::RenderRequest& request, const SessionScene& scene,
+                              uint32_t frame_seed, double wait_ms) = 0;
+  // Render thread: world-space closest points in the session's scene state.
+  // Only called if supports_point_query(). Throws BackendError or
+  // std::exception.
+  virtual protocol::PointQueryResult point_query(const protocol::PointQuery& query, const SessionScene& scene) = 0;
   // Render thread, once, last: release GL objects and the context.
   virtual void stop() = 0;
 

@@ -2,9 +2,15 @@
 // rendered by vgr::SceneRenderer on a headless EGL context (ssdf::GlContext),
 // both created and used on the server's render thread only.
 //
+// Scene state: a session's animation time and object transforms become the
+// RenderRequest's time / object_transforms (vgr poses dynamic objects, animates
+// deformables and culls moved objects by their current bounds).
+//
 // Point queries are served by ssdf::GroundTruthScene (Embree, the true
-// triangles in world space), built lazily on the render thread at the first
-// point query.
+// triangles in world space) in the session's pose (vgr::SceneState: the same
+// transforms and deformed meshes the renderer draws), built lazily on the
+// render thread at the first point query and rebuilt when a query arrives in
+// another pose (the last pose's BVH is kept).
 #pragma once
 
 #include <server/backend.hpp>
@@ -14,8 +20,15 @@
 
 namespace server {
 
+struct SceneBackendOptions {
+  uint64_t gpu_budget_bytes = 2048ull << 20;   // vgr::SceneRendererOptions
+  uint64_t cache_budget_bytes = 1024ull << 20;
+  unsigned decode_workers = 0;                 // 0 = hardware threads
+};
+
 // Opens the package now (throws vgr::PackageError naming the file/field);
 // GL and chunk upload happen in start() on the render thread.
-std::unique_ptr<RenderBackend> make_scene_backend(const std::filesystem::path& scene_dir);
+std::unique_ptr<RenderBackend> make_scene_backend(const std::filesystem::path& scene_dir,
+                                                  const SceneBackendOptions& options = {});
 
 }  // namespace server

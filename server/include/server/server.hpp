@@ -22,7 +22,15 @@
 //     running one so that its result is replaced by Error Cancelled; the
 //     Cancel itself gets CancelResult{cancelled};
 //   * deadline_ms: a render that cannot start within it gets
-//     DeadlineExceeded (GL work is not pre-empted once started);
+//     DeadlineExceeded (GL work is not pre-empted once started); once
+//     started, what is left of it bounds the renderer's wait for missing
+//     chunks: at the bound the frame is drawn with what is resident and the
+//     result says complete = false. progressive = true does not wait at all;
+//   * scene state is per session: SetAnimationTime / SetObjectTransform
+//     (answered Ack; an empty matrix restores the scene's own pose) apply to
+//     that session's later renders and point queries, never to other
+//     sessions; a request is answered in the state its session had when it
+//     arrived;
 //   * refine = true with the same camera/parameters/scene state as the
 //     session's previous render min-combines the new frame(s) with the
 //     accumulated image (DESIGN §4 refinement);
