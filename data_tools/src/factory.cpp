@@ -1,20 +1,24 @@
-// `ssdf-data generate-factory` (DESIGN §6, §9): a deterministic factory hall.
+// `ssdf-data generate-factory` (DESIGN §6, §9): a deterministic factory plant.
 //
 // [SECTION] Sinks     — where generated objects go: the package writer, or a
 //                        counter for the planning dry runs
 // [SECTION] Parts     — conveyors, car bodies + skids, robots (+ hose), fences,
 //                        cabinets, racks, hall shell, pipes, cable trays
-// [SECTION] Layout    — one hall: shell + line of stations + storage
-// [SECTION] Planning  — detail level and station count from --triangles
+// [SECTION] Layout    — halls of lines of stations + storage
+// [SECTION] Planning  — detail level (fixed) and station count from --triangles
 // [SECTION] Entry     — generate_factory()
 //
-// Layout (world: metres, +Y up): halls stand side by side along +Z, each
-// 30 m wide and ~9.8 m high at the ridge, its length growing with its
-// stations (6.5 m pitch). The assembly line runs along +X at hall-local
-// z = -4: two infeed segments (the dynamic car body travels over them), one
-// segment per station (car body on a skid, a robot on each side, safety
-// fences behind the robots, a control cabinet) and an outfeed. Racks line
-// the +Z wall, pipes and cable trays run under the roof trusses.
+// Layout (world: metres, +Y up): halls stand side by side along +Z. A hall
+// holds 1-4 production lines along +X, 14 m apart (line l at hall-local
+// z = -4 + 14 l), plus a storage bay on the +Z side: 30 m wide with one
+// line, 14 m more per extra line, ~9.8 m high at the ridge; its length grows
+// with its longest line (6.5 m station pitch, at most 16 stations). A line:
+// two infeed segments (the dynamic car body travels over them), one segment
+// per station (car body on a skid, a robot on each side, safety fences behind
+// the robots, a control cabinet) and an outfeed. Racks line the +Z wall,
+// pipes and cable trays run under the roof trusses above every line.
+// Scaling (Planning): the triangle target sets the number of stations at a
+// fixed level of detail; stations fill lines, lines fill halls, in order.
 //
 // Memory: every object is generated, handed to PackageWriter::add_mesh (which
 // chunks, encodes and writes it at once) and freed: at most one mesh (the
@@ -130,7 +134,18 @@ constexpr float kFenceOffset = 3.5f;  // fence lines at kLineZ +- this
 constexpr float kStorageLength = 12.0f;
 constexpr float kEaves = 8.35f, kRidge = 9.85f, kBottomChord = 8.0f;
 
+// Bigger factories are more of the same (DESIGN §6: scale by the triangle
+// target): longer lines (up to kMaxStationsPerLine stations), more lines side
+// by side in a wider hall (one kLineBay per line), then more halls — at the
+// same per-object detail, as a real plant grows.
+constexpr float kLineBay = 14.0f;          // z pitch of neighbouring lines in one hall
+constexpr int kMaxStationsPerLine = 16;    // hall length <= hall_length(16) = 140.5 m
+constexpr int kMaxLinesPerHall = 4;        // hall width <= hall_width(4) = 72 m
+
 float hall_length(int stations) { return kLineX0 + float(stations + 3) * kPitch + kStorageLength + 2.0f; }
+float line_z(int line) { return kLineZ + kLineBay * float(line); }
+float hall_width(int lines) { return kHallWidth + kLineBay * float(lines - 1); }
+float hall_z1(int lines) { return 0.5f * kHallWidth + kLineBay * float(lines - 1); }  // north wall (hall-local z)
 
 struct Ctx {
   Ctx(Sink& s, const Detail& d, uint64_t sd) : sink(s), det(d), seed(sd) {}
@@ -138,6 +153,8 @@ struct Ctx {
   Detail det;
   uint64_t seed;
   int hall = 0, halls = 1;
+  int line = 0, lines = 1;  // production line within the hall, lines in this hall
+  float line_z = kLineZ;    // hall-local z of the current line's conveyor axis
   glm::vec3 origin{0.0f};  // hall origin in the world
   // Global counters, so names stay unique across halls.
   int cars = 0, robots = 0, fences = 0, racks = 0, conveyors = 0, stations = 0, hood_racks = 0;
@@ -179,7 +196,7 @@ uint32_t emit_subdiv(Ctx& c, const std::string& name, const vgr::SubdivCage& cag
 // and rollers, two objects.
 void conveyor_segment(Ctx& c, float x) {
   const std::string name = c.hall_name() + "/line/conveyor_" + num(++c.conveyors);
-  const glm::mat4 t = c.at({x, 0.0f, kLineZ});
+  const glm::mat4 t = c.at({x, 0.0f, c.line_z});
   Mesh frame;
   for (float z : {-0.64f, 0.64f}) {
     add_box(frame, {0.0f, 0.40f, z - 0.03f}, {kPitch, 0.52f, z + 0.03f});           // side rail (channel)
@@ -218,8 +235,8 @@ std::pair<uint32_t, uint32_t> car_on_skid(Ctx& c, float x, ObjectKind kind) {
   Rng rng = Rng::derive(c.seed, 100, uint64_t(c.cars + 1));
   CarShape shape = random_car_shape(rng);
   const std::string name = "car_body_" + num(++c.cars);
-  const glm::mat4 body_t = c.at({x, kRollerTop + kSkidHeight, kLineZ});
-  const glm::mat4 skid_t = c.at({x, 0.0f, kLineZ});
+  const glm::mat4 body_t = c.at({x, kRollerTop + kSkidHeight, c.line_z});
+  const glm::mat4 skid_t = c.at({x, 0.0f, c.line_z});
   uint32_t body = emit_subdiv(c, name, car_body_cage(shape), c.det.car_level, body_t, kind);
   uint32_t skid = emit(c, "skid_" + num(c.cars), skid_mesh(shape.length * 0.95f), skid_t, kind);
   return {body, skid};
@@ -240,7 +257,7 @@ void dynamic_car(Ctx& c) {
     // Three keys: constant speed along +x (the middle key makes the path a
     // polyline a reader can sample; rotation stays identity on a straight line).
     for (int k = 0; k <= 2; ++k)
-      m.keys.push_back({takt_s * k / 2.0, c.origin + glm::vec3(glm::mix(x_start, x_end, k / 2.0f), y, kLineZ),
+      m.keys.push_back({takt_s * k / 2.0, c.origin + glm::vec3(glm::mix(x_start, x_end, k / 2.0f), y, c.line_z),
                         glm::quat(1, 0, 0, 0)});
     const std::string rel = "motion/" + name + ".json";
     c.sink.file(rel, vgr::serialize_motion(m));
@@ -466,17 +483,25 @@ void rack_row(Ctx& c, float x0, float x1, float z) {
 }
 
 // Hall shell: floor, walls, columns, roof trusses + purlins, roof sheets.
+// The hall spans hall-local z in [-15, hall_z1(lines)]: one 14 m bay per
+// production line plus the storage bay on the +z side (one line: 30 m).
 void hall_shell(Ctx& c, float length) {
   const std::string hn = c.hall_name();
   const glm::mat4 t = c.at({0, 0, 0});
-  const float hw = 0.5f * kHallWidth;
+  const float width = hall_width(c.lines);
+  const float z0 = -0.5f * kHallWidth, z1 = hall_z1(c.lines);
+  const float hw = 0.5f * width, zc = z0 + hw;  // half width, ridge line
   Mesh m;
-  add_grid(m, {0, 0, -hw}, {length, 0, 0}, {0, 0, kHallWidth}, std::max(1, int(length / 2.0f)), int(kHallWidth / 2.0f));
+  add_grid(m, {0, 0, z0}, {length, 0, 0}, {0, 0, width}, std::max(1, int(length / 2.0f)), int(width / 2.0f));
   emit(c, hn + "/floor", m, t);
   m = Mesh{};
-  // Walkway markings: 10 cm painted strips, 3 mm proud of the floor.
-  for (float z : {kLineZ - kFenceOffset - 1.3f, kLineZ + kFenceOffset + 1.6f, 6.3f})
-    add_box(m, {1.0f, 0.0f, z - 0.05f}, {length - 1.0f, 0.003f, z + 0.05f});
+  // Walkway markings: 10 cm painted strips, 3 mm proud of the floor, on both
+  // sides of every line and along the storage bay.
+  std::vector<float> strips;
+  for (int l = 0; l < c.lines; ++l)
+    for (float z : {line_z(l) - kFenceOffset - 1.3f, line_z(l) + kFenceOffset + 1.6f}) strips.push_back(z);
+  strips.push_back(6.3f + kLineBay * float(c.lines - 1));
+  for (float z : strips) add_box(m, {1.0f, 0.0f, z - 0.05f}, {length - 1.0f, 0.003f, z + 0.05f});
   emit(c, hn + "/floor_markings", m, t);
   m = Mesh{};
 
@@ -495,65 +520,71 @@ void hall_shell(Ctx& c, float length) {
     }
     emit(c, hn + "/" + part, w, t);
   };
-  wall("wall_south", {0, 0, -hw}, {length, 0, -hw}, kEaves);
-  wall("wall_north", {0, 0, hw}, {length, 0, hw}, kEaves);
-  wall("wall_west", {0, 0, -hw}, {0, 0, hw}, kRidge);
-  wall("wall_east", {length, 0, -hw}, {length, 0, hw}, kRidge);
+  wall("wall_south", {0, 0, z0}, {length, 0, z0}, kEaves);
+  wall("wall_north", {0, 0, z1}, {length, 0, z1}, kEaves);
+  wall("wall_west", {0, 0, z0}, {0, 0, z1}, kRidge);
+  wall("wall_east", {length, 0, z0}, {length, 0, z1}, kRidge);
 
-  // Column grid: spans of <= 10 m along x; rows at both walls and one inside.
+  // Column grid: spans of <= 10 m along x; rows at both walls and one
+  // between every line bay and the next (or the storage bay).
+  std::vector<float> rows{z0 + 0.4f};
+  for (int l = 0; l < c.lines; ++l) rows.push_back(5.5f + kLineBay * float(l));
+  rows.push_back(z1 - 0.4f);
   const int spans = std::max(1, int(std::ceil(length / 10.0f)));
   const float span = length / spans;
-  int col = 0;
   for (int i = 0; i <= spans; ++i)
-    for (float z : {-hw + 0.4f, 5.5f, hw - 0.4f}) {
+    for (size_t r = 0; r < rows.size(); ++r) {
       Mesh cm;
-      add_i_profile(cm, {std::clamp(span * i, 0.4f, length - 0.4f), 0, z}, kBottomChord, 0.3f);
-      emit(c, hn + "/column_" + std::string(1, char('A' + (col % 3))) + num(i + 1), cm, t);
-      ++col;
+      add_i_profile(cm, {std::clamp(span * i, 0.4f, length - 0.4f), 0, rows[r]}, kBottomChord, 0.3f);
+      emit(c, hn + "/column_" + std::string(1, char('A' + r)) + num(i + 1), cm, t);
     }
 
-  // Trusses over every column line: chords, verticals, diagonals.
-  auto roof_y = [&](float z) { return kRidge - (kRidge - kEaves - 0.15f) * std::abs(z) / hw - 0.15f; };
+  // Trusses over every column line: chords, verticals, diagonals (one truss
+  // spans the whole width: 12 panels per 30 m).
+  auto roof_y = [&](float z) { return kRidge - (kRidge - kEaves - 0.15f) * std::abs(z - zc) / hw - 0.15f; };
+  const int panels = std::max(12, int(std::round(12.0f * width / kHallWidth)));
   for (int i = 0; i <= spans; ++i) {
     Mesh tm;
     const float x = std::clamp(span * i, 0.4f, length - 0.4f);
-    const int panels = 12;
-    add_beam(tm, {x, kBottomChord, -hw + 0.4f}, {x, kBottomChord, hw - 0.4f}, 0.16f, 0.12f);
+    add_beam(tm, {x, kBottomChord, z0 + 0.4f}, {x, kBottomChord, z1 - 0.4f}, 0.16f, 0.12f);
     for (int k = 0; k < panels; ++k) {
-      const float z0 = -hw + 0.4f + (kHallWidth - 0.8f) * k / panels, z1 = -hw + 0.4f + (kHallWidth - 0.8f) * (k + 1) / panels;
-      add_beam(tm, {x, roof_y(z0), z0}, {x, roof_y(z1), z1}, 0.16f, 0.14f);
-      add_beam(tm, {x, kBottomChord, z0}, {x, roof_y(z0), z0}, 0.08f, 0.08f, glm::vec3(1, 0, 0));
-      if (k % 2 == 0) add_beam(tm, {x, kBottomChord, z0}, {x, roof_y(z1), z1}, 0.08f, 0.08f, glm::vec3(1, 0, 0));
-      else add_beam(tm, {x, roof_y(z0), z0}, {x, kBottomChord, z1}, 0.08f, 0.08f, glm::vec3(1, 0, 0));
+      const float za = z0 + 0.4f + (width - 0.8f) * k / panels, zb = z0 + 0.4f + (width - 0.8f) * (k + 1) / panels;
+      add_beam(tm, {x, roof_y(za), za}, {x, roof_y(zb), zb}, 0.16f, 0.14f);
+      add_beam(tm, {x, kBottomChord, za}, {x, roof_y(za), za}, 0.08f, 0.08f, glm::vec3(1, 0, 0));
+      if (k % 2 == 0) add_beam(tm, {x, kBottomChord, za}, {x, roof_y(zb), zb}, 0.08f, 0.08f, glm::vec3(1, 0, 0));
+      else add_beam(tm, {x, roof_y(za), za}, {x, kBottomChord, zb}, 0.08f, 0.08f, glm::vec3(1, 0, 0));
     }
     emit(c, hn + "/truss_" + num(i + 1), tm, t);
   }
-  // Purlins + roof sheets (two slopes in 5 m tiles).
+  // Purlins (~2.4 m apart) + roof sheets (two slopes in 5 m tiles).
   Mesh pm;
-  for (int k = -6; k <= 6; ++k) {
-    const float z = (hw - 0.6f) * k / 6.0f;
+  const int half = std::max(6, int(std::round(6.0f * width / kHallWidth)));
+  for (int k = -half; k <= half; ++k) {
+    const float z = zc + (hw - 0.6f) * k / float(half);
     add_beam(pm, {0.2f, roof_y(z) + 0.15f, z}, {length - 0.2f, roof_y(z) + 0.15f, z}, 0.1f, 0.16f);
   }
   emit(c, hn + "/purlins", pm, t);
   pm = Mesh{};
-  const int nx = std::max(1, int(length / 5.0f));
-  add_grid(pm, {0, kEaves + 0.1f, -hw - 0.3f}, {length, 0, 0}, {0, kRidge - kEaves, hw + 0.3f}, nx, 3);
-  add_grid(pm, {0, kRidge + 0.1f, 0}, {length, 0, 0}, {0, kEaves - kRidge, hw + 0.3f}, nx, 3);
+  const int nx = std::max(1, int(length / 5.0f)), nz = std::max(3, int(std::round(3.0f * width / kHallWidth)));
+  add_grid(pm, {0, kEaves + 0.1f, z0 - 0.3f}, {length, 0, 0}, {0, kRidge - kEaves, hw + 0.3f}, nx, nz);
+  add_grid(pm, {0, kRidge + 0.1f, zc}, {length, 0, 0}, {0, kEaves - kRidge, hw + 0.3f}, nx, nz);
   emit(c, hn + "/roof", pm, t);
 }
 
-// Pipes under the roof along x: straight runs with flanges, an OpenSubdiv
-// elbow turning down at the east end, a drop to a pump skid; hangers.
+// Pipes under the roof along x above the current line: straight runs with
+// flanges, an OpenSubdiv elbow turning down at the east end, a drop to a
+// pump skid; hangers.
 void pipes(Ctx& c, float length, const std::vector<float>& truss_x) {
   const std::string hn = c.hall_name();
   const glm::mat4 t = c.at({0, 0, 0});
   struct Run { float z, y, r; };
-  const Run runs[] = {{kLineZ - 0.5f, 7.1f, 0.15f}, {kLineZ + 0.1f, 7.25f, 0.1f}, {kLineZ + 0.6f, 7.1f, 0.08f}};
+  const float lz = c.line_z;
+  const Run runs[] = {{lz - 0.5f, 7.1f, 0.15f}, {lz + 0.1f, 7.25f, 0.1f}, {lz + 0.6f, 7.1f, 0.08f}};
   const int seg = c.det.segments;
   Mesh hangers;
   for (int p = 0; p < 3; ++p) {
     const Run& r = runs[p];
-    const std::string name = hn + "/pipe_" + num(p + 1);
+    const std::string name = hn + "/pipe_" + num(3 * c.line + p + 1);
     const float bend = 3.0f * r.r;            // elbow centreline radius
     const float x_end = length - 3.0f - p * 0.8f;
     Mesh m;
@@ -581,14 +612,14 @@ void pipes(Ctx& c, float length, const std::vector<float>& truss_x) {
         add_beam(hangers, {x - 0.1f, r.y - r.r - 0.02f, r.z}, {x + 0.1f, r.y - r.r - 0.02f, r.z}, 0.04f, 0.02f);
       }
   }
-  emit(c, hn + "/pipe_hangers", hangers, t);
+  emit(c, hn + "/pipe_hangers" + (c.line ? "_" + num(c.line + 1) : std::string()), hangers, t);
 }
 
-// Cable trays (ladder type) above the fence lines.
+// Cable trays (ladder type) above the current line's fences.
 void cable_trays(Ctx& c, float length) {
   const glm::mat4 t = c.at({0, 0, 0});
-  int n = 0;
-  for (float z : {kLineZ - kFenceOffset, kLineZ + kFenceOffset}) {
+  int n = 2 * c.line;
+  for (float z : {c.line_z - kFenceOffset, c.line_z + kFenceOffset}) {
     Mesh m;
     const float y = 5.6f, w = 0.2f;
     for (float s : {-w, w}) add_box(m, {1.0f, y, z + s - 0.01f}, {length - 1.0f, y + 0.1f, z + s + 0.01f});
@@ -603,63 +634,88 @@ void cable_trays(Ctx& c, float length) {
 // [SECTION] Layout
 // ---------------------------------------------------------------------------
 
-void build_hall(Ctx& c, int stations, float z_origin) {
-  c.origin = {0.0f, 0.0f, z_origin};
-  const float length = hall_length(stations);
-  hall_shell(c, length);
-  const int spans = std::max(1, int(std::ceil(length / 10.0f)));
-  std::vector<float> truss_x;
-  for (int i = 0; i <= spans; ++i) truss_x.push_back(std::clamp(length / spans * i, 0.4f, length - 0.4f));
-  pipes(c, length, truss_x);
-  cable_trays(c, length);
-  rack_row(c, 3.0f, length - kStorageLength - 2.0f, 11.8f);
-  rack_row(c, 3.0f, length - kStorageLength - 2.0f, 7.6f);
-
-  // The line: 2 infeed segments, the stations, 1 outfeed.
+// One production line along +x at c.line_z: 2 infeed segments (the dynamic
+// car rides them), the stations, 1 outfeed; fences on both sides.
+void build_line(Ctx& c, int stations) {
   for (int s = 0; s < stations + 3; ++s) conveyor_segment(c, kLineX0 + kPitch * s);
   dynamic_car(c);
   const float fx0 = kLineX0 + 2.0f * kPitch, fx1 = kLineX0 + float(stations + 2) * kPitch;
-  fence(c, fx0, fx1, kLineZ - kFenceOffset);
-  fence(c, fx0, fx1, kLineZ + kFenceOffset);
+  fence(c, fx0, fx1, c.line_z - kFenceOffset);
+  fence(c, fx0, fx1, c.line_z + kFenceOffset);
   for (int s = 0; s < stations; ++s) {
     Rng rng = Rng::derive(c.seed, 400, uint64_t(c.stations + 1));
     const float x = kLineX0 + (float(s) + 2.5f) * kPitch;
-    const glm::vec3 car_world = c.origin + glm::vec3(x, 0.0f, kLineZ);
+    const glm::vec3 car_world = c.origin + glm::vec3(x, 0.0f, c.line_z);
     car_on_skid(c, x, ObjectKind::Static);
-    if (c.hall == 0 && s == 0) c.focus_car = car_world, c.have_focus = true;
+    if (c.hall == 0 && c.line == 0 && s == 0) c.focus_car = car_world, c.have_focus = true;
     // Robots face the line from both sides; they reach for points beside the
     // body at 0.05-0.5 m clearance (a safeguarding check's subject).
     const float side = 2.4f, car_w = 0.92f;
-    robot(c, {x - 0.9f, 0.0f, kLineZ - side}, -0.5f * kPi, side - car_w - rng.rangef(0.05f, 0.5f),
+    robot(c, {x - 0.9f, 0.0f, c.line_z - side}, -0.5f * kPi, side - car_w - rng.rangef(0.05f, 0.5f),
           rng.rangef(1.1f, 1.8f), s == 0);
-    robot(c, {x + 0.9f, 0.0f, kLineZ + side}, 0.5f * kPi, side - car_w - rng.rangef(0.05f, 0.5f),
+    robot(c, {x + 0.9f, 0.0f, c.line_z + side}, 0.5f * kPi, side - car_w - rng.rangef(0.05f, 0.5f),
           rng.rangef(1.1f, 1.8f), false);
-    cabinet(c, {x + 2.0f, 0.0f, kLineZ + kFenceOffset + 0.8f}, "station_" + num(++c.stations) + "/cabinet");
+    cabinet(c, {x + 2.0f, 0.0f, c.line_z + kFenceOffset + 0.8f}, "station_" + num(++c.stations) + "/cabinet");
     if (c.progress && !c.sink.counting()) {
-      char line[128];
-      std::snprintf(line, sizeof line, "hall %d/%d, station %d/%d, %.2f M triangles", c.hall + 1, c.halls, s + 1,
-                    stations, double(c.sink.triangles()) / 1e6);
-      c.progress(line);
+      char text[160];
+      std::snprintf(text, sizeof text, "hall %d/%d, line %d/%d, station %d/%d, %.2f M triangles", c.hall + 1, c.halls,
+                    c.line + 1, c.lines, s + 1, stations, double(c.sink.triangles()) / 1e6);
+      c.progress(text);
     }
   }
 }
 
-// Stations per hall: at most 10, spread evenly.
-std::vector<int> hall_stations(int total) {
-  const int halls = std::max(1, (total + 9) / 10);
-  std::vector<int> out(halls, total / halls);
-  for (int i = 0; i < total % halls; ++i) out[i]++;
-  return out;
+// One hall: shell, per line its pipes and cable trays, the storage racks,
+// then the lines. `line_stations` holds the station count of every line.
+void build_hall(Ctx& c, const std::vector<int>& line_stations, float z_origin) {
+  c.origin = {0.0f, 0.0f, z_origin};
+  c.lines = int(line_stations.size());
+  const float length = hall_length(*std::max_element(line_stations.begin(), line_stations.end()));
+  hall_shell(c, length);
+  const int spans = std::max(1, int(std::ceil(length / 10.0f)));
+  std::vector<float> truss_x;
+  for (int i = 0; i <= spans; ++i) truss_x.push_back(std::clamp(length / spans * i, 0.4f, length - 0.4f));
+  for (int l = 0; l < c.lines; ++l) {
+    c.line = l;
+    c.line_z = line_z(l);
+    pipes(c, length, truss_x);
+    cable_trays(c, length);
+  }
+  const float storage = kLineBay * float(c.lines - 1);  // the storage bay moves north with the lines
+  rack_row(c, 3.0f, length - kStorageLength - 2.0f, 11.8f + storage);
+  rack_row(c, 3.0f, length - kStorageLength - 2.0f, 7.6f + storage);
+  for (int l = 0; l < c.lines; ++l) {
+    c.line = l;
+    c.line_z = line_z(l);
+    build_line(c, line_stations[l]);
+  }
 }
 
-float hall_z(int h) { return float(h) * (kHallWidth + kHallGap); }
+// The layout for `total` stations: lines fill up to kMaxStationsPerLine
+// stations one after the other, halls up to kMaxLinesPerHall lines. Filling
+// in order (instead of spreading evenly) keeps the triangle count monotonic
+// in the station count (the planner below relies on it): one more station
+// adds a station, or a line, or a hall — never shortens a hall.
+// halls[h][l] = stations of line l in hall h.
+std::vector<std::vector<int>> plan_layout(int total) {
+  std::vector<std::vector<int>> halls;
+  for (int left = std::max(1, total); left > 0;) {
+    if (halls.empty() || int(halls.back().size()) == kMaxLinesPerHall) halls.emplace_back();
+    const int n = std::min(left, kMaxStationsPerLine);
+    halls.back().push_back(n);
+    left -= n;
+  }
+  return halls;
+}
 
 void build_scene(Ctx& c, int total_stations) {
-  std::vector<int> per_hall = hall_stations(total_stations);
-  c.halls = int(per_hall.size());
+  const std::vector<std::vector<int>> layout = plan_layout(total_stations);
+  c.halls = int(layout.size());
+  float z = 0.0f;  // halls side by side along +z, kHallGap apart
   for (int h = 0; h < c.halls; ++h) {
     c.hall = h;
-    build_hall(c, per_hall[h], hall_z(h));
+    build_hall(c, layout[h], z);
+    z += hall_width(int(layout[h].size())) + kHallGap;
   }
 }
 
@@ -699,13 +755,12 @@ void top_up(Ctx& c, uint64_t target, float hall_len) {
 // [SECTION] Planning
 // ---------------------------------------------------------------------------
 
-int detail_for(uint64_t n) {
-  if (n < 60000) return 0;
-  if (n < 400000) return 1;
-  if (n < 2000000) return 2;
-  if (n < 8000000) return 3;
-  return 4;
-}
+// Detail is held at the default scene's level (200 k triangles: car bodies at
+// Catmark level 3, 12-segment cylinders) for every target from 60 k up: a
+// bigger target means a bigger plant, not finer tessellation of the same one
+// (what the renderer has to draw per view stays that of a real factory).
+// Below, a coarser row keeps tiny test scenes tiny.
+int detail_for(uint64_t n) { return n < 60000 ? 0 : 1; }
 
 uint64_t dry_run(const Detail& det, uint64_t seed, int stations) {
   CountingSink counter;
@@ -746,17 +801,22 @@ FactoryReport generate_factory(const std::filesystem::path& out, const FactoryOp
   if (target > t1) stations = int(std::min<uint64_t>(2000, 1 + (target - t1) / per_station));
   while (stations > 1 && dry_run(det, options.seed, stations) > target) --stations;
   while (stations < 2000 && dry_run(det, options.seed, stations + 1) <= target) ++stations;
-  if (progress)
-    progress("plan: " + std::to_string(stations) + " stations in " + std::to_string(hall_stations(stations).size()) +
-             " hall(s), car bodies at OpenSubdiv level " + std::to_string(det.car_level));
+  const std::vector<std::vector<int>> layout = plan_layout(stations);
+  if (progress) {
+    size_t lines = 0;
+    for (const auto& h : layout) lines += h.size();
+    progress("plan: " + std::to_string(stations) + " stations on " + std::to_string(lines) + " line(s) in " +
+             std::to_string(layout.size()) + " hall(s), car bodies at OpenSubdiv level " + std::to_string(det.car_level));
+  }
 
   PackageWriter writer(out, options.writer);
   WriterSink sink(writer);
   Ctx c(sink, det, options.seed);
   c.progress = progress;
   build_scene(c, stations);
-  const std::vector<int> per_hall = hall_stations(stations);
-  top_up(c, target, hall_length(per_hall.back()));
+  // c.origin is the last hall's: spare parts go to its storage zone (the
+  // east end, clear of the lines' outfeed).
+  top_up(c, target, hall_length(layout.back().front()));
 
   // Cameras (DESIGN §2 JSON, 400 x 400). default: inside the first station's
   // cell on the +z side, looking at the car body with the +z robot in the
@@ -764,9 +824,10 @@ FactoryReport generate_factory(const std::filesystem::path& out, const FactoryOp
   const glm::vec3 car = c.focus_car;
   sink.file("cameras/default.json",
             camera_json(car + glm::vec3(3.1f, 2.1f, 2.9f), car + glm::vec3(0.2f, 1.1f, -0.3f), 55.0f, 0.05f, 200.0f));
-  const float len0 = hall_length(per_hall.front());
+  const float len0 = hall_length(layout.front().front());
+  const float mid0 = 0.5f * kLineBay * float(layout.front().size() - 1);  // hall 1's ridge line (z)
   sink.file("cameras/overview.json",
-            camera_json({1.5f, 7.2f, -0.5f * kHallWidth + 1.5f}, {0.55f * len0, 0.5f, 0.0f}, 65.0f, 0.1f, 500.0f));
+            camera_json({1.5f, 7.2f, -0.5f * kHallWidth + 1.5f}, {0.55f * len0, 0.5f, mid0}, 65.0f, 0.1f, 500.0f));
 
   const vgr::Manifest& m = writer.commit();
   if (progress) progress("done: " + std::to_string(m.objects.size()) + " objects, " + std::to_string(m.triangles) + " triangles");

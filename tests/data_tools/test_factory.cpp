@@ -248,3 +248,44 @@ TEST(Factory, CommandLine) {
   EXPECT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 1) << rc;
   EXPECT_NO_THROW(data_tools::check_package(d.path));
 }
+
+// A bigger target is a bigger plant at the same per-object detail (not a
+// finer tessellation of the same hall): the same car body, robot and
+// conveyor have the same triangle counts at 200 k and at 1.2 M, the big one
+// holds several times the stations, on more than one line (a wider hall).
+TEST(Factory, ScalesTheLayoutNotTheDetail) {
+  TempDir small("scale_small"), big("scale_big");
+  generate(small.path, 200000, 9);
+  generate(big.path, 1200000, 9);
+  const vgr::Package ps = vgr::Package::open(small.path), pb = vgr::Package::open(big.path);
+  std::map<std::string, uint64_t> tris_small;
+  for (const vgr::ObjectInfo& o : ps.manifest().objects) tris_small[o.name] = o.triangles;
+  size_t same = 0;
+  for (const char* name : {"car_body_02", "robot_01/upper_arm", "robot_01/gripper", "hall_1/line/conveyor_01/rollers",
+                           "robot_01/hose", "hall_1/pipe_01/elbow"}) {
+    const vgr::ObjectInfo* b = nullptr;
+    for (const vgr::ObjectInfo& o : pb.manifest().objects)
+      if (o.name == name) b = &o;
+    ASSERT_TRUE(b) << name << " missing in the big scene";
+    ASSERT_TRUE(tris_small.count(name)) << name << " missing in the small scene";
+    EXPECT_EQ(b->triangles, tris_small[name]) << name << ": detail changed with the target";
+    ++same;
+  }
+  EXPECT_EQ(same, 6u);
+  auto count = [](const vgr::Manifest& m, const std::string& prefix) {
+    return std::count_if(m.objects.begin(), m.objects.end(),
+                         [&](const vgr::ObjectInfo& o) { return o.name.rfind(prefix, 0) == 0; });
+  };
+  // ~6x the triangles: at least 4x the car bodies; a second line (its pipes
+  // are numbered on from the first line's three) and a wider hall.
+  EXPECT_GE(count(pb.manifest(), "car_body_"), 4 * count(ps.manifest(), "car_body_"));
+  EXPECT_GT(count(pb.manifest(), "hall_1/pipe_04/"), 0);
+  EXPECT_GT(pb.manifest().bounds.extent().z, ps.manifest().bounds.extent().z + 10.0f);
+  EXPECT_GT(pb.manifest().bounds.extent().x, ps.manifest().bounds.extent().x + 50.0f);
+  // No object is finer than the small scene's finest.
+  uint64_t max_small = 0, max_big = 0;
+  for (const vgr::ObjectInfo& o : ps.manifest().objects) max_small = std::max(max_small, o.triangles);
+  for (const vgr::ObjectInfo& o : pb.manifest().objects)
+    if (o.name.find("hood_") == std::string::npos) max_big = std::max(max_big, o.triangles);
+  EXPECT_LE(max_big, max_small);
+}

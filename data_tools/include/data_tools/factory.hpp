@@ -6,8 +6,12 @@
 // fences, shelves, pipes. At least one object is deformable (an OpenSubdiv
 // cage + animation in deformable/*.json) and at least one dynamic (rigid,
 // moves along the line; its motion in motion/*.json). Scales by the
-// triangle target (15 M and beyond) while holding only a bounded number of
-// meshes in memory at once.
+// triangle target (15 M and beyond) the way a plant grows: more stations per
+// line, more lines per hall, more halls — at the per-object detail of the
+// default 200 k scene (targets under 60 k use a coarser detail), so the
+// triangles in one view stay those of a real factory. Holds only a bounded
+// number of meshes in memory at once. Every line has its dynamic car and its
+// deformable hose.
 #pragma once
 
 #include <data_tools/package_writer.hpp>
