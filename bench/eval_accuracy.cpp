@@ -92,6 +92,9 @@ struct Timing {
   double visible = 0, abuffer = 0, kernel = 0, build = 0, total = 0;
   uint64_t fragments = 0;
   bool exact_capture = true;
+  bool subpixel_ran = false;  // stats.json "subpixel" (ssdf/kernels.hpp KernelStats)
+  double subpixel_ms = 0;
+  uint64_t subpixel_examined = 0, subpixel_refined = 0, subpixel_over_budget = 0;
 };
 
 Timing timing_of(const vgr::RenderResult& r) {
@@ -105,6 +108,14 @@ Timing timing_of(const vgr::RenderResult& r) {
   t.total = tm.value("total", 0.0);
   if (st["abuffer"].is_object()) t.fragments = st["abuffer"].value("fragments", uint64_t(0));
   t.exact_capture = st.value("exact_capture", true);
+  if (st.contains("subpixel") && st["subpixel"].is_object()) {
+    const json& sp = st["subpixel"];
+    t.subpixel_ran = sp.value("enabled", false);
+    t.subpixel_ms = sp.value("ms", 0.0);
+    t.subpixel_examined = sp.value("examined_pixels", uint64_t(0));
+    t.subpixel_refined = sp.value("refined_pixels", uint64_t(0));
+    t.subpixel_over_budget = sp.value("over_budget_pixels", uint64_t(0));
+  }
   return t;
 }
 
@@ -114,6 +125,7 @@ struct Row {
   int samples = 1, frames = 1;
   bool naive = false;
   bool cone = false;
+  bool subpixel = true;  // exact-image, grid: KernelParams::subpixel
 };
 
 std::string pct(double v) { return fmt("%.2f %%", 100.0 * v); }
@@ -229,6 +241,7 @@ int main(int argc, char** argv) {
         r.params.samples = row.samples;
         r.params.grid_naive = row.naive;
         r.params.directed_cone = row.cone;
+        r.params.subpixel = row.subpixel;
         r.params.query_set = query;
         r.params.environment_set = env;
         r.frames = truth ? 1 : row.frames;
@@ -293,8 +306,13 @@ int main(int argc, char** argv) {
       copt.threshold_m = T;
 
       // ---- Table 1: the distance kernels -----------------------------------
-      std::vector<Row> rows = {{"exact-image", ssdf::KernelType::ExactImage}, {"grid", ssdf::KernelType::Grid}};
-      if (!skip_naive) rows.push_back({"grid (naive, 27 cells of D)", ssdf::KernelType::Grid, 1, 1, true});
+      // rows[0], rows[1]: the pure image-space minimum (DESIGN §2), the
+      // reference; then the same kernels with the sub-pixel refinement.
+      std::vector<Row> rows = {{"exact-image, no sub-pixel", ssdf::KernelType::ExactImage, 1, 1, false, false, false},
+                               {"grid, no sub-pixel", ssdf::KernelType::Grid, 1, 1, false, false, false},
+                               {"exact-image", ssdf::KernelType::ExactImage},
+                               {"grid", ssdf::KernelType::Grid}};
+      if (!skip_naive) rows.push_back({"grid (naive, 27 cells of D)", ssdf::KernelType::Grid, 1, 1, true, false, false});
       for (int s : quick ? std::vector<int>{64} : std::vector<int>{64, 128, 256}) {
         rows.push_back({"random " + std::to_string(s), ssdf::KernelType::Random, s});
         rows.push_back({"halton " + std::to_string(s), ssdf::KernelType::Halton, s});
@@ -305,7 +323,7 @@ int main(int argc, char** argv) {
       // (--no-exact, or the driver's loop cap stops it) — grid, which is
       // exact over the same A-buffer by construction (DESIGN §4).
       vgr::RenderResult exact;
-      std::string reference = "exact-image", exact_failure = no_exact ? "left out (--no-exact)" : "";
+      std::string reference = rows[0].name, exact_failure = no_exact ? "left out (--no-exact)" : "";
       if (!no_exact) {
         try {
           exact = render(rows[0], false);
@@ -314,11 +332,12 @@ int main(int argc, char** argv) {
         }
       }
       if (!exact_failure.empty()) {
-        reference = "grid";
+        reference = rows[1].name;
         exact = render(rows[1], false);
         emit("exact-image " + exact_failure + "; the image-space reference below is grid.\n\n");
       }
       double grid_ms = 0, grid_err = 0, exact_err = 0;
+      std::string subpixel_notes;
       emit("### Distance kernels vs geometric truth (and vs " + reference + ", the image-space truth of the paper)\n\n");
       emit("| kernel | A-buffer ms | kernel ms | truth ms / (A-buffer + kernel) | mean rel. err | p95 rel. err | "
            "> 5 % | max abs (mm) | within 2 fp | below truth | false clears (all / beyond 2 fp) | "
@@ -327,18 +346,22 @@ int main(int argc, char** argv) {
            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
       for (const Row& row : rows) {
         if (row.kernel == ssdf::KernelType::ExactImage && !exact_failure.empty()) {
-          emit("| exact-image | — | — | — | " + exact_failure + " | | | | | | | | | | |\n");
+          emit("| " + row.name + " | — | — | — | " + exact_failure + " | | | | | | | | | | |\n");
           continue;
         }
         vgr::RenderResult r;
         try {
-          r = (row.kernel == ssdf::KernelType::ExactImage || (reference == "grid" && row.name == "grid")) ? exact
-                                                                                                       : render(row, false);
+          r = row.name == reference ? exact : render(row, false);
         } catch (const std::exception& e) {
           emit("| " + row.name + " | — | — | — | failed: " + e.what() + " | | | | | | | | | | |\n");
           continue;
         }
         const Timing t = timing_of(r);
+        if (row.subpixel && t.subpixel_ran)
+          subpixel_notes += fmt("%s: sub-pixel pass %.0f ms of the kernel's %.0f ms, %llu of %llu pixels lowered "
+                                "(%llu over the loop budget, left unrefined).\n",
+                                row.name.c_str(), t.subpixel_ms, t.kernel, (unsigned long long)t.subpixel_refined,
+                                (unsigned long long)t.subpixel_examined, (unsigned long long)t.subpixel_over_budget);
         std::vector<float> rel_map;
         ssdf::CompareMetrics m =
             ssdf::compare(r.distance, r.visible_id, truth.distance, truth.visible_id, &geom, copt, &rel_map);
@@ -348,7 +371,7 @@ int main(int argc, char** argv) {
             ssdf::compare(r.distance, r.visible_id, truth.distance, truth.visible_id, &geom, vopt);
         ssdf::CompareOptions eopt = copt;
         ssdf::CompareMetrics ve = ssdf::compare(r.distance, r.visible_id, exact.distance, exact.visible_id, nullptr, eopt);
-        if (row.kernel == ssdf::KernelType::Grid && !row.naive) {
+        if (row.kernel == ssdf::KernelType::Grid && !row.naive && row.subpixel) {
           grid_ms = t.abuffer + t.kernel;
           grid_err = m.mean_rel;
         }
@@ -374,16 +397,17 @@ int main(int argc, char** argv) {
         int eh = 0;
         std::vector<uint8_t> png = ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh);
         ssdf::write_png(fs::path(out) / ("error_" + cs + "_" + slug(row.name) + ".png"), png, r.width, eh);
-        if (row.kernel == ssdf::KernelType::Grid && !row.naive)
+        if (row.kernel == ssdf::KernelType::Grid && !row.naive && row.subpixel)
           ssdf::write_png(fs::path(out) / ("grid_" + cs + ".png"), r.color, r.width, r.color_height);
       }
       emit(fmt("| Embree ground truth | — | %.0f (BVH %.0f once) | 1 | 0 | 0 | 0 | 0 | — | — | — | — | — | — | — |\n\n",
                tt.kernel, tt.build));
-      emit(fmt("Grid: %.2f %% mean relative error vs geometric truth in %.0f ms (A-buffer + kernel); the Embree truth "
-               "took %.0f ms, %.1fx the grid's time. exact-image: %.2f %%. Error maps (shared scale 0 .. %.0f %%): "
-               "`error_%s_*.png`.\n\n",
-               100 * grid_err, grid_ms, tt.kernel, tt.kernel / std::max(1e-9, grid_ms), 100 * exact_err,
-               100 * error_scale, cs.c_str()));
+      emit(fmt("Grid (sub-pixel refinement on): %.2f %% mean relative error vs geometric truth in %.0f ms (A-buffer + "
+               "kernel); the Embree truth took %.0f ms, %.1fx the grid's time. %s: %.2f %%. Error maps (shared scale "
+               "0 .. %.0f %%): `error_%s_*.png`.\n\n",
+               100 * grid_err, grid_ms, tt.kernel, tt.kernel / std::max(1e-9, grid_ms), reference.c_str(),
+               100 * exact_err, 100 * error_scale, cs.c_str()));
+      if (!subpixel_notes.empty()) emit(subpixel_notes + "\n");
 
       // ---- Other quantities: directed and X-ray vs their own truth ---------
       emit("### Directed and X-ray kernels vs the Embree truth of the same quantity\n\n"
@@ -448,6 +472,7 @@ int main(int argc, char** argv) {
               << m.false_alarms << "," << m.p99_excess_fp << "," << m.max_excess_fp << ",,\n";
         };
         const std::vector<Row> qrows = {{"exact-image", ssdf::KernelType::ExactImage},
+                                        {"grid, no sub-pixel", ssdf::KernelType::Grid, 1, 1, false, false, false},
                                         {"grid", ssdf::KernelType::Grid},
                                         {"random 64", ssdf::KernelType::Random, 64},
                                         {"halton 64", ssdf::KernelType::Halton, 64},

@@ -8,6 +8,10 @@
 //   texture units 0/1/2: visible depth R32F / id R32UI / normal RGBA32F
 //            (buffer pixels, guard band included)
 //   image 3  resume state RGBA32UI (camera pixels), SSBO 6 pass counters
+//   image 4  nearest point RGBA32F (camera pixels): view-space point P(f) of
+//            the minimising fragment (w = 1; NaN where none) — kept with the
+//            running minimum so that kernel_subpixel.comp can refine around it
+//            and clients get a witness point (DistanceKernels::nearest_point)
 //
 // Why passes (llvmpipe): gallivm caps the loop iterations of one shader
 // invocation at LP_MAX_TGSI_LOOP_ITERATIONS = 65535, "shared between every
@@ -28,6 +32,7 @@ uniform uint u_env_base;
 
 layout(r32f, binding = 0) uniform image2D u_out_distance;
 layout(r32ui, binding = 1) uniform uimage2D u_out_nearest;
+layout(rgba32f, binding = 4) uniform image2D u_out_point;
 
 layout(binding = 0) uniform sampler2D u_vis_depth;
 layout(binding = 1) uniform usampler2D u_vis_id;
@@ -74,18 +79,26 @@ float point_distance(vec3 a, vec3 b) {
   return l;
 }
 
-// The running minimum. Ties on the distance go to the smaller id so the
-// result does not depend on the order fragments are visited in (grid vs
+// The running minimum. Ties on the distance go to the smaller id, then to
+// the point (a total order on z, y, x), so the result — point included —
+// does not depend on the order fragments are visited in (grid vs
 // exact-image). best starts at D: a candidate must be strictly nearer.
 struct Best {
   float d;
   uint id;
+  vec3 q;  // P(f) of the minimising fragment
 };
-Best best_init() { return Best(u_radius, 0u); }
-void consider(inout Best b, float d, uint id) {
-  if (d < b.d || (d == b.d && id < b.id)) {
+Best best_init() { return Best(u_radius, 0u, vec3(0.0)); }
+bool point_before(vec3 a, vec3 b) {
+  if (a.z != b.z) return a.z < b.z;
+  if (a.y != b.y) return a.y < b.y;
+  return a.x < b.x;
+}
+void consider(inout Best b, float d, uint id, vec3 q) {
+  if (d < b.d || (d == b.d && (id < b.id || (id == b.id && point_before(q, b.q))))) {
     b.d = d;
     b.id = id;
+    b.q = q;
   }
 }
 
@@ -105,6 +118,7 @@ bool begin_pixel(ivec2 o, out Visible v) {
   if (v.id == 0u || !(v.z < kInf) || !in_query(v.id)) {
     imageStore(u_out_distance, o, vec4(kNaN));
     imageStore(u_out_nearest, o, uvec4(0u));
+    imageStore(u_out_point, o, vec4(kNaN));
     return false;
   }
   v.p = frag_point(vec2(v.pix), v.z);
@@ -130,6 +144,7 @@ Best best_start(ivec2 o) {
     if (pd < b.d) {
       b.d = pd;
       b.id = pid;
+      b.q = imageLoad(u_out_point, o).xyz;
     }
   }
   return b;
@@ -138,12 +153,15 @@ Best best_start(ivec2 o) {
 // Writes d (+inf if nothing nearer than D) and its id (with refinement the
 // previous frame's value is already in b: best_start).
 void write_best(ivec2 o, Best b) {
+  vec4 q = vec4(b.q, 1.0);
   if (!(b.d < u_radius)) {
     b.d = kInf;
     b.id = 0u;
+    q = vec4(kNaN);
   }
   imageStore(u_out_distance, o, vec4(b.d));
   imageStore(u_out_nearest, o, uvec4(b.id));
+  imageStore(u_out_point, o, q);
 }
 void finish_pixel(ivec2 o, Best b) {
   write_best(o, b);
@@ -172,7 +190,10 @@ bool resume_state(ivec2 o, out uvec3 state) {
   if (i + (K) < end) {                                                               \
     Fragment f = load_fragment(i + (K));                                             \
     uint id = f.id_flags & kObjectIdMask;                                            \
-    if (id != own_id && in_env(id)) consider(b, point_distance(p, frag_point(qf, f.depth)), id); \
+    if (id != own_id && in_env(id)) {                                               \
+      vec3 P = frag_point(qf, f.depth);                                              \
+      consider(b, point_distance(p, P), id, P);                                      \
+    }                                                                                \
   }
 void scan_chunk(ivec2 q, uint i, uint end, vec3 p, uint own_id, inout Best b) {
   vec2 qf = vec2(q);

@@ -23,7 +23,8 @@ uniform float u_cone_cos;                         // cos(half angle)
     Fragment f = load_fragment(i + (K));                                          \
     uint id = f.id_flags & kObjectIdMask;                                         \
     if (id != v.id && in_env(id) && abs(f.depth - zq) <= tol) {                   \
-      consider(b, point_distance(v.p, frag_point(qf, f.depth)), id);              \
+      vec3 P = frag_point(qf, f.depth);                                           \
+      consider(b, point_distance(v.p, P), id, P);                                 \
       hit = true;                                                                 \
     }                                                                             \
   }

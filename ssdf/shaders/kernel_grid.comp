@@ -20,7 +20,7 @@ uniform uint u_env_mask;  // OR of id_bit() over the environment set (all ones i
   if (i + (K) < end) {                                                \
     vec4 e = load_entry(i + (K));                                     \
     uint id = floatBitsToUint(e.w);                                   \
-    if (id != v.id && in_env(id)) consider(b, point_distance(v.p, e.xyz), id); \
+    if (id != v.id && in_env(id)) consider(b, point_distance(v.p, e.xyz), id, e.xyz); \
   }
 void scan_entries(uint i, uint end, Visible v, inout Best b) {
   KG_SCAN1(0u) KG_SCAN1(1u) KG_SCAN1(2u) KG_SCAN1(3u) KG_SCAN1(4u) KG_SCAN1(5u) KG_SCAN1(6u) KG_SCAN1(7u)

@@ -32,7 +32,8 @@ void main() {
     Fragment f = load_fragment(i);
     uint id = f.id_flags & kObjectIdMask;
     if (id == v.id || !(f.depth > zs) || !in_env(id)) continue;
-    consider(b, point_distance(ps, frag_point(vec2(v.pix), f.depth)), id);
+    vec3 P = frag_point(vec2(v.pix), f.depth);
+    consider(b, point_distance(ps, P), id, P);
   }
   finish_pixel(o, b);
 }

@@ -3,6 +3,7 @@
 // [SECTION] names and parameters
 // [SECTION] programs and GL state
 // [SECTION] grid build (count -> prefix sum -> scatter + summarise)
+// [SECTION] sub-pixel refinement
 // [SECTION] run
 // [SECTION] read-backs
 //
@@ -100,6 +101,13 @@ gl::Texture make_image(GLenum format, int w, int h) {
 constexpr float kDefaultCellFraction = 0.25f;
 constexpr uint32_t kGridSlots = 16;  // id slots per bucket (kSlots in kernel_grid_common.glsl)
 
+// Sub-pixel refinement tolerances (kernel_subpixel.comp): depth continuity
+// |z_n - z_q| <= 4 fp per pixel step (sheets up to atan 4 = 76 deg from
+// face-on), and 0.5 fp for the deviation from the plane through the
+// opposite neighbour (a step or kink larger than that is not bridged).
+constexpr float kSubpixelSlope = 4.0f;
+constexpr float kSubpixelKink = 0.5f;
+
 }  // namespace
 
 // ---------------------------------------------------------------------------
@@ -109,6 +117,9 @@ constexpr uint32_t kGridSlots = 16;  // id slots per bucket (kSlots in kernel_gr
 struct DistanceKernels::Impl {
   gl::Program random, halton, exact, grid, grid_naive, directed, directed_cone, xray, xray_back, colormap;
   gl::Program grid_count, grid_scatter, scan_block, scan_add;
+  gl::Program subpixel;
+  gl::Texture point, witness;  // kernel_common.glsl image 4; kernel_subpixel.comp image 5
+  gl::Buffer subpixel_counters;
   Sampler nearest;
   gl::Texture dir_lut;
   gl::Texture distance, nearest_id, color, state;
@@ -159,6 +170,7 @@ struct DistanceKernels::Impl {
     xray = gl::Program::compute("kernel_xray", with({s::kernel_xray_comp}));
     xray_back = gl::Program::compute("kernel_xray(back)", with({s::kernel_xray_comp}), "#define XRAY_BACK\n");
     colormap = gl::Program::compute("kernel_colormap", with({s::kernel_colormap_comp}));
+    subpixel = gl::Program::compute("kernel_subpixel", with({s::kernel_subpixel_comp}));
 
     // A sampler object decides filtering for the visible-surface textures,
     // whatever their own parameters (a texture left at the default
@@ -194,6 +206,7 @@ struct DistanceKernels::Impl {
     glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
     dummy = gl::make_buffer(16, nullptr);
     counters = gl::make_buffer(8, nullptr);
+    subpixel_counters = gl::make_buffer(16, nullptr);
     gl::check_error("DistanceKernels: setup");
   }
 
@@ -203,6 +216,8 @@ struct DistanceKernels::Impl {
     nearest_id = make_image(GL_R32UI, w, h);
     color = make_image(GL_RGBA8, w, h);
     state = make_image(GL_RGBA32UI, w, h);
+    point = make_image(GL_RGBA32F, w, h);
+    witness = make_image(GL_RGBA32F, w, h);
     out_w = w;
     out_h = h;
     have_previous = false;
@@ -269,6 +284,60 @@ struct DistanceKernels::Impl {
   }
 
   static void dispatch_pixels(int w, int h) { glDispatchCompute(GLuint((w + 7) / 8), GLuint((h + 7) / 8), 1); }
+
+  // -------------------------------------------------------------------------
+  // [SECTION] sub-pixel refinement
+  // -------------------------------------------------------------------------
+
+  // After the kernel: refines exact-image/grid distances on the fragment
+  // mesh (kernel_subpixel.comp) and writes the witness points; otherwise
+  // the witness is the minimising fragment's point. Expects the kernel's
+  // bindings (fragments, visible textures, images 0/1/4) still in place.
+  void finish_witness(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, bool applies,
+                      uint32_t query_words, uint32_t env_words) {
+    stats.subpixel = applies;
+    stats.subpixel_ms = 0.0;
+    stats.subpixel_examined = stats.subpixel_refined = stats.subpixel_over_budget = 0;
+    if (!applies) {
+      glCopyImageSubData(point.id(), GL_TEXTURE_2D, 0, 0, 0, 0, witness.id(), GL_TEXTURE_2D, 0, 0, 0, 0, out_w,
+                         out_h, 1);
+      return;
+    }
+    auto t0 = Clock::now();
+    set_common(subpixel, fb, view, params, false, query_words, env_words);
+    glProgramUniform1f(subpixel.id(), subpixel.uniform("u_slope_tol"), kSubpixelSlope);
+    glProgramUniform1f(subpixel.id(), subpixel.uniform("u_kink_tol"), kSubpixelKink);
+    // One pass, always the full budget: the result must not depend on
+    // set_iteration_budget (which only splits the kernels into passes).
+    glProgramUniform1ui(subpixel.id(), subpixel.uniform("u_budget"), 60000u);
+    const uint32_t zero[4] = {0u, 0u, 0u, 0u};
+    glNamedBufferSubData(subpixel_counters.id(), 0, 16, zero);
+    glNamedBufferSubData(counters.id(), 0, 8, zero);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, counters.id());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 7, subpixel_counters.id());
+    glBindImageTexture(5, witness.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA32F);
+    subpixel.use();
+    dispatch_pixels(out_w, out_h);
+    glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT | GL_SHADER_STORAGE_BARRIER_BIT |
+                    GL_TEXTURE_FETCH_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT);
+    uint32_t c[4] = {0u, 0u, 0u, 0u}, pc[2] = {0u, 0u};
+    glGetNamedBufferSubData(subpixel_counters.id(), 0, 16, c);
+    glGetNamedBufferSubData(counters.id(), 0, 8, pc);
+    stats.subpixel_ms = ms_since(t0);
+    stats.subpixel_examined = c[0];
+    stats.subpixel_refined = c[1];
+    stats.subpixel_over_budget = c[3];
+    if (pc[1] > 0)
+      throw std::runtime_error("kernel_subpixel: " + std::to_string(pc[1]) +
+                               " invocations hit the driver's loop-iteration cap; the result would be truncated");
+    // The winning fragment is always found again (same bits); a miss would
+    // mean the kernel's point and the A-buffer disagree.
+    if (c[2] > 0)
+      throw std::logic_error("kernel_subpixel: " + std::to_string(c[2]) +
+                             " pixels whose minimising fragment is not in the A-buffer");
+    // c[3] (subpixel_over_budget): pixels whose 3x3 fragment lists exceed
+    // the budget stay unrefined (still an upper bound); not an error.
+  }
 
   // -------------------------------------------------------------------------
   // [SECTION] grid build (count -> prefix sum -> scatter + summarise)
@@ -435,6 +504,7 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
   for (GLuint u = 0; u < 3; ++u) glBindSampler(u, m.nearest.id());
   glBindImageTexture(0, m.distance.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32F);
   glBindImageTexture(1, m.nearest_id.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
+  glBindImageTexture(4, m.point.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_RGBA32F);
 
   const gl::Program* prog = nullptr;
   m.stats.build_ms = 0.0;
@@ -472,6 +542,9 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
   m.stats.passes = m.dispatch_passes(*prog, view.width, view.height);
   glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_TEXTURE_FETCH_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT);
   glFinish();
+  const bool subpixel = params.subpixel && (params.kernel == KernelType::ExactImage || params.kernel == KernelType::Grid);
+  m.finish_witness(fb, view, params, subpixel, uint32_t(qw.size()), uint32_t(ew.size()));
+  glFinish();
   m.stats.ms = ms_since(t0);
 
   // Colour map (not part of the kernel time).
@@ -503,6 +576,7 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
 const gl::Texture& DistanceKernels::distance() const { return impl_->distance; }
 const gl::Texture& DistanceKernels::nearest_id() const { return impl_->nearest_id; }
 const gl::Texture& DistanceKernels::color() const { return impl_->color; }
+const gl::Texture& DistanceKernels::nearest_point() const { return impl_->witness; }
 const KernelStats& DistanceKernels::stats() const { return impl_->stats; }
 void DistanceKernels::set_iteration_budget(uint32_t iterations) {
   if (iterations < 1 || iterations > 60000)
@@ -527,6 +601,12 @@ std::vector<float> DistanceKernels::read_distance() const {
 }
 std::vector<uint32_t> DistanceKernels::read_nearest_id() const {
   return read_texture<uint32_t>(impl_->nearest_id, impl_->out_w, impl_->out_h, 1, GL_RED_INTEGER, GL_UNSIGNED_INT);
+}
+std::vector<glm::vec3> DistanceKernels::read_nearest_point() const {
+  std::vector<float> v = read_texture<float>(impl_->witness, impl_->out_w, impl_->out_h, 4, GL_RGBA, GL_FLOAT);
+  std::vector<glm::vec3> out(v.size() / 4);
+  for (size_t i = 0; i < out.size(); ++i) out[i] = glm::vec3(v[4 * i], v[4 * i + 1], v[4 * i + 2]);
+  return out;
 }
 std::vector<uint8_t> DistanceKernels::read_color() const {
   return read_texture<uint8_t>(impl_->color, impl_->out_w, impl_->out_h, 4, GL_RGBA, GL_UNSIGNED_BYTE);

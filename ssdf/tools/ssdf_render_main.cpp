@@ -77,6 +77,9 @@ int main(int argc, char** argv) {
   app.add_flag("--progressive", progressive, "Accept an incomplete frame (flagged in stats.json) instead of waiting");
   app.add_option("--deadline-ms", deadline_ms, "Stop waiting for chunks after this long (0 = until complete)")
       ->check(CLI::Range(0.0, 1e9))->capture_default_str();
+  bool no_subpixel = false;
+  app.add_flag("--no-subpixel", no_subpixel,
+               "exact-image, grid: no sub-pixel refinement on the fragment mesh (the pure image-space minimum)");
   app.add_flag("-q,--quiet", quiet, "No progress lines on stderr");
   try {
     app.parse(argc, argv);
@@ -106,6 +109,7 @@ int main(int argc, char** argv) {
     req.params.query_set = query;
     req.params.environment_set = environment;
     req.params.threshold_m = threshold_mm * 1e-3f;
+    req.params.subpixel = !no_subpixel;
     req.params.directed_cone = cone_deg > 0.0f;
     if (cone_deg > 0.0f) req.params.cone_half_angle_deg = cone_deg;
     req.abuffer = ssdf::abuffer_mode_from_string(abuffer);

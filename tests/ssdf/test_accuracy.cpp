@@ -116,10 +116,12 @@ std::vector<float> raster_visible_depth(const ssdf::ViewParams& view) {
   return d.visible_depth;
 }
 
-vgr::RenderResult render(ssdf::KernelType kernel, bool truth, int samples = 1, int frames = 1) {
+vgr::RenderResult render(ssdf::KernelType kernel, bool truth, int samples = 1, int frames = 1,
+                         bool subpixel = false) {
   vgr::RenderRequest r;
   r.camera = engine().camera;
   r.params.kernel = kernel;
+  r.params.subpixel = subpixel;
   r.params.radius_m = kRadius;
   r.params.samples = samples;
   r.frames = frames;
@@ -195,6 +197,39 @@ TEST(Accuracy, ExactImageAndGridWithinPixelFootprintBoundOfEmbreeTruth) {
     EXPECT_GE(within, 0.98) << name;
     EXPECT_LE(m.false_clears_beyond_margin, m.finite_truth / 200) << name;
   }
+  // The sub-pixel refinement (on by default; tests/ssdf/test_subpixel.cpp
+  // checks it on analytic scenes): never above the unrefined result, and
+  // below the truth only by the concave-curvature allowance of
+  // kernel_subpixel.comp, on a small share of pixels.
+  for (ssdf::KernelType k : {ssdf::KernelType::ExactImage, ssdf::KernelType::Grid}) {
+    const vgr::RenderResult& raw = k == ssdf::KernelType::Grid ? grid : exact;
+    vgr::RenderResult sub = render(k, false, 1, 1, true);
+    ssdf::CompareMetrics m0 = ssdf::compare(raw.distance, raw.visible_id, truth.distance, same_point, &geom, opt);
+    ssdf::CompareMetrics m1 = ssdf::compare(sub.distance, sub.visible_id, truth.distance, same_point, &geom, opt);
+    uint64_t above = 0, under = 0;
+    float worst_fp = 0;
+    for (size_t i = 0; i < sub.distance.size(); ++i) {
+      const float a = raw.distance[i], b = sub.distance[i];
+      if (std::isfinite(a) && !(b <= a)) ++above;
+      const float t = truth.distance[i];
+      if (same_point[i] == 0 || !std::isfinite(t) || !std::isfinite(b) || !geom.closest_in_view[i]) continue;
+      const float u = (t - b) / geom.footprint_m[i];
+      if (t - b > 1e-4f + 1e-5f * geom.visible_depth[i]) {
+        ++under;
+        worst_fp = std::max(worst_fp, u);
+      }
+    }
+    std::printf("[%s + sub-pixel] mean rel %.2f %% (unrefined %.2f %%), p95 %.2f %% (%.2f %%), within 2 fp %.2f %%, "
+                "below truth %llu pixels (worst %.3f fp), above unrefined %llu\n",
+                ssdf::to_string(k), 100 * m1.mean_rel, 100 * m0.mean_rel, 100 * m1.p95_rel, 100 * m0.p95_rel,
+                100.0 * double(m1.within_bound) / double(std::max<uint64_t>(1, m1.finite_truth)),
+                (unsigned long long)under, double(worst_fp), (unsigned long long)above);
+    EXPECT_EQ(above, 0u);
+    EXPECT_LT(m1.mean_rel, m0.mean_rel);
+    EXPECT_LE(under, m1.finite_truth / 1000 + 1);
+    EXPECT_LE(worst_fp, 0.25f);  // measured 0.019 fp at 160^2 (3 pixels)
+  }
+
   // grid is exact over the A-buffer: the same numbers as exact-image.
   size_t differ = 0;
   for (size_t i = 0; i < exact.distance.size(); ++i) {

@@ -189,9 +189,13 @@ Result run(const FragmentBuffer& fb, const ViewParams& view, KernelParams p, boo
   return {kernels().read_distance(), kernels().read_nearest_id()};
 }
 
+// The references here are the image-space minimum of DESIGN §2, so the
+// sub-pixel refinement (on by default for exact-image/grid) is off;
+// tests/ssdf/test_subpixel.cpp checks it.
 KernelParams params(KernelType k, float radius, int samples = 64) {
   KernelParams p;
   p.kernel = k;
+  p.subpixel = false;
   p.radius_m = radius;
   p.samples = samples;
   return p;

@@ -631,6 +631,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
          plan_ms = 0.0;
   uint64_t accumulated = 0;
   bool exact_capture = true;
+  json subpixel_json = nullptr;  // the sub-pixel refinement's stats (last frame)
   if (req.groundtruth) {
     // [SECTION] groundtruth: Embree over every chunk in the current pose.
     s.ensure_truth();
@@ -687,6 +688,14 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
     kernel_ms = ms_since(t_kernel);
     build_ms = s.kernels->stats().build_ms;
     accumulated = s.kernels->stats().accumulated_samples;
+    {
+      const ssdf::KernelStats& ks = s.kernels->stats();
+      subpixel_json = {{"enabled", ks.subpixel},
+                       {"ms", ks.subpixel_ms},
+                       {"examined_pixels", ks.subpixel_examined},
+                       {"refined_pixels", ks.subpixel_refined},
+                       {"over_budget_pixels", ks.subpixel_over_budget}};
+    }
 
     auto t_read = Clock::now();
     r.distance = s.kernels->read_distance();
@@ -821,6 +830,9 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
                       {"total", ms_since(t_total)}}},
       {"per_frame", frames},
       {"accumulated_samples", accumulated},
+      // exact-image / grid sub-pixel refinement (ssdf/kernels.hpp): its
+      // time is inside timings_ms.kernel.
+      {"subpixel", subpixel_json},
       // complete: every relevant chunk was drawn (never a silently
       // incomplete image); exact_capture: the A-buffer dropped or mis-routed
       // no fragment.

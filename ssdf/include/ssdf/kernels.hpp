@@ -6,10 +6,19 @@
 //   distance  R32F  metres; +inf = clear (>= D); NaN = no surface, or the
 //                   visible object is not in the query set
 //   nearest   R32UI object id of the minimising fragment, 0 = none
+//   nearest point RGBA32F view-space point on that object at distance d
+//             (the witness: |point - p(x)| = d; w = 1), NaN where d is not
+//             finite — the minimising fragment's P(f), or with the sub-pixel
+//             refinement the closest point on the fragment mesh
 //   color     RGBA8 colour map (red 0 -> blue D, grey background, clear and
 //                   threshold colours); legend added on the CPU (colormap.hpp)
 // Definitions: d(x) = min |P(f) - p(x)| over fragments f with id(f) != A(x)
 // (and id(f) in the environment set, if given), P(f) the view-space point of f.
+// Sub-pixel refinement (exact-image, grid; KernelParams::subpixel, on by
+// default): d(x) = min(that, the distance from p(x) to the small triangles
+// spanned by the fragments of the winning object's sheet in the 3x3 pixels
+// around the minimising fragment) — still >= the true distance except for
+// concave curvature within a pixel (shaders/kernel_subpixel.comp).
 #pragma once
 
 #include <ssdf/camera.hpp>
@@ -43,6 +52,11 @@ struct KernelParams {
   // every fragment read, no id summary) to measure against.
   float grid_cell_fraction = 0.0f;
   bool grid_naive = false;
+  // exact-image and grid: refine the result on the fragment mesh of the
+  // nearest object around the winning fragment (kernel_subpixel.comp;
+  // docs/eval/README.md measures it). Off: the pure image-space minimum of
+  // DESIGN §2 (what the brute-force references of the tests compute).
+  bool subpixel = true;
 };
 
 struct KernelStats {
@@ -52,6 +66,12 @@ struct KernelStats {
                                         // (deterministic kernels count 1 per frame)
   int frames_accumulated = 0;
   int passes = 0;                       // dispatches the kernel needed (iteration budget, see below)
+  // Sub-pixel refinement of this frame (KernelParams::subpixel):
+  bool subpixel = false;                // the pass ran
+  double subpixel_ms = 0.0;             // its time (part of ms)
+  uint64_t subpixel_examined = 0;       // pixels with a finite distance
+  uint64_t subpixel_refined = 0;        // ... whose distance it lowered
+  uint64_t subpixel_over_budget = 0;    // ... left unrefined: their 3x3 fragment lists exceed one loop's budget
 };
 
 class DistanceKernels {
@@ -68,6 +88,7 @@ class DistanceKernels {
   const gl::Texture& distance() const;
   const gl::Texture& nearest_id() const;
   const gl::Texture& color() const;
+  const gl::Texture& nearest_point() const;  // RGBA32F, see the header
   const KernelStats& stats() const;
 
   // Loop iterations one shader invocation may run per dispatch (default and
@@ -82,6 +103,9 @@ class DistanceKernels {
   std::vector<float> read_distance() const;
   std::vector<uint32_t> read_nearest_id() const;
   std::vector<uint8_t> read_color() const;  // RGBA8
+  // View-space witness point per pixel (NaN where the distance is not
+  // finite); world = inverse(view.view) * (point, 1).
+  std::vector<glm::vec3> read_nearest_point() const;
 
  private:
   struct Impl;
