@@ -114,7 +114,7 @@ struct ScaleRow {
   bool all_complete = true, cull_complete = true;
 };
 
-ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h, int all_frames) {
+ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h, int all_frames, bool skip_all) {
   vgr::Package pkg = vgr::Package::open(dir);
   ScaleRow row;
   row.name = dir.filename().string();
@@ -196,7 +196,7 @@ ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h
     row.cull_frustum = fr / n;
   }
   // Drawing everything: one loading frame, then all_frames of the path.
-  {
+  if (!skip_all) {
     vgr::SceneRenderer r(pkg, ctx);
     vgr::RenderRequest q = request(path[0]);
     q.culling = false;
@@ -341,7 +341,7 @@ int rss_run(const fs::path& dir, double gpu_mb, double cache_mb, int w, int h, b
 
 int main(int argc, char** argv) {
   std::vector<fs::path> scenes;
-  bool generate = false, tile = false, rss_all = false;
+  bool generate = false, tile = false, rss_all = false, skip_all = false;
   int w = 320, h = 240, all_frames = 3;
   fs::path rss_dir;
   double gpu_mb = 0, cache_mb = 0;
@@ -360,6 +360,7 @@ int main(int argc, char** argv) {
     else if (a == "--all-frames") all_frames = std::stoi(next());
     else if (a == "--kernel") g_kernel = ssdf::kernel_from_string(next());
     else if (a == "--tile") tile = true;
+    else if (a == "--skip-all") skip_all = true;
     else if (a == "--no-culling") rss_all = true;
     else if (a == "--rss") rss_dir = next();
     else if (a == "--gpu-budget-mb") gpu_mb = std::stod(next());
@@ -409,7 +410,7 @@ int main(int argc, char** argv) {
     std::vector<ScaleRow> rows;
     for (const fs::path& d : scenes) {
       std::fprintf(stderr, "bench_vgr: %s ...\n", d.c_str());
-      rows.push_back(run_scale(d, ctx, w, h, all_frames));
+      rows.push_back(run_scale(d, ctx, w, h, all_frames, skip_all));
     }
     std::printf("## Culling vs drawing all (warm frames, medians)\n\n");
     std::printf("| scene | triangles | chunks | in frustum | visible | relevant | drawn | tris drawn (cull) | frame ms (cull) | plan / A-buffer / kernel ms | tris drawn (all) | frame ms (all) | A-buffer ms (all) |\n");

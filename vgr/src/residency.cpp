@@ -1,5 +1,7 @@
 #include <vgr/residency.hpp>
 
+#include <algorithm>
+
 namespace vgr {
 
 void LruBudget::touch(uint32_t key, uint64_t frame) {
@@ -25,6 +27,38 @@ std::vector<uint32_t> LruBudget::insert(uint32_t key, uint64_t bytes, uint64_t f
   }
   for (auto it = entries_.begin(); it != entries_.end() && used_ + bytes > budget_;) {
     if (it->frame == frame) {
+      ++it;
+      continue;
+    }
+    used_ -= it->bytes;
+    evicted.push_back(it->key);
+    index_.erase(it->key);
+    it = entries_.erase(it);
+  }
+  entries_.push_back({key, bytes, frame});
+  index_[key] = std::prev(entries_.end());
+  used_ += bytes;
+  if (inserted) *inserted = true;
+  return evicted;
+}
+
+uint64_t LruBudget::available(uint64_t protect_from) const {
+  uint64_t evictable = 0;
+  for (const Entry& e : entries_)
+    if (e.frame < protect_from) evictable += e.bytes;
+  return budget_ - std::min(budget_, used_ - evictable);
+}
+
+std::vector<uint32_t> LruBudget::insert_unprotected(uint32_t key, uint64_t bytes, uint64_t frame, uint64_t protect_from,
+                                                    bool* inserted) {
+  std::vector<uint32_t> evicted;
+  erase(key);
+  if (bytes > available(protect_from)) {
+    if (inserted) *inserted = false;
+    return evicted;
+  }
+  for (auto it = entries_.begin(); it != entries_.end() && used_ + bytes > budget_;) {
+    if (it->frame >= protect_from) {
       ++it;
       continue;
     }

@@ -95,8 +95,9 @@ struct SceneRenderer::Impl {
 
   std::unique_ptr<glseam::VisibilityPass> vis;
   std::vector<uint8_t> prev_visible;                 // by unit (CHC++ temporal coherence)
-  bool have_prev_camera = false;
-  ssdf::Camera prev_camera;
+  std::vector<ssdf::Camera> camera_history;          // the last frames' cameras, newest last (prefetch)
+  uint64_t frame_first_epoch = 1;                    // epoch of this frame's first iteration
+  uint64_t prev_frame_first_epoch = 1;               // ... of the previous frame's (prefetch may not evict since)
 
   std::unique_ptr<ssdf::ABuffer> abuffer;
   ssdf::ABufferMode abuffer_mode{};
@@ -183,8 +184,22 @@ struct SceneRenderer::Impl {
       decoded_triangles += l.mesh.triangle_count();
       const uint32_t c = l.index;
       if (gpu_meshes.count(c)) continue;
-      if (!need[c]) {
-        cache(c, std::move(l.mesh), false);  // prefetched, or no longer relevant
+      if (!need[c] && l.priority == ChunkPriority::Prefetch) {
+        // A prefetch only takes CPU room nothing used in this or the last
+        // frame holds (DESIGN §5: visible > relevant > prefetch); never the GPU.
+        if (cpu_cache.count(c)) continue;
+        bool ok = false;
+        for (uint32_t e : cpu.insert_unprotected(c, mesh_bytes(l.mesh), epoch, prev_frame_first_epoch, &ok))
+          cpu_cache.erase(e);
+        if (ok) {
+          cpu_cache[c] = std::move(l.mesh);
+          ++fs->prefetch_arrived;
+          note_peaks();
+        } else {
+          ++fs->prefetch_dropped;
+        }
+      } else if (!need[c]) {
+        cache(c, std::move(l.mesh), false);  // no longer relevant
       } else if (upload(c, l.mesh)) {
         cache(c, std::move(l.mesh), false);  // a copy for re-upload after GPU eviction, while it fits
       } else {
@@ -241,6 +256,32 @@ struct SceneRenderer::Impl {
     std::stable_sort(keyed.begin(), keyed.end());  // chunks come sorted; ties keep chunk order
     for (auto& k : keyed) out.push_back(k.second);
     return out;
+  }
+
+  bool any_chunk_resident(const std::vector<uint32_t>& cand) const {
+    for (uint32_t u : cand)
+      if (is_chunk(u) && gpu_meshes.count(u)) return true;
+    return false;
+  }
+
+  // The first round of a cold view (see plan_frame): every candidate whose
+  // box (with the rounding margin) meets the undilated view frustum may be
+  // visible — what an occlusion query against an empty depth would say, or
+  // more (the plane test is conservative) — and is relevant; deformables
+  // (always resident) are relevant; the rest can only be relevant through a
+  // visible surface and waits for the next, GL, round.
+  std::vector<uint32_t> cold_round(const ssdf::ViewParams& view, const glm::vec3& eye, const std::vector<uint32_t>& cand,
+                                   std::vector<uint8_t>& visible) {
+    const Frustum frustum(view.projection * view.view);
+    std::vector<uint32_t> relevant;
+    for (uint32_t u : cand) {
+      const Aabb b = unit_box(u);
+      if (!is_chunk(u) || frustum.classify(b.dilated(box_margin(b, eye))) != Frustum::Side::Outside) {
+        visible[u] = 1;
+        relevant.push_back(u);
+      }
+    }
+    return relevant;
   }
 
   // Steps (2)-(3) on what is resident now. Returns the relevant units (a
@@ -407,12 +448,23 @@ struct SceneRenderer::Impl {
     const auto t_start = Clock::now();
     std::vector<uint8_t> visible(units, 0), seed = prev_visible;
     std::vector<uint32_t> relevant;
+    prev_frame_first_epoch = frame_first_epoch;
+    frame_first_epoch = epoch + 1;
     for (;;) {
       ++epoch;
       ++fs->iterations;
       absorb();
       std::fill(visible.begin(), visible.end(), 0);
-      relevant = relevance ? visibility_and_relevance(view, eye, radius, cand, seed, visible) : cand;
+      if (relevance && !any_chunk_resident(cand)) {
+        // Cold: no chunk of the view is resident, the visible depth would be
+        // empty and every box query would pass. Decide on the CPU what the
+        // GL round would (a superset: boxes meeting the view frustum are
+        // potentially visible) and request it at once — no GL round.
+        relevant = cold_round(view, eye, cand, visible);
+        ++fs->cold_rounds;
+      } else {
+        relevant = relevance ? visibility_and_relevance(view, eye, radius, cand, seed, visible) : cand;
+      }
       if (relevance) seed = visible;  // the next round draws these first
 
       // Residency of the relevant chunks, nearest first (relevant keeps the
@@ -423,6 +475,7 @@ struct SceneRenderer::Impl {
       for (uint32_t u : relevant) {
         if (!is_chunk(u)) continue;
         needed_bytes += chunk_bytes(m.chunks[u]);
+        cpu.touch(u, epoch);  // its CPU copy (if any) is in use too: no prefetch evicts it
         if (gpu_meshes.count(u)) {
           gpu.touch(u, epoch);
           if (!seen[u]) ++fs->gpu_hits;
@@ -456,7 +509,7 @@ struct SceneRenderer::Impl {
         streamer.request(c, visible[c] ? ChunkPriority::Visible : ChunkPriority::Relevant,
                          std::sqrt(distance_squared(state.chunk_bounds().world[c], eye)));
       }
-      fs->cancelled_requests += uint32_t(streamer.retain_only(keep));
+      fs->cancelled_requests += uint32_t(streamer.retain_only(keep, /*include_prefetch=*/false));
       if (req.progressive && req.deadline_ms <= 0.0) {
         // Use what is already decoded, never wait for more.
         if (!streamer.wait_for_completed(0.0)) break;
@@ -502,41 +555,83 @@ struct SceneRenderer::Impl {
     fs->chunks_visible = nvis;
     fs->chunks_relevant = nrel;
     if (relevance) prev_visible = visible;
-    if (fs->complete) fs->cancelled_requests += uint32_t(streamer.retain_only({}));
+    if (fs->complete) fs->cancelled_requests += uint32_t(streamer.retain_only({}, /*include_prefetch=*/false));
     return relevant;
   }
 
-  // Requests, at the lowest priority, the chunks the camera will see next if
-  // it keeps moving as it did (linear extrapolation of position and target),
-  // as far as the CPU cache has room.
+  // Prefetch along the camera motion (DESIGN §5, lowest priority): the
+  // camera is extrapolated from the last frames (constant velocity of the
+  // eye and of the target, averaged over up to kHistory - 1 steps, so one
+  // jittery frame does not swing the prediction), one and two frames ahead;
+  // the chunks the predicted frusta need (boxes dilated by D, as the cull)
+  // that are neither on the GPU nor in the CPU cache are requested nearest
+  // first at ChunkPriority::Prefetch, as far as the CPU cache has room that
+  // no chunk used in this or the last frame holds. Queued prefetches the new
+  // prediction no longer needs are cancelled (stale). Arrivals go to the CPU
+  // cache only (absorb): a prefetch never evicts a visible or relevant chunk
+  // and never occupies the GPU budget.
+  static constexpr size_t kHistory = 3;
+  static constexpr uint32_t kMaxPrefetch = 64;
   void prefetch(const RenderRequest& req) {
     const ssdf::Camera& c = req.camera;
-    const bool moved = have_prev_camera && (c.position != prev_camera.position || c.target != prev_camera.target);
-    if (options.prefetch && moved && req.culling) {
-      ssdf::Camera next = c;
-      next.position += c.position - prev_camera.position;
-      next.target += c.target - prev_camera.target;
-      if (glm::length(next.target - next.position) > 1e-6f) {
+    if (!camera_history.empty()) {
+      const ssdf::Camera& last = camera_history.back();
+      if (last.width != c.width || last.height != c.height || last.fov_y_deg != c.fov_y_deg) camera_history.clear();
+    }
+    camera_history.push_back(c);
+    if (camera_history.size() > kHistory) camera_history.erase(camera_history.begin());
+    std::vector<uint32_t> wanted;
+    const size_t n = camera_history.size();
+    const glm::vec3 dp = n >= 2 ? (c.position - camera_history.front().position) / float(n - 1) : glm::vec3(0.0f);
+    const glm::vec3 dt = n >= 2 ? (c.target - camera_history.front().target) / float(n - 1) : glm::vec3(0.0f);
+    const bool moving = glm::length(dp) > 1e-6f || glm::length(dt) > 1e-6f;
+    if (options.prefetch && req.culling && moving) {
+      const Manifest& m = package.manifest();
+      std::vector<std::pair<float, uint32_t>> keyed;
+      std::vector<uint8_t> taken(chunk_count(), 0);
+      for (int ahead = 1; ahead <= 2; ++ahead) {
+        ssdf::Camera next = c;
+        next.position += float(ahead) * dp;
+        next.target += float(ahead) * dt;
+        if (glm::length(next.target - next.position) < 1e-6f) continue;
         const ssdf::ViewParams nv = ssdf::make_view(next, req.guard_px);
-        const Frustum f(nv.projection * nv.view);
-        std::vector<uint32_t> chunks =
-            cull_chunks(package.manifest(), state.chunk_bounds(), f, next.position, req.params.radius_m);
-        uint64_t room = cpu.budget() - std::min(cpu.budget(), cpu.used());
-        constexpr uint32_t kMaxPrefetch = 64;
-        for (uint32_t ch : chunks) {
-          if (fs->prefetch_requests >= kMaxPrefetch) break;
-          if (gpu_meshes.count(ch) || cpu_cache.count(ch) || state.chunk_is_deformable(ch)) continue;
-          const uint64_t b = chunk_bytes(package.manifest().chunks[ch]);
-          if (b > room) break;
-          room -= b;
-          streamer.request(ch, ChunkPriority::Prefetch,
-                           std::sqrt(distance_squared(state.chunk_bounds().world[ch], next.position)));
-          ++fs->prefetch_requests;
+        for (uint32_t ch : cull_chunks(m, state.chunk_bounds(), Frustum(nv.projection * nv.view), next.position,
+                                       req.params.radius_m)) {
+          if (taken[ch] || gpu_meshes.count(ch) || cpu_cache.count(ch) || state.chunk_is_deformable(ch)) continue;
+          taken[ch] = 1;
+          keyed.push_back({std::sqrt(distance_squared(state.chunk_bounds().world[ch], next.position)), ch});
         }
       }
+      std::stable_sort(keyed.begin(), keyed.end());
+      // Room: what a prefetch may take once it arrives (absorb uses the
+      // frame that just ended as the protected one).
+      uint64_t room = cpu.available(frame_first_epoch);
+      for (const auto& [dist, ch] : keyed) {
+        if (wanted.size() >= kMaxPrefetch) break;
+        const uint64_t b = chunk_bytes(m.chunks[ch]);
+        if (b > room) break;
+        room -= b;
+        wanted.push_back(ch);
+        streamer.request(ch, ChunkPriority::Prefetch, dist);
+      }
     }
-    prev_camera = c;
-    have_prev_camera = true;
+    fs->prefetch_cancelled += uint32_t(streamer.cancel_prefetch_except(wanted));
+    fs->prefetch_requests = uint32_t(wanted.size());
+  }
+
+  // Drops every resident chunk (CPU cache and GPU set; deformables stay) and
+  // every queued request; waits for the decodes in flight and discards them.
+  void evict_all() {
+    streamer.retain_only({}, /*include_prefetch=*/true);
+    while (streamer.pending() > 0) streamer.wait_for_completed(50.0);
+    streamer.take_completed();
+    cpu_cache.clear();
+    gpu_meshes.clear();
+    cpu = LruBudget(cpu.budget());
+    gpu = LruBudget(gpu.budget());
+    std::fill(prev_visible.begin(), prev_visible.end(), 0);
+    camera_history.clear();
+    truth.reset();
   }
 
   // ---------------------------------------------------------------- [SECTION] groundtruth
@@ -598,6 +693,8 @@ SceneRenderer::SceneRenderer(const Package& package, const ssdf::GlContext& cont
 SceneRenderer::~SceneRenderer() = default;
 
 const SceneRendererOptions& SceneRenderer::options() const { return impl_->options; }
+
+void SceneRenderer::evict_all() { impl_->evict_all(); }
 
 RenderResult SceneRenderer::render(const RenderRequest& req) {
   using nlohmann::json;
@@ -783,6 +880,11 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
       {"pending_requests", fs.pending_requests},
       {"cancelled_requests", fs.cancelled_requests},
       {"prefetch_requests", fs.prefetch_requests},
+      {"prefetch", {{"requests", fs.prefetch_requests},
+                    {"cancelled", fs.prefetch_cancelled},
+                    {"arrived", fs.prefetch_arrived},
+                    {"dropped", fs.prefetch_dropped}}},
+      {"cold_rounds", fs.cold_rounds},
       {"decode", {{"chunks", fs.chunks_decoded},
                   {"worker_ms", fs.decode_ms},
                   {"mtris_per_s", fs.decode_mtris_per_s}}},

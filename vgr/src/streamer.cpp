@@ -24,9 +24,7 @@ ChunkStreamer::~ChunkStreamer() {
 
 void ChunkStreamer::request(uint32_t chunk, ChunkPriority priority, float distance) {
   std::lock_guard lock(mutex_);
-  if (in_flight_.count(chunk)) return;
-  for (const LoadedChunk& c : completed_)
-    if (c.index == chunk) return;
+  if (in_flight_.count(chunk) || completed_index_.count(chunk)) return;
   auto it = wanted_.find(chunk);
   if (it != wanted_.end() && !(it->second < Request{priority, distance, 0, chunk})) return;  // already as urgent
   Request r{priority, distance, sequence_++, chunk};
@@ -35,12 +33,27 @@ void ChunkStreamer::request(uint32_t chunk, ChunkPriority priority, float distan
   work_cv_.notify_one();
 }
 
-size_t ChunkStreamer::retain_only(const std::vector<uint32_t>& keep) {
+size_t ChunkStreamer::retain_only(const std::vector<uint32_t>& keep, bool include_prefetch) {
   std::unordered_set<uint32_t> k(keep.begin(), keep.end());
   std::lock_guard lock(mutex_);
   size_t cancelled = 0;
   for (auto it = wanted_.begin(); it != wanted_.end();) {
-    if (!k.count(it->first)) {
+    if (!k.count(it->first) && (include_prefetch || it->second.priority != ChunkPriority::Prefetch)) {
+      it = wanted_.erase(it);
+      ++cancelled;
+    } else {
+      ++it;
+    }
+  }
+  return cancelled;
+}
+
+size_t ChunkStreamer::cancel_prefetch_except(const std::vector<uint32_t>& keep) {
+  std::unordered_set<uint32_t> k(keep.begin(), keep.end());
+  std::lock_guard lock(mutex_);
+  size_t cancelled = 0;
+  for (auto it = wanted_.begin(); it != wanted_.end();) {
+    if (it->second.priority == ChunkPriority::Prefetch && !k.count(it->first)) {
       it = wanted_.erase(it);
       ++cancelled;
     } else {
@@ -53,6 +66,7 @@ size_t ChunkStreamer::retain_only(const std::vector<uint32_t>& keep) {
 void ChunkStreamer::worker_main() {
   for (;;) {
     uint32_t chunk = 0;
+    ChunkPriority priority = ChunkPriority::Relevant;
     {
       std::unique_lock lock(mutex_);
       for (;;) {
@@ -66,11 +80,13 @@ void ChunkStreamer::worker_main() {
         wanted_.erase(it);
         in_flight_[r.chunk] = true;
         chunk = r.chunk;
+        priority = r.priority;
         break;
       }
     }
     LoadedChunk out;
     out.index = chunk;
+    out.priority = priority;
     auto t0 = std::chrono::steady_clock::now();
     try {
       out.mesh = loader_(chunk);
@@ -83,6 +99,7 @@ void ChunkStreamer::worker_main() {
       in_flight_.erase(chunk);
       decoded_triangles_ += out.mesh.triangle_count();
       decode_ms_ += out.decode_ms;
+      completed_index_[chunk] = true;
       completed_.push_back(std::move(out));
     }
     done_cv_.notify_all();
@@ -93,6 +110,7 @@ std::vector<LoadedChunk> ChunkStreamer::take_completed() {
   std::lock_guard lock(mutex_);
   std::vector<LoadedChunk> out;
   out.swap(completed_);
+  completed_index_.clear();
   return out;
 }
 

@@ -32,6 +32,15 @@ class LruBudget {
   // left is in use this frame), the entry is not inserted and `inserted` is
   // false: the budget is never exceeded.
   std::vector<uint32_t> insert(uint32_t key, uint64_t bytes, uint64_t frame, bool* inserted = nullptr);
+  // The same for a low-priority entry (a prefetch): it may only evict
+  // entries last used before `protect_from` (so nothing used in the frames
+  // since — visible or relevant chunks — ever makes room for it). The entry
+  // is marked used in `frame`.
+  std::vector<uint32_t> insert_unprotected(uint32_t key, uint64_t bytes, uint64_t frame, uint64_t protect_from,
+                                           bool* inserted = nullptr);
+  // Bytes an insert_unprotected(..., protect_from) could use: free budget
+  // plus entries last used before protect_from.
+  uint64_t available(uint64_t protect_from) const;
 
   // Removes key if present; returns its size (0 if absent).
   uint64_t erase(uint32_t key);

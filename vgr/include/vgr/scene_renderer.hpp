@@ -95,7 +95,11 @@ struct FrameStats {
   uint32_t gpu_hits = 0, cpu_hits = 0, misses = 0;  // first need of each relevant chunk this frame
   double cache_hit_rate = 1.0;      // (gpu_hits + cpu_hits) / relevant (1 when nothing was relevant)
   uint32_t cancelled_requests = 0;  // queued requests dropped because they became irrelevant
-  uint32_t prefetch_requests = 0;   // issued after the frame along the camera motion
+  uint32_t prefetch_requests = 0;   // live after the frame along the camera motion (issued or kept)
+  uint32_t prefetch_cancelled = 0;  // queued prefetches the new prediction dropped (stale)
+  uint32_t prefetch_arrived = 0;    // prefetched chunks that reached the CPU cache during the frame
+  uint32_t prefetch_dropped = 0;    //   ... that found no room nothing in use holds (never evicts those)
+  uint32_t cold_rounds = 0;         // rounds decided on the CPU: no chunk of the view was resident
   int iterations = 0;               // visibility / relevance / stream rounds
   uint32_t queries = 0;             // occlusion queries issued
   uint32_t objects_moved = 0;       // objects not in their rest pose
@@ -143,6 +147,12 @@ class SceneRenderer {
   RenderResult render(const RenderRequest& request);
 
   const SceneRendererOptions& options() const;
+
+  // Drops every resident chunk (CPU cache, GPU set, Embree truth; the
+  // deformable meshes stay) and every queued decode: the next frame starts
+  // cold while the GL objects stay warm (benchmarks: streaming cost apart
+  // from first-use allocations; servers: shedding memory). GL thread.
+  void evict_all();
 
  private:
   struct Impl;

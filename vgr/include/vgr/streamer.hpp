@@ -27,6 +27,7 @@ struct LoadedChunk {
   ChunkMesh mesh;
   std::string error;         // non-empty if loading failed (the mesh is empty)
   double decode_ms = 0.0;
+  ChunkPriority priority = ChunkPriority::Relevant;  // of the request the worker served
 };
 
 class ChunkStreamer {
@@ -43,7 +44,12 @@ class ChunkStreamer {
   // decoded or already completed-but-not-taken is not queued again.
   void request(uint32_t chunk, ChunkPriority priority, float distance = 0.0f);
   // Cancels queued requests for chunks not in `keep` (they became irrelevant).
-  size_t retain_only(const std::vector<uint32_t>& keep);
+  // include_prefetch = false leaves prefetch requests alone (the renderer
+  // replaces those with cancel_prefetch_except() once per frame).
+  size_t retain_only(const std::vector<uint32_t>& keep, bool include_prefetch = true);
+  // Cancels queued prefetch requests for chunks not in `keep` (stale: the
+  // predicted camera moved on). Returns how many.
+  size_t cancel_prefetch_except(const std::vector<uint32_t>& keep);
   // Decoded chunks since the last call.
   std::vector<LoadedChunk> take_completed();
   // Blocks until something completes or the timeout passes; returns whether
@@ -76,6 +82,7 @@ class ChunkStreamer {
   std::unordered_map<uint32_t, Request> wanted_;  // chunk -> live request (queue entries may be stale)
   std::unordered_map<uint32_t, bool> in_flight_;
   std::vector<LoadedChunk> completed_;
+  std::unordered_map<uint32_t, bool> completed_index_;  // chunks in completed_ (request() looks them up in O(1))
   uint64_t sequence_ = 0;
   uint64_t decoded_triangles_ = 0;
   double decode_ms_ = 0.0;
