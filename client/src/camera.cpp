@@ -96,6 +96,70 @@ glm::quat orientation(const protocol::CameraMsg& c) {
   return glm::normalize(glm::quat_cast(glm::mat3(s, u, -f)));
 }
 
+// A rigid object pose of a path: translation + unit rotation, or (explicit
+// frames only) a full matrix.
+struct ObjectPose {
+  glm::dvec3 translation{0.0};
+  glm::dquat rotation{1.0, 0.0, 0.0, 0.0};
+  bool has_matrix = false;
+  std::array<float, 16> matrix{};
+};
+
+std::array<float, 16> matrix_of(const ObjectPose& o) {
+  if (o.has_matrix) return o.matrix;
+  glm::dmat4 m = glm::mat4_cast(o.rotation);
+  m[3] = glm::dvec4(o.translation, 1.0);
+  std::array<float, 16> out{};
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) out[size_t(c * 4 + r)] = float(m[c][r]);
+  return out;
+}
+
+std::map<uint32_t, ObjectPose> objects_from(const json& frame, const std::string& where, const std::string& pre,
+                                            bool allow_matrix) {
+  std::map<uint32_t, ObjectPose> out;
+  if (!frame.contains("objects")) return out;
+  const json& list = frame["objects"];
+  if (!list.is_array()) bad(where, pre + "objects", "expected an array of {\"id\", \"translation\", \"rotation\"}");
+  for (size_t i = 0; i < list.size(); ++i) {
+    const std::string op = pre + "objects[" + std::to_string(i) + "].";
+    const json& o = list[i];
+    if (!o.is_object()) bad(where, op.substr(0, op.size() - 1), "expected an object");
+    if (!o.contains("id") || !o["id"].is_number_unsigned() || o["id"].get<uint64_t>() == 0 ||
+        o["id"].get<uint64_t>() > 0xffffffffu)
+      bad(where, op + "id", "expected an object id >= 1");
+    const uint32_t id = o["id"].get<uint32_t>();
+    ObjectPose pose;
+    if (o.contains("matrix")) {
+      if (!allow_matrix) bad(where, op + "matrix", "keyframes interpolate translation + rotation; give those");
+      const json& m = o["matrix"];
+      if (!m.is_array() || m.size() != 16) bad(where, op + "matrix", "expected 16 numbers (column-major)");
+      for (size_t k = 0; k < 16; ++k) {
+        if (!m[k].is_number() || !std::isfinite(m[k].get<double>())) bad(where, op + "matrix", "expected finite numbers");
+        pose.matrix[k] = m[k].get<float>();
+      }
+      pose.has_matrix = true;
+    } else {
+      if (!o.contains("translation")) bad(where, op + "translation", "missing (or give \"matrix\")");
+      pose.translation = glm::dvec3(g(vec3_field(o, "translation", where, op)));
+      if (o.contains("rotation")) {
+        const json& q = o["rotation"];
+        if (!q.is_array() || q.size() != 4) bad(where, op + "rotation", "expected a quaternion [w,x,y,z]");
+        double v[4];
+        for (size_t k = 0; k < 4; ++k) {
+          if (!q[k].is_number() || !std::isfinite(q[k].get<double>())) bad(where, op + "rotation", "expected finite numbers");
+          v[k] = q[k].get<double>();
+        }
+        const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]);
+        if (std::abs(len - 1.0) > 1e-3) bad(where, op + "rotation", "must be a unit quaternion (length " + std::to_string(len) + ")");
+        pose.rotation = glm::normalize(glm::dquat(v[0], v[1], v[2], v[3]));
+      }
+    }
+    if (!out.emplace(id, pose).second) bad(where, op + "id", "object " + std::to_string(id) + " listed twice");
+  }
+  return out;
+}
+
 }  // namespace
 
 protocol::CameraMsg camera_from_json(const std::string& text, const std::string& where) {
@@ -147,6 +211,7 @@ std::vector<PathFrame> parse_path(const std::string& text, const std::string& wh
         pf.time = number_field<double>(fr[i], "time", 0.0, where, pre + ".");
         pf.has_time = true;
       }
+      for (const auto& [id, pose] : objects_from(fr[i], where, pre + ".", true)) pf.objects[id] = matrix_of(pose);
       out.push_back(pf);
     }
     return out;
@@ -159,6 +224,7 @@ std::vector<PathFrame> parse_path(const std::string& text, const std::string& wh
   if (!kf.is_array() || kf.empty()) bad(where, "keyframes", "expected a non-empty array");
   std::vector<double> t;
   std::vector<protocol::CameraMsg> cam;
+  std::vector<std::map<uint32_t, ObjectPose>> poses;
   for (size_t i = 0; i < kf.size(); ++i) {
     const std::string pre = "keyframes[" + std::to_string(i) + "]";
     if (!kf[i].is_object()) bad(where, pre, "expected an object");
@@ -168,7 +234,27 @@ std::vector<PathFrame> parse_path(const std::string& text, const std::string& wh
     if (!t.empty() && !(ti > t.back())) bad(where, pre + ".t", "must increase (previous is " + std::to_string(t.back()) + ")");
     t.push_back(ti);
     cam.push_back(camera_from(kf[i]["camera"], where, pre + ".camera."));
+    poses.push_back(objects_from(kf[i], where, pre + ".", false));
+    for (const auto& [id, pose] : poses.front())
+      if (!poses.back().count(id))
+        bad(where, pre + ".objects", "object " + std::to_string(id) + " is in keyframes[0] but not here");
+    if (poses.back().size() != poses.front().size())
+      bad(where, pre + ".objects", "lists an object keyframes[0] does not (every keyframe lists the same objects)");
   }
+  // Object poses at sample s of keyframe interval [i, i + 1].
+  auto objects_at = [&](size_t i, size_t i1, double s) {
+    std::map<uint32_t, std::array<float, 16>> m;
+    for (const auto& [id, a] : poses[i]) {
+      const ObjectPose& b = poses[i1].at(id);
+      glm::dquat qb = b.rotation;
+      if (glm::dot(a.rotation, qb) < 0.0) qb = -qb;  // shortest arc
+      ObjectPose x;
+      x.translation = a.translation + (b.translation - a.translation) * s;
+      x.rotation = glm::normalize(glm::slerp(a.rotation, qb, s));
+      m[id] = matrix_of(x);
+    }
+    return m;
+  };
   const size_t n = t.size();
   const double span = t.back() - t.front();
   const long frames = long(std::floor(span * fps + 1e-9)) + 1;
@@ -189,11 +275,13 @@ std::vector<PathFrame> parse_path(const std::string& text, const std::string& wh
     pf.has_time = true;
     if (n == 1) {
       pf.camera = cam[0];
+      pf.objects = objects_at(0, 0, 0.0);
       out.push_back(pf);
       continue;
     }
     const double h = t[i + 1] - t[i];
     const double s = (tk - t[i]) / h;
+    pf.objects = objects_at(i, i + 1, s);
     // Cubic Hermite basis with time-scaled tangents.
     const double s2 = s * s, s3 = s2 * s;
     const glm::dvec3 P = (2 * s3 - 3 * s2 + 1) * pos(i) + (s3 - 2 * s2 + s) * h * tangent(i) +

@@ -9,7 +9,13 @@
 #include <client/viewer.hpp>
 
 #include <CLI/CLI.hpp>
+#include <glm/glm.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/type_ptr.hpp>
 #include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
 
 #include <chrono>
 #include <cmath>
@@ -227,6 +233,52 @@ std::vector<protocol::Vec3> read_points(const fs::path& path) {
   return pts;
 }
 
+// "A,B,C" -> three finite numbers (flag named in errors).
+protocol::Vec3 parse_triple(const std::string& flag, const std::string& s) {
+  protocol::Vec3 p{};
+  std::string t = s;
+  for (char& c : t)
+    if (c == ',') c = ' ';
+  std::istringstream ls(t);
+  std::string extra;
+  if (!(ls >> p[0] >> p[1] >> p[2]) || (ls >> extra)) throw UsageError(flag + " " + s + ": expected X,Y,Z");
+  for (float v : p)
+    if (!std::isfinite(v)) throw UsageError(flag + " " + s + ": not finite");
+  return p;
+}
+
+// `move`: the object's new object->world matrix. A translation / rotation is
+// applied to the object's rest pose in world space, the rotation about the
+// centre of its rest bounds (what a reviewer nudging a car body expects);
+// --matrix gives the absolute matrix.
+std::array<float, 16> move_matrix(const protocol::ObjectEntry& o, const protocol::Vec3& translate,
+                                  const protocol::Vec3& rotate_deg, const std::vector<float>& absolute) {
+  std::array<float, 16> out{};
+  if (!absolute.empty()) {
+    if (absolute.size() != 16) throw UsageError("--matrix: expected 16 numbers (column-major), got " + std::to_string(absolute.size()));
+    std::copy(absolute.begin(), absolute.end(), out.begin());
+    return out;
+  }
+  const glm::vec3 c = (glm::vec3(o.bounds_min[0], o.bounds_min[1], o.bounds_min[2]) +
+                       glm::vec3(o.bounds_max[0], o.bounds_max[1], o.bounds_max[2])) * 0.5f;
+  const glm::vec3 t(translate[0], translate[1], translate[2]);
+  glm::mat4 r(1.0f);  // R = Rz * Ry * Rx: X first
+  r = glm::rotate(r, glm::radians(rotate_deg[2]), glm::vec3(0, 0, 1));
+  r = glm::rotate(r, glm::radians(rotate_deg[1]), glm::vec3(0, 1, 0));
+  r = glm::rotate(r, glm::radians(rotate_deg[0]), glm::vec3(1, 0, 0));
+  const glm::mat4 rest = glm::make_mat4(o.transform.data());
+  const glm::mat4 m = glm::translate(glm::mat4(1.0f), c + t) * r * glm::translate(glm::mat4(1.0f), -c) * rest;
+  const float* v = glm::value_ptr(m);
+  std::copy(v, v + 16, out.begin());
+  return out;
+}
+
+const protocol::ObjectEntry& object_of(const protocol::SceneInfo& si, uint32_t id, const std::string& what) {
+  for (const auto& o : si.objects)
+    if (o.id == id) return o;
+  throw UsageError(what + ": object " + std::to_string(id) + " is not in the scene (see ssdf-client info)");
+}
+
 protocol::Vec3 parse_point(const std::string& s) {
   protocol::Vec3 p{};
   std::string t = s;
@@ -282,6 +334,37 @@ int main(int argc, char** argv) {
   add_render_options(fly_cmd, fo, false);
   fly_cmd->add_flag("--resume", resume, "Skip frames already complete on disk");
 
+  RenderOptions mo;
+  uint32_t move_object = 0;
+  std::string move_translate = "0,0,0", move_rotate = "0,0,0";
+  std::vector<float> move_matrix_values;
+  bool move_reset = false;
+  double move_time = std::numeric_limits<double>::quiet_NaN();
+  CLI::App* move_cmd = app.add_subcommand(
+      "move", "Move one object (in this session only; other clients never see it) and render: the files of `render`");
+  move_cmd->add_option("--object", move_object, "Object id (ssdf-client info)")->required()->check(CLI::Range(1u, 0xffffffffu));
+  move_cmd->add_option("--translate", move_translate, "World-space offset X,Y,Z in metres from the rest pose")->capture_default_str();
+  move_cmd->add_option("--rotate-deg", move_rotate,
+                       "Rotation RX,RY,RZ in degrees (world axes, X first) about the centre of the object's rest bounds")
+      ->capture_default_str();
+  move_cmd->add_option("--matrix", move_matrix_values, "Absolute object->world matrix: 16 numbers, column-major")
+      ->expected(16)->delimiter(',');
+  move_cmd->add_flag("--reset", move_reset, "Back to the scene's own pose (rest transform or motion)");
+  move_cmd->add_option("--time", move_time, "Also set the animation time (seconds)");
+  add_render_options(move_cmd, mo, true);
+
+  RenderOptions ao;
+  double anim_from = 0.0, anim_to = 0.0, anim_fps = 10.0;
+  bool anim_resume = false;
+  CLI::App* anim_cmd = app.add_subcommand(
+      "animate", "Render the scene's animation (moving and deforming objects) from a fixed camera over a time range: "
+                 "DIR/frame_NNNNN/ + DIR/frames.csv, like flythrough");
+  anim_cmd->add_option("--from", anim_from, "First time, seconds")->capture_default_str();
+  anim_cmd->add_option("--to", anim_to, "Last time, seconds")->required();
+  anim_cmd->add_option("--fps", anim_fps, "Frames per second of animation time")->check(CLI::Range(1e-3, 1000.0))->capture_default_str();
+  anim_cmd->add_flag("--resume", anim_resume, "Skip frames already complete on disk");
+  add_render_options(anim_cmd, ao, true);
+
   RenderOptions vo;
   client::ViewerOptions view_opt;
   CLI::App* view_cmd = app.add_subcommand(
@@ -311,6 +394,18 @@ int main(int argc, char** argv) {
     // Validate local inputs before connecting.
     std::vector<client::PathFrame> path;
     if (fly_cmd->parsed()) path = client::load_path(path_file);
+    if (anim_cmd->parsed() && !(std::isfinite(anim_from) && std::isfinite(anim_to) && anim_to >= anim_from))
+      throw UsageError("animate: need finite --from <= --to");
+    if (anim_cmd->parsed() && (anim_to - anim_from) * anim_fps > 1e6) throw UsageError("animate: more than 10^6 frames");
+    protocol::Vec3 move_t{}, move_r{};
+    if (move_cmd->parsed()) {
+      move_t = parse_triple("--translate", move_translate);
+      move_r = parse_triple("--rotate-deg", move_rotate);
+      const bool relative = move_t != protocol::Vec3{} || move_r != protocol::Vec3{};
+      if (int(move_reset) + int(!move_matrix_values.empty()) + int(relative) > 1)
+        throw UsageError("move: give one of --translate/--rotate-deg, --matrix, --reset");
+      if (!move_cmd->get_option("--time")->empty() && !std::isfinite(move_time)) throw UsageError("move: --time must be finite");
+    }
     std::vector<protocol::Vec3> points;
     if (point_cmd->parsed()) {
       for (const auto& s : at) points.push_back(parse_point(s));
@@ -409,6 +504,32 @@ int main(int argc, char** argv) {
       return 0;
     }
 
+    if (move_cmd->parsed()) {
+      what = "move";
+      const auto t0 = Clock::now();
+      const protocol::SceneInfo si = c.scene_info(call);
+      const protocol::ObjectEntry& o = object_of(si, move_object, "move --object");
+      const protocol::RenderRequest req = make_request(mo, resolve_camera(mo, si));
+      if (std::isfinite(move_time)) c.set_animation_time(move_time, call);
+      if (move_reset) {
+        c.reset_object_transform(o.id, call);
+      } else {
+        c.set_object_transform(o.id, move_matrix(o, move_t, move_r, move_matrix_values), call);
+      }
+      what = "render";
+      const client::RenderOutput out = c.render(req, call);
+      client::write_render_files(mo.out, out);
+      if (req.threshold_m > 0.0f && !mo.no_clearance) {
+        what = "clearance report";
+        client::write_clearance(mo.out, client::clearance_report(c, req.camera, out, req.threshold_m, &si));
+      }
+      if (!out.complete) std::fprintf(stderr, "ssdf-client: warning: incomplete frame (stats.json \"complete\": false)\n");
+      std::printf("moved %s (%u)%s; wrote %s/{distance.npy,nearest_id.npy,color.png,stats.json} (%dx%d, %.2f s)\n",
+                  o.name.c_str(), o.id, move_reset ? " back to its own pose" : "", mo.out.c_str(), out.distance.width,
+                  out.distance.height, ms_since(t0) / 1000.0);
+      return 0;
+    }
+
     if (view_cmd->parsed()) {
       what = "viewer";
       const protocol::SceneInfo si = c.scene_info(call);
@@ -418,16 +539,31 @@ int main(int argc, char** argv) {
       return 0;
     }
 
-    if (fly_cmd->parsed()) {
-      what = "flythrough";
+    if (fly_cmd->parsed() || anim_cmd->parsed()) {
+      what = fly_cmd->parsed() ? "flythrough" : "animate";
       const protocol::SceneInfo si = c.scene_info(call);
-      const fs::path dir = fo.out;
+      const RenderOptions& run = fly_cmd->parsed() ? fo : ao;
+      if (anim_cmd->parsed()) {
+        resume = anim_resume;
+        const protocol::CameraMsg cam = resolve_camera(ao, si);
+        const long n = long(std::floor((anim_to - anim_from) * anim_fps + 1e-9)) + 1;
+        for (long k = 0; k < n; ++k) {
+          client::PathFrame f;
+          f.camera = cam;
+          f.time = std::min(anim_from + double(k) / anim_fps, anim_to);
+          f.has_time = true;
+          path.push_back(f);
+        }
+      }
+      for (size_t k = 0; k < path.size(); ++k)
+        for (const auto& [id, m] : path[k].objects) object_of(si, id, "path frame " + std::to_string(k));
+      const fs::path dir = run.out;
       fs::create_directories(dir);
       std::vector<FrameSummary> rows(path.size());
       std::vector<bool> have(path.size(), false);
       std::map<std::pair<uint32_t, uint32_t>, std::pair<long, client::ClearancePair>> worst_pairs;
-      const float threshold_m = fo.threshold_mm * 1e-3f;
-      const bool clearance = threshold_m > 0.0f && !fo.no_clearance;
+      const float threshold_m = run.threshold_mm * 1e-3f;
+      const bool clearance = threshold_m > 0.0f && !run.no_clearance;
       auto frame_dir = [&](size_t k) {
         char name[32];
         std::snprintf(name, sizeof name, "frame_%05zu", k);
@@ -449,7 +585,30 @@ int main(int argc, char** argv) {
           have[k] = true;
           ++skipped;
         }
-      bool time_supported = true;
+      // The session's scene state as this run has set it: only changes are
+      // sent; objects a frame does not list go back to their own pose.
+      std::map<uint32_t, std::array<float, 16>> posed;
+      double posed_time = std::numeric_limits<double>::quiet_NaN();
+      auto pose_scene = [&](const client::PathFrame& f) {
+        if (f.has_time && !(f.time == posed_time)) {
+          c.set_animation_time(f.time, call);
+          posed_time = f.time;
+        }
+        for (auto it = posed.begin(); it != posed.end();) {
+          if (f.objects.count(it->first)) {
+            ++it;
+            continue;
+          }
+          c.reset_object_transform(it->first, call);
+          it = posed.erase(it);
+        }
+        for (const auto& [id, m] : f.objects) {
+          auto it = posed.find(id);
+          if (it != posed.end() && it->second == m) continue;
+          c.set_object_transform(id, m, call);
+          posed[id] = m;
+        }
+      };
       Progress progress(long(path.size()), quiet);
       long done = skipped, rendered = 0;
       if (skipped && !quiet) std::fprintf(stderr, "flythrough: --resume: %ld of %zu frames already on disk\n", skipped, path.size());
@@ -486,17 +645,9 @@ int main(int argc, char** argv) {
           continue;
         }
         what = "flythrough frame";
-        if (path[k].has_time && time_supported) {
-          try {
-            c.set_animation_time(path[k].time, call);
-          } catch (const Error& e) {
-            if (e.code() != protocol::ErrorCode::Unsupported) throw;
-            time_supported = false;
-            std::fprintf(stderr, "ssdf-client: warning: the server cannot set animation time (%s); frames use the scene's current state\n", e.what());
-          }
-        }
+        pose_scene(path[k]);
         const auto tf = Clock::now();
-        const protocol::RenderRequest req = make_request(fo, path[k].camera);
+        const protocol::RenderRequest req = make_request(run, path[k].camera);
         const client::RenderOutput out = c.render(req, call);
         const double ms = ms_since(tf);
         if (clearance) {
@@ -505,9 +656,13 @@ int main(int argc, char** argv) {
           merge_clearance(long(k), rep);
         }
         fs::create_directories(fd);
-        write_text_atomic(fd / "frame.json", nlohmann::json({{"frame", k}, {"ms", ms}, {"time", path[k].time},
-                                                             {"camera", nlohmann::json::parse(client::camera_to_json(req.camera))}})
-                                                 .dump(2) + "\n");
+        nlohmann::json objects = nlohmann::json::array();
+        for (const auto& [id, m] : path[k].objects) objects.push_back({{"id", id}, {"matrix", m}});
+        write_text_atomic(fd / "frame.json",
+                          nlohmann::json({{"frame", k}, {"ms", ms}, {"time", path[k].time},
+                                          {"camera", nlohmann::json::parse(client::camera_to_json(req.camera))},
+                                          {"objects", objects}})
+                                  .dump(2) + "\n");
         client::write_render_files(fd, out);  // stats.json last: the frame is whole
         rows[k] = summarise(long(k), ms, out.stats_json);
         have[k] = true;

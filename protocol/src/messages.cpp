@@ -254,7 +254,8 @@ std::vector<uint8_t> encode(uint64_t id, const SceneInfo& m) {
     auto name = b.CreateString(o.name);
     auto kind = b.CreateString(o.kind);
     w::Vec3 mn = to_wire(o.bounds_min), mx = to_wire(o.bounds_max);
-    objs.push_back(w::CreateObjectEntry(b, o.id, name, kind, o.triangles, &mn, &mx));
+    auto xf = b.CreateVector(o.transform.data(), o.transform.size());
+    objs.push_back(w::CreateObjectEntry(b, o.id, name, kind, o.triangles, &mn, &mx, xf));
   }
   auto vec = b.CreateVector(objs);
   auto dir = b.CreateString(m.scene_dir);
@@ -272,8 +273,15 @@ Decoded<SceneInfo> decode_scene_info(const Frame& f, const Limits&) {
   if (h->objects())
     for (const w::ObjectEntry* o : *h->objects()) {
       if (!o) return {ProtocolError{ErrorCode::VerifierFailed, "scene_info: null object entry"}};
-      m.objects.push_back(ObjectEntry{o->id(), str(o->name()), str(o->kind()), o->triangles(),
-                                      from_wire(o->bounds_min()), from_wire(o->bounds_max())});
+      ObjectEntry e{o->id(), str(o->name()), str(o->kind()), o->triangles(),
+                    from_wire(o->bounds_min()), from_wire(o->bounds_max())};
+      if (o->transform()) {  // absent (an older server): identity
+        if (o->transform()->size() != 16)
+          return {invalid("scene_info.objects.transform: needs 16 floats, got " +
+                          std::to_string(o->transform()->size()))};
+        for (size_t i = 0; i < 16; ++i) e.transform[i] = o->transform()->Get(fb::uoffset_t(i));
+      }
+      m.objects.push_back(std::move(e));
     }
   m.chunks = h->chunks();
   m.triangles = h->triangles();

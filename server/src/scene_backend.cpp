@@ -13,6 +13,7 @@
 
 #include <glm/gtc/type_ptr.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <optional>
 #include <stdexcept>
@@ -35,9 +36,12 @@ class SceneBackend final : public RenderBackend {
   SceneBackend(const std::filesystem::path& dir, const SceneBackendOptions& options)
       : package_(vgr::Package::open(dir)), options_(options) {
     const vgr::Manifest& m = package_.manifest();
-    for (const vgr::ObjectInfo& o : m.objects)
-      info_.objects.push_back(protocol::ObjectEntry{o.id, o.name, vgr::to_string(o.kind), o.triangles,
-                                                    vec(o.bounds.min), vec(o.bounds.max)});
+    for (const vgr::ObjectInfo& o : m.objects) {
+      protocol::ObjectEntry e{o.id, o.name, vgr::to_string(o.kind), o.triangles, vec(o.bounds.min), vec(o.bounds.max)};
+      const float* x = glm::value_ptr(o.transform);
+      std::copy(x, x + 16, e.transform.begin());
+      info_.objects.push_back(std::move(e));
+    }
     info_.chunks = uint32_t(m.chunks.size());
     info_.triangles = m.triangles;
     info_.bounds_min = vec(m.bounds.min);

@@ -7,6 +7,7 @@
 
 #include <protocol/npy.hpp>
 #include <data_tools/package_writer.hpp>
+#include <vgr/dynamics.hpp>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -409,6 +410,54 @@ TEST(CameraPath, KeyframesSplineAndSlerp) {
   fails_with(R"({"frames":[{"time":0}]})", "p.json: frames[0].camera: missing");
 }
 
+TEST(CameraPath, ObjectPosesInFramesAndKeyframes) {
+  // Keyframes: translation linear, rotation slerp (90 degrees about +Z over the segment).
+  const float h = std::sqrt(0.5f);
+  const std::string text = R"({"fps":2,"keyframes":[
+    {"t":0,"camera":{"position":[0,0,5],"target":[0,0,0]},"objects":[{"id":2,"translation":[0,0,0]}]},
+    {"t":1,"camera":{"position":[0,0,5],"target":[0,0,0]},
+     "objects":[{"id":2,"translation":[1,2,0],"rotation":[)" + std::to_string(h) + ",0,0," + std::to_string(h) + R"(]}]}]})";
+  const auto frames = client::parse_path(text, "p.json");
+  ASSERT_EQ(frames.size(), 3u);
+  ASSERT_EQ(frames[1].objects.size(), 1u);
+  const std::array<float, 16>& m = frames[1].objects.at(2);
+  EXPECT_NEAR(m[12], 0.5f, 1e-5f);  // translation column
+  EXPECT_NEAR(m[13], 1.0f, 1e-5f);
+  EXPECT_NEAR(m[14], 0.0f, 1e-6f);
+  EXPECT_NEAR(m[0], std::cos(float(M_PI) / 4.0f), 1e-4f);  // 45 degrees about +Z midway
+  EXPECT_NEAR(m[1], std::sin(float(M_PI) / 4.0f), 1e-4f);
+  EXPECT_NEAR(m[10], 1.0f, 1e-5f);
+  EXPECT_NEAR(m[15], 1.0f, 0.0f);
+  EXPECT_NEAR(frames[2].objects.at(2)[0], 0.0f, 1e-4f);
+  // Explicit frames take a matrix as given; a frame without "objects" lists none.
+  const auto ex = client::parse_path(R"({"frames":[
+    {"camera":{"position":[0,0,5],"target":[0,0,0]},"objects":[{"id":3,"matrix":[1,0,0,0,0,1,0,0,0,0,1,0,4,5,6,1]}]},
+    {"camera":{"position":[0,0,5],"target":[0,0,0]}}]})", "p.json");
+  ASSERT_EQ(ex.size(), 2u);
+  EXPECT_EQ(ex[0].objects.at(3)[14], 6.0f);
+  EXPECT_TRUE(ex[1].objects.empty());
+
+  auto fails_with = [](const std::string& t, const std::string& what) {
+    try {
+      client::parse_path(t, "p.json");
+    } catch (const client::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+      return;
+    }
+    ADD_FAILURE() << "accepted: " << t;
+  };
+  const std::string cam = R"("camera":{"position":[0,0,5],"target":[0,0,0]})";
+  fails_with(R"({"fps":1,"keyframes":[{"t":0,)" + cam + R"(,"objects":[{"id":2,"translation":[0,0,0]}]},{"t":1,)" + cam + "}]}",
+             "p.json: keyframes[1].objects: object 2 is in keyframes[0] but not here");
+  fails_with(R"({"fps":1,"keyframes":[{"t":0,)" + cam + R"(,"objects":[{"id":2,"matrix":[1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1]}]}]})",
+             "keyframes[0].objects[0].matrix: keyframes interpolate");
+  fails_with(R"({"frames":[{)" + cam + R"(,"objects":[{"id":2,"translation":[0,0,0],"rotation":[2,0,0,0]}]}]})",
+             "frames[0].objects[0].rotation: must be a unit quaternion");
+  fails_with(R"({"frames":[{)" + cam + R"(,"objects":[{"id":2,"translation":[0,0,0]},{"id":2,"translation":[1,0,0]}]}]})",
+             "frames[0].objects[1].id: object 2 listed twice");
+  fails_with(R"({"frames":[{)" + cam + R"(,"objects":[{"id":0,"translation":[0,0,0]}]}]})", "frames[0].objects[0].id");
+}
+
 TEST(ClientCli, FlythroughWithResumeAfterAKilledRun) {
   Server& s = shared_server();
   ASSERT_FALSE(s.address.empty());
@@ -484,6 +533,136 @@ TEST(ClientCli, FlythroughWithResumeAfterAKilledRun) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("bad_path.json: keyframes[0].camera: missing"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(work_dir() / "fly_bad"));
+}
+
+// `move`: the server keeps the pose per session, so the command sets it and
+// renders in one session. Rotating the cube B 90 degrees about the centre of
+// its bounds must give back the same image (pivot = bounds centre), a
+// translation towards A must shrink the minimum distance by about the offset,
+// and unknown objects / malformed matrices are usage errors.
+TEST(ClientCli, MoveRendersTheMovedObjectInItsOwnSession) {
+  Server& s = shared_server();
+  ASSERT_FALSE(s.address.empty());
+  const fs::path cam = camera_file(96);
+  const std::string common = " --camera " + cam.string() + " --kernel grid --radius 0.5 --out ";
+  const fs::path rest = work_dir() / "move_rest", turned = work_dir() / "move_turned", moved = work_dir() / "move_moved";
+  CmdResult r = sh(cli(s) + " render" + common + rest.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = sh(cli(s) + " move --object 2 --rotate-deg 0,0,90" + common + turned.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("moved box_b (2)"), std::string::npos) << r.out;
+  const auto d_rest = protocol::npy::read(rest / "distance.npy").as_float();
+  const auto d_turned = protocol::npy::read(turned / "distance.npy").as_float();
+  ASSERT_EQ(d_rest.size(), d_turned.size());
+  size_t differ = 0;
+  for (size_t i = 0; i < d_rest.size(); ++i) {
+    const bool both_nan = std::isnan(d_rest[i]) && std::isnan(d_turned[i]);
+    const bool same_inf = std::isinf(d_rest[i]) && std::isinf(d_turned[i]);
+    if (!both_nan && !same_inf && !(std::abs(d_rest[i] - d_turned[i]) <= 1e-4f)) ++differ;
+  }
+  EXPECT_LE(differ, d_rest.size() / 200) << "a cube turned about its centre should look the same";
+
+  r = sh(cli(s) + " move --object 2 --translate -0.1,0,0" + common + moved.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto min_of = [](const fs::path& dir) {
+    std::ifstream f(dir / "stats.json");
+    return nlohmann::json::parse(f)["min_distance"]["m"].get<double>();
+  };
+  const double m_rest = min_of(rest), m_moved = min_of(moved);
+  EXPECT_NEAR(m_rest - m_moved, 0.1, 0.03) << m_rest << " -> " << m_moved;
+  // The move stayed in that command's session: a plain render is the rest pose again.
+  const fs::path again = work_dir() / "move_again";
+  ASSERT_EQ(sh(cli(s) + " render" + common + again.string()).code, 0);
+  EXPECT_TRUE(same_bits(d_rest, protocol::npy::read(again / "distance.npy").as_float()));
+
+  r = sh(cli(s) + " move --object 9 --translate 1,0,0" + common + (work_dir() / "move_bad").string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("object 9 is not in the scene"), std::string::npos) << r.err;
+  r = sh(cli(s) + " move --object 2 --matrix 1,0,0" + common + (work_dir() / "move_bad").string());
+  EXPECT_EQ(r.code, 2) << r.err;
+  r = sh(cli(s) + " move --object 2 --reset --translate 1,0,0" + common + (work_dir() / "move_bad").string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("give one of"), std::string::npos) << r.err;
+  r = sh(cli(s) + " move --object 2 --matrix 1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,2" + common + (work_dir() / "move_bad").string());
+  EXPECT_EQ(r.code, 1);  // the server refuses it
+  EXPECT_NE(r.err.find("affine"), std::string::npos) << r.err;
+}
+
+// A flythrough with per-frame object poses: frames 0 and 2 move B, frame 1
+// lists nothing, so B is back in its own pose there (the client resets it).
+TEST(ClientCli, FlythroughPosesObjectsPerFrame) {
+  Server& s = shared_server();
+  ASSERT_FALSE(s.address.empty());
+  const auto cam = nlohmann::json::parse(client::camera_to_json(test_camera(64)));
+  const nlohmann::json moved = {{{"id", 2}, {"translation", {-0.1, 0.0, 0.0}}}};
+  const nlohmann::json frames = {{{"camera", cam}, {"objects", moved}}, {{"camera", cam}}, {{"camera", cam}, {"objects", moved}}};
+  const fs::path path = write_file("pose_path.json", nlohmann::json({{"frames", frames}}).dump());
+  const fs::path out = work_dir() / "fly_pose", rest = work_dir() / "fly_pose_rest";
+  CmdResult r = sh(cli(s) + " flythrough --path " + path.string() + " --kernel grid --radius 0.5 --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const fs::path camf = write_file("pose_cam.json", cam.dump());
+  ASSERT_EQ(sh(cli(s) + " render --camera " + camf.string() + " --kernel grid --radius 0.5 --out " + rest.string()).code, 0);
+  const auto f0 = protocol::npy::read(out / "frame_00000" / "distance.npy").as_float();
+  const auto f1 = protocol::npy::read(out / "frame_00001" / "distance.npy").as_float();
+  const auto f2 = protocol::npy::read(out / "frame_00002" / "distance.npy").as_float();
+  EXPECT_TRUE(same_bits(f0, f2));
+  EXPECT_FALSE(same_bits(f0, f1));
+  EXPECT_TRUE(same_bits(f1, protocol::npy::read(rest / "distance.npy").as_float()));
+  std::ifstream fj(out / "frame_00000" / "frame.json");
+  const auto meta = nlohmann::json::parse(fj);
+  ASSERT_EQ(meta["objects"].size(), 1u);
+  EXPECT_EQ(meta["objects"][0]["id"], 2);
+  EXPECT_NEAR(meta["objects"][0]["matrix"][12].get<double>(), -0.1, 1e-6);
+  // A path naming an object the scene does not have fails before rendering.
+  const nlohmann::json bad = {{{"camera", cam}, {"objects", {{{"id", 7}, {"translation", {0, 0, 0}}}}}}};
+  const fs::path bad_path = write_file("pose_bad.json", nlohmann::json({{"frames", bad}}).dump());
+  r = sh(cli(s) + " flythrough --path " + bad_path.string() + " --out " + (work_dir() / "fly_pose_bad").string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("path frame 0: object 7 is not in the scene"), std::string::npos) << r.err;
+}
+
+// `animate`: a scene whose box B moves 0.1 m towards A over one second
+// (motion file, clamped); frames at t = 0, 0.5, 1 from one camera.
+TEST(ClientCli, AnimateRendersTheSceneOverTime) {
+  const fs::path dir = work_dir() / "moving_scene";
+  {
+    data_tools::WriterOptions opt;
+    opt.generator = "test_client";
+    data_tools::PackageWriter w(dir, opt);
+    const uint32_t a = w.add_object("box_a");
+    const uint32_t b = w.add_object("box_b", vgr::ObjectKind::Dynamic);
+    add_box(w, a, {-0.5f, -0.5f, -0.5f}, {0.5f, 0.5f, 0.5f});
+    add_box(w, b, {0.8f, -0.5f, -0.5f}, {1.8f, 0.5f, 0.5f});
+    vgr::Motion m;
+    m.object = "box_b";
+    m.wrap = vgr::MotionWrap::Clamp;
+    m.keys = {vgr::MotionKey{0.0, glm::vec3(0.0f), glm::quat(1, 0, 0, 0)},
+              vgr::MotionKey{1.0, glm::vec3(-0.1f, 0.0f, 0.0f), glm::quat(1, 0, 0, 0)}};
+    const std::string text = vgr::serialize_motion(m);
+    w.add_file("motion/box_b.json", std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()));
+    w.set_motion(b, "motion/box_b.json");
+    w.commit();
+  }
+  ssdf_test::SsdfdProcess srv(std::string(SSDF_BIN_DIR) + "/ssdfd", dir, {});
+  ASSERT_FALSE(srv.address.empty());
+  const fs::path cam = camera_file(96), out = work_dir() / "animate";
+  CmdResult r = sh(cli() + " --quiet --server " + srv.address + " animate --from 0 --to 1 --fps 2 --camera " +
+                   cam.string() + " --kernel grid --radius 0.5 --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::vector<double> mins;
+  for (int k = 0; k < 3; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%05d", k);
+    std::ifstream fj(out / name / "frame.json");
+    EXPECT_DOUBLE_EQ(nlohmann::json::parse(fj)["time"].get<double>(), 0.5 * k);
+    std::ifstream st(out / name / "stats.json");
+    mins.push_back(nlohmann::json::parse(st)["min_distance"]["m"].get<double>());
+  }
+  EXPECT_GT(mins[0], mins[1]);
+  EXPECT_GT(mins[1], mins[2]);
+  EXPECT_NEAR(mins[0] - mins[2], 0.1, 0.03);
+  EXPECT_EQ(sh(cli() + " --server " + srv.address + " animate --from 2 --to 1 --camera " + cam.string() +
+               " --out " + (work_dir() / "animate_bad").string()).code, 2);
 }
 
 // The viewer under Xvfb (DESIGN §8): start, show frames, screenshot, quit.

@@ -8,7 +8,9 @@
 
 #include <protocol/messages.hpp>
 
+#include <array>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -29,11 +31,15 @@ struct PixelRay {
 };
 PixelRay pixel_ray(const protocol::CameraMsg& camera, float x, float y);
 
-// One frame of a camera path: the camera and the scene's animation time.
+// One frame of a camera path: the camera, the scene's animation time and the
+// rigid poses of the objects the path moves.
 struct PathFrame {
   protocol::CameraMsg camera;
   double time = 0.0;      // seconds (SetAnimationTime)
   bool has_time = false;  // explicit lists may leave it out
+  // object id -> object->world, column-major (SetObjectTransform). An object
+  // not listed in a frame is in the scene's own pose in that frame.
+  std::map<uint32_t, std::array<float, 16>> objects;
 };
 
 // A path file (DESIGN §9) is either an explicit list
@@ -45,7 +51,13 @@ struct PathFrame {
 // (p[i+1] - p[i-1]) / (t[i+1] - t[i-1]), one-sided at the ends; Catmull &
 // Rom 1974), orientations (view direction + up) by quaternion slerp (Shoemake
 // 1985), target distance, fov, near and far linearly; width/height from the
-// first keyframe. Throws Error(Usage) naming the file and the field at fault.
+// first keyframe. Object poses: a frame or keyframe may carry
+//   "objects":[{"id":2,"translation":[x,y,z],"rotation":[w,x,y,z]}, ...]
+// (rotation optional, a unit quaternion, object -> world; explicit frames may
+// give "matrix":[16 floats, column-major] instead). In keyframes every listed
+// object must appear in every keyframe; its translation is interpolated
+// linearly and its rotation by slerp. Throws Error(Usage) naming the file and
+// the field at fault.
 std::vector<PathFrame> parse_path(const std::string& text, const std::string& where);
 std::vector<PathFrame> load_path(const std::filesystem::path& path);
 

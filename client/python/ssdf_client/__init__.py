@@ -29,7 +29,7 @@ import flatbuffers
 import numpy as np
 
 from .wire import (Camera, Error as WError, Hello, PointQuery, PointQueryResult, RenderRequest,
-                   RenderResult, SceneInfo, SetAnimationTime, Vec3, Welcome)
+                   RenderResult, SceneInfo, SetAnimationTime, SetObjectTransform, Vec3, Welcome)
 
 PROTOCOL_VERSION = 1
 MAGIC = 0x46445353  # "SSDF"
@@ -39,7 +39,7 @@ assert _HEADER.size == 40
 # protocol::MessageType
 T_HELLO, T_WELCOME, T_ERROR = 1, 2, 3
 T_SCENE_INFO_REQUEST, T_SCENE_INFO, T_RENDER_REQUEST, T_RENDER_RESULT = 10, 11, 12, 13
-T_SET_ANIMATION_TIME, T_ACK, T_POINT_QUERY, T_POINT_QUERY_RESULT = 15, 16, 17, 18
+T_SET_OBJECT_TRANSFORM, T_SET_ANIMATION_TIME, T_ACK, T_POINT_QUERY, T_POINT_QUERY_RESULT = 14, 15, 16, 17, 18
 
 # protocol::ErrorCode names (protocol/errors.hpp), for messages.
 ERROR_NAMES = {1: "BadMagic", 2: "VersionMismatch", 3: "FrameTooLarge", 4: "Truncated", 5: "VerifierFailed",
@@ -289,10 +289,54 @@ class Client:
                            dtype=np.float32).reshape(-1, 3)
         return dist, ids, closest
 
+    # -- scene state (per session on the server: other clients never see it) ----
+    def set_animation_time(self, time_s: float) -> None:
+        """Animation time (seconds) for this session's later renders and point queries."""
+        if not math.isfinite(time_s):
+            raise SsdfError(f"animation time must be finite, got {time_s}")
+        b = flatbuffers.Builder(32)
+        SetAnimationTime.SetAnimationTimeStart(b)
+        SetAnimationTime.SetAnimationTimeAddTimeS(b, float(time_s))
+        b.Finish(SetAnimationTime.SetAnimationTimeEnd(b))
+        self._call(T_SET_ANIMATION_TIME, b.Output(), T_ACK)
+
+    def set_object_transform(self, object_id: int, matrix=None) -> None:
+        """Object -> world pose for this session: a 4x4 (numpy, row-major indexing m[row, col]; affine,
+        invertible), or None to put the object back in the scene's own pose."""
+        b = flatbuffers.Builder(128)
+        mv = None
+        if matrix is not None:
+            m = np.asarray(matrix, dtype=np.float32)
+            if m.shape != (4, 4):
+                raise SsdfError(f"object transform must be 4x4, got shape {m.shape}")
+            flat = m.T.reshape(16)  # column-major on the wire
+            SetObjectTransform.SetObjectTransformStartMatrixVector(b, 16)
+            for v in flat[::-1]:
+                b.PrependFloat32(float(v))
+            mv = b.EndVector()
+        SetObjectTransform.SetObjectTransformStart(b)
+        SetObjectTransform.SetObjectTransformAddObjectId(b, int(object_id))
+        if mv is not None:
+            SetObjectTransform.SetObjectTransformAddMatrix(b, mv)
+        b.Finish(SetObjectTransform.SetObjectTransformEnd(b))
+        self._call(T_SET_OBJECT_TRANSFORM, b.Output(), T_ACK)
+
     def flythrough(self, path, out_dir: Optional[str] = None, **render_kw) -> Iterator[RenderResultData]:
-        """Renders every frame of a path (dict, or a path-file name; DESIGN §9 format). Yields each result;
-        with out_dir, also writes out_dir/frame_NNNNN/ like ssdf-client flythrough."""
+        """Renders every frame of a path (dict, or a path-file name; DESIGN §9 format), setting each frame's
+        animation time and object poses first (objects a frame does not list go back to their own pose).
+        Yields each result; with out_dir, also writes out_dir/frame_NNNNN/ like ssdf-client flythrough."""
+        posed, posed_time = {}, None
         for k, frame in enumerate(path_frames(path)):
+            if frame.get("has_time") and frame["time"] != posed_time:
+                self.set_animation_time(frame["time"])
+                posed_time = frame["time"]
+            for oid in [o for o in posed if o not in frame["objects"]]:
+                self.set_object_transform(oid, None)
+                del posed[oid]
+            for oid, m in frame["objects"].items():
+                if oid not in posed or not np.array_equal(posed[oid], m):
+                    self.set_object_transform(oid, m)
+                    posed[oid] = m
             r = self.render(frame["camera"], **render_kw)
             if out_dir:
                 r.save(os.path.join(out_dir, f"frame_{k:05d}"))
@@ -343,19 +387,63 @@ def _rotate(q, v):
     return v + 2 * np.cross(u, np.cross(u, v) + w * v)
 
 
+def _pose_matrix(translation, rotation) -> np.ndarray:
+    """4x4 object -> world from a translation and a unit quaternion (w, x, y, z)."""
+    m = np.eye(4)
+    for c in range(3):
+        m[:3, c] = _rotate(np.asarray(rotation, dtype=np.float64), np.eye(3)[c])
+    m[:3, 3] = translation
+    return m
+
+
+def _poses(frame, allow_matrix: bool) -> dict:
+    """A frame's "objects" -> {id: (translation, rotation) or 4x4 matrix} (client/camera.hpp's format)."""
+    out = {}
+    for o in frame.get("objects", []):
+        oid = int(o["id"])
+        if oid < 1 or oid in out:
+            raise SsdfError(f"path: objects: bad or repeated id {oid}")
+        if "matrix" in o:
+            if not allow_matrix:
+                raise SsdfError("path: keyframes interpolate translation + rotation; give those, not a matrix")
+            out[oid] = np.asarray(o["matrix"], dtype=np.float64).reshape(4, 4).T  # column-major in the file
+        else:
+            q = np.asarray(o.get("rotation", [1.0, 0.0, 0.0, 0.0]), dtype=np.float64)
+            if abs(np.linalg.norm(q) - 1.0) > 1e-3:
+                raise SsdfError(f"path: objects[{oid}].rotation must be a unit quaternion")
+            out[oid] = (np.asarray(o["translation"], dtype=np.float64), q / np.linalg.norm(q))
+    return out
+
+
 def path_frames(path) -> list:
-    """A path (dict or file name) -> [{"camera": {...}, "time": t}, ...] (DESIGN §9): explicit frames as given,
-    keyframes sampled at fps with Hermite/Catmull-Rom positions and slerp orientations."""
+    """A path (dict or file name) -> [{"camera": {...}, "time": t, "has_time": bool, "objects": {id: 4x4}}, ...]
+    (DESIGN §9): explicit frames as given, keyframes sampled at fps with Hermite/Catmull-Rom positions and slerp
+    orientations; object poses interpolated linearly (translation) and by slerp (rotation)."""
     if isinstance(path, (str, os.PathLike)):
         with open(path) as f:
             path = json.load(f)
     if "frames" in path:
-        return [{"camera": _camera(fr["camera"]), "time": float(fr.get("time", 0.0))} for fr in path["frames"]]
+        out = []
+        for fr in path["frames"]:
+            poses = {k: (v if isinstance(v, np.ndarray) else _pose_matrix(*v)) for k, v in _poses(fr, True).items()}
+            out.append({"camera": _camera(fr["camera"]), "time": float(fr.get("time", 0.0)),
+                        "has_time": "time" in fr, "objects": poses})
+        return out
     fps = float(path["fps"])
     keys = path["keyframes"]
     t = [float(k["t"]) for k in keys]
     cams = [_camera(k["camera"]) for k in keys]
+    poses = [_poses(k, False) for k in keys]
+    if any(set(p) != set(poses[0]) for p in poses):
+        raise SsdfError("path: every keyframe must list the same objects")
     n = len(t)
+
+    def objects_at(i, j, s):
+        out = {}
+        for oid, (ta, qa) in poses[i].items():
+            tb, qb = poses[j][oid]
+            out[oid] = _pose_matrix(ta + (tb - ta) * s, _slerp(qa, qb, s))
+        return out
     pos = [np.array(c["position"], dtype=np.float64) for c in cams]
 
     def tangent(i):
@@ -372,7 +460,7 @@ def path_frames(path) -> list:
     for k in range(count):
         tk = min(t[0] + k / fps, t[-1])
         if n == 1:
-            frames.append({"camera": dict(cams[0]), "time": tk})
+            frames.append({"camera": dict(cams[0]), "time": tk, "has_time": True, "objects": objects_at(0, 0, 0.0)})
             continue
         i = 0
         while i + 2 < n and tk > t[i + 1]:
@@ -392,7 +480,7 @@ def path_frames(path) -> list:
         c["up"] = up.tolist()
         for key in ("fov_y_deg", "near", "far"):
             c[key] = cams[i][key] + (cams[i + 1][key] - cams[i][key]) * s
-        frames.append({"camera": c, "time": tk})
+        frames.append({"camera": c, "time": tk, "has_time": True, "objects": objects_at(i, i + 1, s)})
     return frames
 
 

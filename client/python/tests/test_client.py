@@ -100,3 +100,46 @@ def test_unreachable():
     s.close()
     with pytest.raises(SsdfError, match=f"cannot connect to 127.0.0.1:{port}: connection refused"):
         Client(f"127.0.0.1:{port}")
+
+
+def test_object_transform_and_time_are_per_session(server):
+    """Moving box B 0.1 m towards A in one session: point queries there follow it, another session
+    still sees the rest pose, and None puts B back."""
+    moved = np.eye(4)
+    moved[0, 3] = -0.1
+    with Client(server.address) as c, Client(server.address) as other:
+        c.set_animation_time(0.5)
+        c.set_object_transform(2, moved)
+        d, ids, closest = c.point_query([[0.6, 0, 0]], exclude=1)
+        assert d[0] == pytest.approx(0.1, abs=1e-4) and ids[0] == 2
+        assert closest[0][0] == pytest.approx(0.7, abs=1e-4)
+        d, _, _ = other.point_query([[0.6, 0, 0]], exclude=1)
+        assert d[0] == pytest.approx(0.2, abs=1e-4)
+        rest = other.render(CAMERA, kernel="grid", radius=0.5)
+        assert c.render(CAMERA, kernel="grid", radius=0.5).distance.tobytes() != rest.distance.tobytes()
+        c.set_object_transform(2, None)
+        assert c.render(CAMERA, kernel="grid", radius=0.5).distance.tobytes() == rest.distance.tobytes()
+        with pytest.raises(SsdfError, match="affine"):
+            bad = np.eye(4)
+            bad[3, 0] = 1.0
+            c.set_object_transform(2, bad)
+        with pytest.raises(SsdfError, match="not in the scene"):
+            c.set_object_transform(9, np.eye(4))
+
+
+def test_path_frames_carry_object_poses():
+    frames = path_frames({"fps": 2, "keyframes": [
+        {"t": 0.0, "camera": dict(CAMERA), "objects": [{"id": 2, "translation": [0, 0, 0]}]},
+        {"t": 1.0, "camera": dict(CAMERA), "objects": [{"id": 2, "translation": [1, 2, 0],
+                                                       "rotation": [0.7071067811865476, 0, 0, 0.7071067811865476]}]}]})
+    assert len(frames) == 3
+    m = frames[1]["objects"][2]
+    assert m[0, 3] == pytest.approx(0.5) and m[1, 3] == pytest.approx(1.0)
+    assert m[0, 0] == pytest.approx(np.cos(np.pi / 4), abs=1e-6) and m[1, 0] == pytest.approx(np.sin(np.pi / 4), abs=1e-6)
+    explicit = path_frames({"frames": [{"camera": dict(CAMERA), "objects": [
+        {"id": 3, "matrix": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 4, 5, 6, 1]}]}, {"camera": dict(CAMERA)}]})
+    assert explicit[0]["objects"][3][2, 3] == 6 and explicit[1]["objects"] == {}
+    assert not explicit[0]["has_time"]
+    with pytest.raises(SsdfError, match="same objects"):
+        path_frames({"fps": 1, "keyframes": [{"t": 0, "camera": dict(CAMERA), "objects": [{"id": 2, "translation": [0, 0, 0]}]},
+                                              {"t": 1, "camera": dict(CAMERA)}]})

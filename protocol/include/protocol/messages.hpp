@@ -60,7 +60,8 @@ struct ObjectEntry {
   std::string name;
   std::string kind;                 // static | dynamic | deformable
   uint64_t triangles = 0;
-  Vec3 bounds_min{}, bounds_max{};
+  Vec3 bounds_min{}, bounds_max{};   // world, at rest
+  std::array<float, 16> transform{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};  // object -> world at rest, column-major
 };
 
 struct SceneInfo {

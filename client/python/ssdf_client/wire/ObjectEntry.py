@@ -74,7 +74,34 @@ class ObjectEntry(object):
             return obj
         return None
 
-def ObjectEntryStart(builder): builder.StartObject(6)
+    # ObjectEntry
+    def Transform(self, j):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(16))
+        if o != 0:
+            a = self._tab.Vector(o)
+            return self._tab.Get(flatbuffers.number_types.Float32Flags, a + flatbuffers.number_types.UOffsetTFlags.py_type(j * 4))
+        return 0
+
+    # ObjectEntry
+    def TransformAsNumpy(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(16))
+        if o != 0:
+            return self._tab.GetVectorAsNumpy(flatbuffers.number_types.Float32Flags, o)
+        return 0
+
+    # ObjectEntry
+    def TransformLength(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(16))
+        if o != 0:
+            return self._tab.VectorLen(o)
+        return 0
+
+    # ObjectEntry
+    def TransformIsNone(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(16))
+        return o == 0
+
+def ObjectEntryStart(builder): builder.StartObject(7)
 def Start(builder):
     return ObjectEntryStart(builder)
 def ObjectEntryAddId(builder, id): builder.PrependUint32Slot(0, id, 0)
@@ -95,6 +122,12 @@ def AddBoundsMin(builder, boundsMin):
 def ObjectEntryAddBoundsMax(builder, boundsMax): builder.PrependStructSlot(5, flatbuffers.number_types.UOffsetTFlags.py_type(boundsMax), 0)
 def AddBoundsMax(builder, boundsMax):
     return ObjectEntryAddBoundsMax(builder, boundsMax)
+def ObjectEntryAddTransform(builder, transform): builder.PrependUOffsetTRelativeSlot(6, flatbuffers.number_types.UOffsetTFlags.py_type(transform), 0)
+def AddTransform(builder, transform):
+    return ObjectEntryAddTransform(builder, transform)
+def ObjectEntryStartTransformVector(builder, numElems): return builder.StartVector(4, numElems, 4)
+def StartTransformVector(builder, numElems):
+    return ObjectEntryStartTransformVector(builder, numElems)
 def ObjectEntryEnd(builder): return builder.EndObject()
 def End(builder):
     return ObjectEntryEnd(builder)
