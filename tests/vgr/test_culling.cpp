@@ -123,6 +123,63 @@ TEST(LruBudget, EvictsLeastRecentlyUsedNeverThisFramesAndNeverExceeds) {
   EXPECT_FALSE(lru.contains(1));
 }
 
+// The prefetch policy (DESIGN §5: visible > relevant > prefetch): a
+// low-priority insert evicts only entries last used before protect_from,
+// never more than the budget, and is refused rather than evict one in use.
+TEST(LruBudget, UnprotectedInsertNeverEvictsRecentlyUsedEntries) {
+  vgr::LruBudget lru(100);
+  bool ok = false;
+  lru.insert(1, 30, 1, &ok);  // used in frame 1 only
+  lru.insert(2, 30, 5, &ok);  // used in the previous frame (protect_from = 5)
+  lru.insert(3, 30, 6, &ok);  // used in this frame
+  EXPECT_EQ(lru.available(5), 10u + 30u);  // free + entry 1
+  // 35 bytes: only entry 1 may go.
+  EXPECT_EQ(lru.insert_unprotected(4, 35, 6, 5, &ok), std::vector<uint32_t>{1});
+  EXPECT_TRUE(ok);
+  EXPECT_TRUE(lru.contains(2));
+  EXPECT_TRUE(lru.contains(3));
+  EXPECT_EQ(lru.used(), 95u);
+  // Nothing evictable is left: refused, nothing evicted, budget kept.
+  EXPECT_TRUE(lru.insert_unprotected(5, 20, 6, 5, &ok).empty());
+  EXPECT_FALSE(ok);
+  EXPECT_FALSE(lru.contains(5));
+  EXPECT_TRUE(lru.contains(2) && lru.contains(3) && lru.contains(4));
+  EXPECT_LE(lru.used(), lru.budget());
+  // A later frame: entries 2-4 are old now and make room.
+  EXPECT_EQ(lru.available(7), 100u);
+}
+
+// Prefetch requests are cancelled by cancel_prefetch_except, not by the
+// renderer's per-round retain_only(keep, false); other requests the reverse.
+TEST(ChunkStreamer, PrefetchRequestsHaveTheirOwnCancellation) {
+  fs::path dir = make_grid_package("prefetch_cancel");
+  vgr::Package pkg = vgr::Package::open(dir);
+  std::atomic<bool> release{false};
+  vgr::ChunkStreamer s(pkg, 1, [&](uint32_t c) -> vgr::ChunkMesh {
+    while (!release) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    return pkg.load_chunk(c);
+  });
+  s.request(0, vgr::ChunkPriority::Visible, 0.0f);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the worker takes chunk 0 and blocks
+  for (uint32_t c = 1; c <= 4; ++c) s.request(c, vgr::ChunkPriority::Relevant, float(c));
+  for (uint32_t c = 5; c <= 10; ++c) s.request(c, vgr::ChunkPriority::Prefetch, float(c));
+  EXPECT_EQ(s.retain_only({1}, /*include_prefetch=*/false), 3u);  // 2, 3, 4
+  EXPECT_EQ(s.cancel_prefetch_except({5, 6}), 4u);                // 7..10 stale
+  release = true;
+  std::vector<std::pair<uint32_t, vgr::ChunkPriority>> got;
+  for (int spins = 0; spins < 500 && (s.pending() > 0 || got.size() < 4); ++spins) {
+    s.wait_for_completed(20);
+    for (vgr::LoadedChunk& lc : s.take_completed()) got.push_back({lc.index, lc.priority});
+  }
+  std::sort(got.begin(), got.end());
+  ASSERT_EQ(got.size(), 4u);
+  EXPECT_EQ(got[0], std::pair(0u, vgr::ChunkPriority::Visible));
+  EXPECT_EQ(got[1], std::pair(1u, vgr::ChunkPriority::Relevant));
+  EXPECT_EQ(got[2], std::pair(5u, vgr::ChunkPriority::Prefetch));
+  EXPECT_EQ(got[3], std::pair(6u, vgr::ChunkPriority::Prefetch));
+  fs::remove_all(dir);
+}
+
 TEST(ChunkStreamer, DecodesEveryRequestedChunkOnce) {
   fs::path dir = make_grid_package("stream");
   vgr::Package pkg = vgr::Package::open(dir);

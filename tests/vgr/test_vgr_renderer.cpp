@@ -292,6 +292,69 @@ TEST(VgrBudget, FlyThroughStaysWithinBudgetsAndCompletes) {
   EXPECT_GE(total, 4 * opt.gpu_budget_bytes);
 }
 
+// Prefetch along the camera motion (DESIGN §5): walking along a row of
+// pillars, the renderer requests what the extrapolated camera will need; those
+// chunks arrive in the CPU cache and later frames find them there (CPU hits,
+// which a forward walk without prefetch never has); under budgets a few
+// chunks wide every frame is still complete and within both budgets (a
+// prefetch takes only room nothing in use holds and never the GPU); turning
+// back makes the queued prefetches stale and they are cancelled.
+TEST(VgrPrefetch, WalkIssuesPrefetchesThatBecomeHitsAndNeverCostAFrame) {
+  ssdf::GlContext& ctx = ssdf_test::gl_context();
+  Dir dir{pillar_package("prefetch", 2, 40, 4)};  // 80 chunks of 192 triangles, 2 m apart along +x
+  vgr::Package pkg = vgr::Package::open(dir.path);
+  const uint64_t chunk = (uint64_t(pkg.manifest().chunks[0].vertices) + pkg.manifest().chunks[0].triangles) * 12;
+  // One frame sees ~5 columns (10 chunks): room for ~2 frames on the GPU, ~3 in the CPU cache.
+  constexpr int kFrames = 12, kTurn = 10;
+  auto walk = [&](bool prefetch, std::vector<vgr::FrameStats>& frames) {
+    vgr::SceneRendererOptions opt;
+    opt.prefetch = prefetch;
+    opt.gpu_budget_bytes = 24 * chunk;
+    opt.cache_budget_bytes = 32 * chunk;
+    opt.decode_workers = 1;
+    opt.loader = [&](uint32_t c) {
+      // Pillars from x = 18 m on lie at the end of the walk and beyond (what
+      // the last forward frames prefetch): slow, so some are still queued
+      // when the walk turns back.
+      const bool far = pkg.manifest().chunks[c].bounds.min.x > 17.9f;
+      std::this_thread::sleep_for(std::chrono::milliseconds(far ? 400 : 2));
+      return pkg.load_chunk(c);
+    };
+    vgr::SceneRenderer r(pkg, ctx, opt);
+    // 10 frames forward (1.5 m each, to x = 15.5 m), then 2 back.
+    for (int f = 0; f < kFrames; ++f) {
+      const float x = f < kTurn ? 2.0f + 1.5f * f : 2.0f + 1.5f * (2 * kTurn - 2 - f);
+      ssdf::Camera cam = camera({x, 1.0f, 3.0f}, {x + 0.5f, 1.0f, -2.0f}, 48, 36, 8.0f, 50.0f);
+      vgr::RenderResult res = r.render(grid_request(cam, 0.3f));
+      SCOPED_TRACE("frame " + std::to_string(f) + (prefetch ? " prefetch" : ""));
+      EXPECT_TRUE(res.complete) << res.stats_json;
+      EXPECT_FALSE(res.vgr.budget_exceeded);
+      EXPECT_LE(res.vgr.gpu_peak_bytes, opt.gpu_budget_bytes);
+      EXPECT_LE(res.vgr.cpu_peak_bytes, opt.cache_budget_bytes);
+      frames.push_back(res.vgr);
+    }
+  };
+  std::vector<vgr::FrameStats> on, off;
+  walk(true, on);
+  walk(false, off);
+  uint32_t issued = 0, arrived = 0, cpu_hits_on = 0, cpu_hits_off = 0, cancelled_after_turn = 0;
+  for (size_t f = 0; f < on.size(); ++f) {
+    issued += on[f].prefetch_requests;
+    arrived += on[f].prefetch_arrived;
+    if (f < size_t(kTurn)) cpu_hits_on += on[f].cpu_hits, cpu_hits_off += off[f].cpu_hits;
+    if (f >= size_t(kTurn)) cancelled_after_turn += on[f].prefetch_cancelled;
+    EXPECT_EQ(off[f].prefetch_requests, 0u);
+  }
+  EXPECT_EQ(on[0].prefetch_requests, 0u);  // one camera: no motion to extrapolate yet
+  EXPECT_GT(issued, 0u);
+  EXPECT_GT(arrived, 0u);
+  EXPECT_GT(cpu_hits_on, 0u);     // prefetched chunks were there when needed
+  EXPECT_EQ(cpu_hits_off, 0u);    // a forward walk revisits nothing
+  EXPECT_GT(cancelled_after_turn, 0u);
+  // The same images either way: prefetch changes only where chunks wait.
+  EXPECT_EQ(on.back().relevant_chunks, off.back().relevant_chunks);
+}
+
 TEST(VgrBudget, RelevantSetLargerThanBudgetIsFlaggedNotHidden) {
   ssdf::GlContext& ctx = ssdf_test::gl_context();
   Dir dir{pillar_package("tiny_budget", 3, 3, 4)};
