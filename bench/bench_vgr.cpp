@@ -11,7 +11,7 @@
 //       * the 16 M / 1 M ratio of the culled frame time.
 //     Then on the first scene: per-frame cost of one moving object (the
 //     dynamic car) and one deforming object (the hose) vs a static frame,
-//     beside the Embree rebuild for the same change.
+//     beside the Embree full build and the refit for the same change.
 //   bench_vgr --tile ...
 //     The 1 M factory and copies of it tiled 4 and 16 times side by side (the
 //     same level of detail; the generator raises the detail with the target,
@@ -108,6 +108,9 @@ struct ScaleRow {
   uint32_t chunks = 0;
   double cold_ms = 0, cold_plan_ms = 0, cold_decode_1t_ms = 0, cold_decode_worker_ms = 0, cold_warm_ms = 0;
   uint32_t cold_decoded = 0, cold_relevant = 0;
+  double cold_needed_1t_ms = 0, datacold_ms = 0, datacold_warm_ms = 0;
+  uint32_t datacold_decoded = 0, datacold_cold_rounds = 0;
+  int datacold_iterations = 0;
   double cull_ms = 0, cull_plan_ms = 0, cull_abuffer_ms = 0, cull_kernel_ms = 0;
   double cull_tris = 0, cull_chunks = 0, cull_relevant = 0, cull_visible = 0, cull_frustum = 0;
   double all_ms = 0, all_abuffer_ms = 0, all_tris = 0, all_load_ms = 0;
@@ -157,19 +160,47 @@ ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h
       (void)m;
     }
     row.cold_decode_1t_ms = ms_since(td);
+    // What the frame needed: its relevant chunks, decoded serially.
+    {
+      auto tn = Clock::now();
+      for (uint32_t c : first.vgr.relevant_chunks) (void)pkg.load_chunk(c);
+      row.cold_needed_1t_ms = ms_since(tn);
+    }
     // The same view again, everything resident: what the frame costs without streaming.
     std::vector<double> again;
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < 5; ++i) {
       auto tw = Clock::now();
       r.render(request(path[0]));
       again.push_back(ms_since(tw));
     }
     row.cold_warm_ms = median(again);
+    // Data-cold, GL-warm: evict_all() drops every chunk, the GL objects and
+    // buffers stay; the difference to the warm frame is the streaming path.
+    std::vector<double> dc, dc_warm;
+    for (int i = 0; i < 5; ++i) {
+      r.evict_all();
+      auto tc = Clock::now();
+      vgr::RenderResult c = r.render(request(path[0]));
+      dc.push_back(ms_since(tc));
+      row.datacold_decoded = c.vgr.chunks_decoded;
+      row.datacold_cold_rounds = c.vgr.cold_rounds;
+      row.datacold_iterations = c.vgr.iterations;
+      auto tw = Clock::now();
+      r.render(request(path[0]));
+      dc_warm.push_back(ms_since(tw));
+    }
+    row.datacold_ms = median(dc);
+    row.datacold_warm_ms = median(dc_warm);
 
-    // Warm path with culling: the path twice, the second time measured.
+    // Warm path with culling: the path once to load, then 3 rounds measured;
+    // the frame time is the lowest of the rounds' medians (the machine is
+    // shared: the minimum filters other people's load), the rest medians
+    // over every measured frame.
     for (const ssdf::Camera& c : path) r.render(request(c));
-    std::vector<double> t, plan, ab, kern;
+    std::vector<double> t, plan, ab, kern, round_medians;
     double tris = 0, chunks = 0, rel = 0, vis = 0, fr = 0;
+    for (int round = 0; round < 3; ++round) {
+    std::vector<double> rt;
     for (const ssdf::Camera& c : path) {
       auto tf = Clock::now();
       vgr::RenderResult res = r.render(request(c));
@@ -183,9 +214,12 @@ ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h
       vis += res.vgr.chunks_visible;
       fr += res.vgr.chunks_in_frustum;
       row.cull_complete = row.cull_complete && res.complete;
+      rt.push_back(t.back());
     }
-    const double n = double(path.size());
-    row.cull_ms = median(t);
+    round_medians.push_back(median(rt));
+    }
+    const double n = 3.0 * double(path.size());
+    row.cull_ms = *std::min_element(round_medians.begin(), round_medians.end());
     row.cull_plan_ms = median(plan);
     row.cull_abuffer_ms = median(ab);
     row.cull_kernel_ms = median(kern);
@@ -235,8 +269,8 @@ void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
   }
   std::printf("\n## Dynamic content on %s (%llu triangles), %dx%d, kernel %s, D = 0.5 m, median of 12 alternating pairs\n\n",
               dir.filename().c_str(), (unsigned long long)m.triangles, w, h, ssdf::to_string(g_kernel));
-  std::printf("| view | static frame ms | time advancing ms | extra | dynamics ms (pose + deform + upload) | Embree rebuild ms (of which decode) |\n");
-  std::printf("|---|---|---|---|---|---|\n");
+  std::printf("| view | static frame ms | time advancing ms | extra | dynamics ms (pose + deform + upload) | Embree full build ms (of which decode) | Embree refit for the same change ms (median of 5) | truth render ms (two-level) |\n");
+  std::printf("|---|---|---|---|---|---|---|---|\n");
   for (const vgr::ObjectInfo* o : {car, hose}) {
     ssdf::Camera cam;
     const glm::vec3 c = o->bounds.center();
@@ -268,13 +302,18 @@ void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
     g.groundtruth = true;
     g.params.kernel = ssdf::KernelType::ExactImage;
     g.time = 0.0;
-    r.render(g);
-    g.time = 0.6;
-    vgr::RenderResult gr = r.render(g);
+    vgr::RenderResult built = r.render(g);
+    std::vector<double> refit, truth_render;
+    for (int i = 0; i < 5; ++i) {
+      g.time = 0.6 + 0.05 * i;
+      vgr::RenderResult gr = r.render(g);
+      refit.push_back(gr.vgr.truth_refit_ms);
+      truth_render.push_back(stat_ms(gr, "kernel"));
+    }
     const double s = median(st), d = median(dy);
-    std::printf("| %s (%s) | %.1f | %.1f | %+.1f%% | %.2f | %.0f (%.0f) |\n", o == car ? "moving car" : "deforming hose",
-                o->name.c_str(), s, d, 100.0 * (d - s) / s, median(dyn_ms), gr.vgr.truth_build_ms,
-                gr.vgr.truth_decode_ms);
+    std::printf("| %s (%s) | %.1f | %.1f | %+.1f%% | %.2f | %.0f (%.0f) | %.1f | %.0f |\n", o == car ? "moving car" : "deforming hose",
+                o->name.c_str(), s, d, 100.0 * (d - s) / s, median(dyn_ms), built.vgr.truth_build_ms,
+                built.vgr.truth_decode_ms, median(refit), median(truth_render));
   }
 }
 
@@ -426,13 +465,14 @@ int main(int argc, char** argv) {
                   rows.back().name.c_str(), rows.front().name.c_str(), rows.back().cull_ms / rows.front().cull_ms,
                   rows.back().all_ms / rows.front().all_ms);
     std::printf("\n## Cold start (fresh renderer, first complete frame at the path's first camera)\n\n");
-    std::printf("| scene | first frame ms | of which plan (cull + stream + upload) ms | same frame warm ms | chunks decoded | relevant | Draco decode of those, 1 thread ms | worker decode ms | first / decode | (first - warm) / decode |\n");
-    std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
+    std::printf("| scene | first frame ms (fresh renderer) | of which plan ms | warm same view ms | chunks decoded | relevant (needed) | Draco decode, 1 thread: decoded / needed ms | worker decode ms | RAW first / decode(needed) | data-cold frame ms (evict_all, GL warm) | its warm twin ms | STREAMING OVERHEAD (data-cold - warm) / decode(decoded) | rounds (CPU cold rounds) |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (const ScaleRow& r : rows)
-      std::printf("| %s | %.0f | %.0f | %.0f | %u | %u | %.0f | %.0f | %.2f | %.2f |\n", r.name.c_str(), r.cold_ms,
-                  r.cold_plan_ms, r.cold_warm_ms, r.cold_decoded, r.cold_relevant, r.cold_decode_1t_ms,
-                  r.cold_decode_worker_ms, r.cold_ms / r.cold_decode_1t_ms,
-                  (r.cold_ms - r.cold_warm_ms) / r.cold_decode_1t_ms);
+      std::printf("| %s | %.0f | %.0f | %.0f | %u | %u | %.1f / %.1f | %.1f | %.1f | %.0f | %.0f | %.2f | %d (%u) |\n", r.name.c_str(),
+                  r.cold_ms, r.cold_plan_ms, r.cold_warm_ms, r.cold_decoded, r.cold_relevant, r.cold_decode_1t_ms,
+                  r.cold_needed_1t_ms, r.cold_decode_worker_ms, r.cold_ms / std::max(1e-3, r.cold_needed_1t_ms),
+                  r.datacold_ms, r.datacold_warm_ms, (r.datacold_ms - r.datacold_warm_ms) / std::max(1e-3, r.cold_decode_1t_ms),
+                  r.datacold_iterations, r.datacold_cold_rounds);
     std::printf("\n(no-culling loading frame: ");
     for (const ScaleRow& r : rows) std::printf("%s %.0f ms; ", r.name.c_str(), r.all_load_ms);
     std::printf(")\n");

@@ -185,13 +185,17 @@ struct SceneState {
     const uint32_t* indices = nullptr;  // 3 per triangle, owned by Embree
     uint32_t triangles = 0;
     uint32_t object_id = 0;
+    uint32_t vertex_count = 0;
+    bool refittable = false;            // RTC_BUILD_QUALITY_REFIT (dynamic scenes)
   };
 
   Device device;
   Scene scene;
   std::vector<Geom> geoms;  // index = Embree geomID
   uint64_t triangles = 0;
-  bool committed = false;
+  bool committed = false;  // the BVH matches the geometry (queries allowed)
+  bool built = false;      // committed at least once: no more add_mesh
+  bool dynamic = false;    // two-level BVH: update_mesh refits/rebuilds one geometry
   std::mutex error_mutex;
   std::string last_error;
 
@@ -319,7 +323,8 @@ bool point_query_callback(RTCPointQueryFunctionArguments* args) {
 // ---------------------------------------------------------------------------
 // [SECTION] GroundTruthScene: build
 // ---------------------------------------------------------------------------
-GroundTruthScene::GroundTruthScene(int threads) : impl_(std::make_unique<Impl>()) {
+GroundTruthScene::GroundTruthScene(int threads, bool dynamic) : impl_(std::make_unique<Impl>()) {
+  impl_->dynamic = dynamic;
   std::string config = threads > 0 ? "threads=" + std::to_string(threads) : std::string();
   impl_->device = Device(rtcNewDevice(config.empty() ? nullptr : config.c_str()));
   if (!impl_->device)
@@ -334,7 +339,15 @@ GroundTruthScene::GroundTruthScene(int threads) : impl_(std::make_unique<Impl>()
   // ROBUST: no accuracy-reducing traversal shortcuts (a ground truth must not
   // miss hits on shared edges); CONTEXT_FILTER: our id predicates.
   rtcSetSceneFlags(impl_->scene.get(), RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION));
-  rtcSetSceneBuildQuality(impl_->scene.get(), RTC_BUILD_QUALITY_HIGH);
+  // Dynamic: Embree honours per-geometry build qualities (REFIT for the
+  // meshes that will move or deform) only with the scene at LOW, which builds
+  // a two-level structure — one BVH per geometry plus a top level over them;
+  // a commit then re-does only the geometries committed since, and the top
+  // level (rtcSetSceneBuildQuality(3), rtcSetGeometryBuildQuality(3)).
+  rtcSetSceneBuildQuality(impl_->scene.get(), dynamic ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH);
+  if (dynamic)
+    rtcSetSceneFlags(impl_->scene.get(), RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION |
+                                                       RTC_SCENE_FLAG_DYNAMIC));
 }
 
 GroundTruthScene::~GroundTruthScene() {
@@ -350,17 +363,17 @@ bool GroundTruthScene::committed() const { return impl_ && impl_->committed; }
 uint64_t GroundTruthScene::triangle_count() const { return impl_ ? impl_->triangles : 0; }
 size_t GroundTruthScene::mesh_count() const { return impl_ ? impl_->geoms.size() : 0; }
 
-void GroundTruthScene::add_mesh(uint32_t object_id, std::span<const float> positions,
-                                std::span<const uint32_t> indices, const glm::mat4& model) {
+uint32_t GroundTruthScene::add_mesh(uint32_t object_id, std::span<const float> positions,
+                                    std::span<const uint32_t> indices, const glm::mat4& model, bool refittable) {
   if (!impl_) throw GroundTruthError("GroundTruthScene: used after move");
-  if (impl_->committed) throw GroundTruthError("GroundTruthScene::add_mesh: scene already committed");
+  if (impl_->built) throw GroundTruthError("GroundTruthScene::add_mesh: scene already committed");
   if (object_id == 0) throw std::invalid_argument("GroundTruthScene::add_mesh: object id 0 is reserved for 'none'");
   if (positions.size() % 3 != 0)
     throw std::invalid_argument("GroundTruthScene::add_mesh: positions not a multiple of 3 floats");
   if (indices.size() % 3 != 0)
     throw std::invalid_argument("GroundTruthScene::add_mesh: indices not a multiple of 3");
   const size_t nv = positions.size() / 3, nt = indices.size() / 3;
-  if (nt == 0) return;
+  if (nt == 0) return kNoMesh;
   if (nv > 0xffffffffu || nt > 0xffffffffu)
     throw std::invalid_argument("GroundTruthScene::add_mesh: mesh too large for one geometry");
   for (size_t i = 0; i < indices.size(); ++i)
@@ -393,14 +406,54 @@ void GroundTruthScene::add_mesh(uint32_t object_id, std::span<const float> posit
     v[3 * i + 2] = w.z;
   }
   std::copy(indices.begin(), indices.end(), t);
+  if (impl_->dynamic) rtcSetGeometryBuildQuality(geom, refittable ? RTC_BUILD_QUALITY_REFIT : RTC_BUILD_QUALITY_MEDIUM);
   rtcCommitGeometry(geom);
   const unsigned id = rtcAttachGeometry(impl_->scene.get(), geom);
   rtcReleaseGeometry(geom);  // the scene holds its reference
   impl_->check("rtcAttachGeometry");
   if (impl_->geoms.size() <= id) impl_->geoms.resize(size_t(id) + 1);
-  impl_->geoms[id] = SceneState::Geom{v, t, uint32_t(nt), object_id};
+  impl_->geoms[id] = SceneState::Geom{v, t, uint32_t(nt), object_id, uint32_t(nv), refittable && impl_->dynamic};
   impl_->triangles += nt;
+  return id;
 }
+
+void GroundTruthScene::update_mesh(uint32_t mesh, std::span<const float> positions, const glm::mat4& model) {
+  if (!impl_) throw GroundTruthError("GroundTruthScene: used after move");
+  if (!impl_->dynamic) throw GroundTruthError("GroundTruthScene::update_mesh: the scene was not created dynamic");
+  if (mesh >= impl_->geoms.size() || impl_->geoms[mesh].vertices == nullptr)
+    throw std::invalid_argument("GroundTruthScene::update_mesh: no mesh " + std::to_string(mesh));
+  SceneState::Geom& g = impl_->geoms[mesh];
+  if (positions.size() != size_t(g.vertex_count) * 3)
+    throw std::invalid_argument("GroundTruthScene::update_mesh: mesh " + std::to_string(mesh) + " has " +
+                                std::to_string(g.vertex_count) + " vertices, got " +
+                                std::to_string(positions.size() / 3) + " (topology changes need a new scene)");
+  // Validate everything before touching the buffer: a throw leaves the mesh as it was.
+  std::vector<glm::vec3> world(g.vertex_count);
+  for (size_t i = 0; i < world.size(); ++i) {
+    glm::vec4 w = model * glm::vec4(positions[3 * i], positions[3 * i + 1], positions[3 * i + 2], 1.0f);
+    if (!std::isfinite(w.x) || !std::isfinite(w.y) || !std::isfinite(w.z))
+      throw std::invalid_argument("GroundTruthScene::update_mesh: vertex " + std::to_string(i) +
+                                  " is not finite in world space");
+    world[i] = glm::vec3(w);
+  }
+  // The buffer is Embree's (rtcSetNewGeometryBuffer): written in place, then
+  // flagged (rtcUpdateGeometryBuffer) and the geometry re-committed; the
+  // scene's next commit() refits (REFIT geometries) or rebuilds that
+  // geometry's BVH only, plus the top level.
+  float* v = const_cast<float*>(g.vertices);
+  for (size_t i = 0; i < world.size(); ++i) {
+    v[3 * i] = world[i].x;
+    v[3 * i + 1] = world[i].y;
+    v[3 * i + 2] = world[i].z;
+  }
+  RTCGeometry geom = rtcGetGeometry(impl_->scene.get(), mesh);
+  rtcUpdateGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0);
+  rtcCommitGeometry(geom);
+  impl_->check("rtcCommitGeometry (update)");
+  impl_->committed = false;
+}
+
+bool GroundTruthScene::dynamic() const { return impl_ && impl_->dynamic; }
 
 void GroundTruthScene::commit() {
   if (!impl_) throw GroundTruthError("GroundTruthScene: used after move");
@@ -408,6 +461,7 @@ void GroundTruthScene::commit() {
   rtcCommitScene(impl_->scene.get());
   impl_->check("rtcCommitScene");
   impl_->committed = true;
+  impl_->built = true;
 }
 
 // ---------------------------------------------------------------------------

@@ -2,6 +2,8 @@
 // OpenSubdiv refinement (PrimvarRefiner vs StencilTable paths).
 #include <vgr/dynamics.hpp>
 
+#include <ssdf/groundtruth.hpp>
+
 #include <gtest/gtest.h>
 
 #include <glm/gtc/matrix_transform.hpp>
@@ -256,4 +258,52 @@ TEST(Deformable, BadFilesNameFileAndField) {
   expect_error([&] { vgr::parse_deformable(edit("\"frequency_hz\": 0.5", "\"frequency_hz\": -1"), f); }, f,
                "animation.waves[0].frequency_hz");
   expect_error([&] { vgr::parse_deformable(edit("\"cage\": {", "\"cagey\": {"), f); }, f, "cage");
+}
+
+// The Embree truth follows dynamics by updates (ssdf::GroundTruthScene dynamic
+// scenes, RTC_BUILD_QUALITY_REFIT): moving one mesh and re-committing answers
+// exactly as a scene built from scratch in the new pose; misuse is an error.
+TEST(GroundTruthRefit, UpdatedMeshAnswersLikeAFreshBuild) {
+  auto box = [](glm::vec3 lo, glm::vec3 hi, std::vector<float>& p, std::vector<uint32_t>& t) {
+    p.clear();
+    t.clear();
+    for (int i = 0; i < 8; ++i) p.insert(p.end(), {i & 1 ? hi.x : lo.x, i & 2 ? hi.y : lo.y, i & 4 ? hi.z : lo.z});
+    t = {0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5};
+  };
+  std::vector<float> pa, pb;
+  std::vector<uint32_t> ta, tb;
+  box({0, 0, 0}, {1, 1, 1}, pa, ta);
+  box({0, 0, 0}, {0.5f, 0.5f, 0.5f}, pb, tb);
+  const glm::mat4 rest = glm::translate(glm::mat4(1.0f), glm::vec3(3, 0, 0));
+  const glm::mat4 moved = glm::translate(glm::mat4(1.0f), glm::vec3(1.6f, 0.2f, 0.1f)) *
+                          glm::rotate(glm::mat4(1.0f), 0.4f, glm::vec3(0, 1, 0));
+  ssdf::GroundTruthScene dyn(0, /*dynamic=*/true);
+  dyn.add_mesh(1, pa, ta);
+  const uint32_t h = dyn.add_mesh(2, pb, tb, rest, /*refittable=*/true);
+  dyn.commit();
+  std::vector<glm::vec3> pts;
+  for (int i = 0; i < 64; ++i) pts.push_back({-0.5f + 0.07f * i, 0.3f + 0.01f * i, 0.4f - 0.005f * i});
+  const std::vector<ssdf::PointQueryResult> before = dyn.query_points(pts, INFINITY, 1);
+  dyn.update_mesh(h, pb, moved);
+  EXPECT_THROW(dyn.query_points(pts, INFINITY, 1), ssdf::GroundTruthError);  // not committed yet
+  dyn.commit();
+  ssdf::GroundTruthScene fresh;
+  fresh.add_mesh(1, pa, ta);
+  fresh.add_mesh(2, pb, tb, moved);
+  fresh.commit();
+  const std::vector<ssdf::PointQueryResult> a = dyn.query_points(pts, INFINITY, 1), b = fresh.query_points(pts, INFINITY, 1);
+  ASSERT_EQ(a.size(), b.size());
+  int changed = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].distance, b[i].distance) << i;
+    EXPECT_EQ(a[i].object_id, b[i].object_id) << i;
+    changed += a[i].distance != before[i].distance;
+  }
+  EXPECT_GT(changed, 32);  // the move mattered
+  // Same topology only; static scenes have no updates.
+  std::vector<float> fewer(pb.begin(), pb.end() - 3);
+  EXPECT_THROW(dyn.update_mesh(h, fewer, moved), std::invalid_argument);
+  EXPECT_THROW(dyn.update_mesh(99, pb, moved), std::invalid_argument);
+  EXPECT_THROW(fresh.update_mesh(1, pb, moved), ssdf::GroundTruthError);
+  EXPECT_THROW(dyn.add_mesh(3, pb, tb), ssdf::GroundTruthError);  // no new meshes after the first commit
 }

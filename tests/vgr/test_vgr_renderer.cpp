@@ -477,7 +477,9 @@ TEST(VgrDynamic, MovingABoxChangesDistancesByTheClosedForm) {
   };
   const vgr::RenderResult gl0 = render(0.0f, false), gl1 = render(offset, false);
   const vgr::RenderResult gt0 = render(0.0f, true), gt1 = render(offset, true);
-  EXPECT_GT(gt1.vgr.truth_build_ms, 0.0);  // rebuilt for the new pose
+  // Updated for the new pose (the moved box's meshes only), not rebuilt.
+  EXPECT_GT(gt1.vgr.truth_refit_ms, 0.0);
+  EXPECT_EQ(gt1.vgr.truth_build_ms, 0.0);
   int checked = 0, c_pixels = 0;
   for (int y = 0; y < cam.height; ++y)
     for (int x = 0; x < cam.width; ++x) {

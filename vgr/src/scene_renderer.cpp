@@ -104,7 +104,17 @@ struct SceneRenderer::Impl {
   std::unique_ptr<ssdf::DistanceKernels> kernels;
   std::unique_ptr<ssdf::GroundTruthScene> truth;
   std::vector<double> truth_key;
-  double truth_build_ms = 0.0, truth_decode_ms = 0.0;
+  double truth_build_ms = 0.0, truth_decode_ms = 0.0, truth_refit_ms = 0.0;
+  // What the truth holds, to follow the pose by updates (see ensure_truth).
+  struct TruthMesh {
+    uint32_t handle = ssdf::GroundTruthScene::kNoMesh;
+    uint32_t chunk = 0;             // source chunk (static objects: re-decoded if ever moved)
+    std::vector<float> positions;   // object space, kept for refittable meshes
+  };
+  std::vector<std::vector<TruthMesh>> truth_meshes;   // by object id - 1
+  std::vector<glm::mat4> truth_transforms;            // by object id - 1, the pose the truth holds
+  std::vector<uint32_t> truth_deformable_handle;      // by deformable
+  std::vector<double> truth_deformable_time;
 
   // Per-frame scratch.
   FrameStats* fs = nullptr;
@@ -635,28 +645,80 @@ struct SceneRenderer::Impl {
   }
 
   // ---------------------------------------------------------------- [SECTION] groundtruth
-  // Embree over the true triangles in the current pose; rebuilt when the pose
-  // changes (GroundTruthScene has no refit: add_mesh + commit is the API).
+  // Embree over the true triangles in the current pose. Built once (every
+  // chunk, decoded where the CPU cache lacks it) as a dynamic two-level scene
+  // (ssdf::GroundTruthScene dynamic = true): dynamic objects' chunks and the
+  // deformables are added refittable with their object-space positions kept.
+  // When the pose changes, only the meshes of objects whose transform changed
+  // and the deformables whose time changed are updated (same topology:
+  // Embree refits their BVHs, RTC_BUILD_QUALITY_REFIT; a static object moved
+  // by an override has its chunks re-decoded and only its BVH rebuilt) and
+  // the scene re-committed (top level) — no full rebuild.
   void ensure_truth() {
     if (truth && truth_key == state.pose_key()) return;
     const Manifest& m = package.manifest();
     auto t0 = Clock::now();
     double decode_ms = 0.0;
-    auto scene = std::make_unique<ssdf::GroundTruthScene>();
+    auto chunk_mesh = [&](uint32_t c) -> ChunkMesh {
+      if (auto it = cpu_cache.find(c); it != cpu_cache.end()) return it->second;
+      auto td = Clock::now();
+      ChunkMesh mesh = package.load_chunk(c);
+      decode_ms += ms_since(td);
+      return mesh;
+    };
+    auto& defs = state.deformables();
+    if (truth) {
+      // Deformables first: they compare against the transform the truth
+      // holds, which the object loop below moves on.
+      for (size_t i = 0; i < defs.size(); ++i) {
+        const glm::mat4& x = state.transform(defs[i].object_id);
+        if (truth_deformable_time[i] == defs[i].evaluated_time && x == truth_transforms[defs[i].object_id - 1]) continue;
+        truth->update_mesh(truth_deformable_handle[i], defs[i].positions, x);
+        truth_deformable_time[i] = defs[i].evaluated_time;
+      }
+      for (const ObjectInfo& o : m.objects) {
+        const glm::mat4& x = state.transform(o.id);
+        if (x == truth_transforms[o.id - 1]) continue;
+        for (TruthMesh& tm : truth_meshes[o.id - 1]) {
+          if (tm.positions.empty()) {
+            ChunkMesh mesh = chunk_mesh(tm.chunk);
+            truth->update_mesh(tm.handle, mesh.positions, x);
+          } else {
+            truth->update_mesh(tm.handle, tm.positions, x);
+          }
+        }
+        truth_transforms[o.id - 1] = x;
+      }
+      truth->commit();
+      truth_key = state.pose_key();
+      truth_refit_ms = ms_since(t0);
+      fs->truth_refit_ms = truth_refit_ms;
+      fs->truth_decode_ms = decode_ms;
+      return;
+    }
+    auto scene = std::make_unique<ssdf::GroundTruthScene>(0, /*dynamic=*/true);
+    truth_meshes.assign(m.objects.size(), {});
+    truth_transforms.assign(m.objects.size(), glm::mat4(1.0f));
+    for (const ObjectInfo& o : m.objects) truth_transforms[o.id - 1] = state.transform(o.id);
     for (const ChunkInfo& c : m.chunks) {
       if (state.chunk_is_deformable(c.index)) continue;
-      const glm::mat4& x = state.transform(c.object_id);
-      if (auto it = cpu_cache.find(c.index); it != cpu_cache.end()) {
-        scene->add_mesh(c.object_id, it->second.positions, it->second.indices, x);
-      } else {
-        auto td = Clock::now();
-        ChunkMesh mesh = package.load_chunk(c.index);
-        decode_ms += ms_since(td);
-        scene->add_mesh(c.object_id, mesh.positions, mesh.indices, x);
-      }
+      const ObjectInfo* o = m.find_object(c.object_id);
+      const bool refittable = (o && (o->kind != ObjectKind::Static || !o->motion.empty())) || state.moved(c.object_id);
+      ChunkMesh mesh = chunk_mesh(c.index);
+      TruthMesh tm;
+      tm.chunk = c.index;
+      tm.handle = scene->add_mesh(c.object_id, mesh.positions, mesh.indices, state.transform(c.object_id), refittable);
+      if (tm.handle == ssdf::GroundTruthScene::kNoMesh) continue;
+      if (refittable) tm.positions = std::move(mesh.positions);
+      truth_meshes[c.object_id - 1].push_back(std::move(tm));
     }
-    for (const SceneState::Deformable& d : state.deformables())
-      scene->add_mesh(d.object_id, d.positions, d.model->indices(), state.transform(d.object_id));
+    truth_deformable_handle.clear();
+    truth_deformable_time.clear();
+    for (const SceneState::Deformable& d : defs) {
+      truth_deformable_handle.push_back(
+          scene->add_mesh(d.object_id, d.positions, d.model->indices(), state.transform(d.object_id), true));
+      truth_deformable_time.push_back(d.evaluated_time);
+    }
     scene->commit();
     truth = std::move(scene);
     truth_key = state.pose_key();
@@ -901,11 +963,13 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
                       {"wait", fs.wait_ms},
                       {"upload", fs.upload_ms},
                       {"dynamics", fs.dynamics_ms},
-                      {"truth_build", fs.truth_build_ms}}},
+                      {"truth_build", fs.truth_build_ms},
+                      {"truth_refit", fs.truth_refit_ms}}},
   };
   if (req.groundtruth)
     vgr_json["groundtruth"] = {{"build_ms", s.truth_build_ms}, {"decode_ms", s.truth_decode_ms},
-                               {"rebuilt", fs.truth_build_ms > 0.0}};
+                               {"rebuilt", fs.truth_build_ms > 0.0}, {"refit_ms", fs.truth_refit_ms},
+                               {"refitted", fs.truth_refit_ms > 0.0}};
 
   json stats = {
       {"renderer", s.context.renderer()},

@@ -76,8 +76,12 @@ struct GroundTruthImage {
 // no query is running.
 class GroundTruthScene {
  public:
-  // threads: Embree build threads (0 = all cores).
-  explicit GroundTruthScene(int threads = 0);
+  // threads: Embree build threads (0 = all cores). dynamic: a two-level BVH
+  // (Embree scene quality LOW, one BVH per mesh) so that update_mesh() +
+  // commit() redo only the meshes that changed — a refit for meshes added
+  // refittable — instead of the whole scene; static scenes keep the single
+  // high-quality BVH (faster queries).
+  explicit GroundTruthScene(int threads = 0, bool dynamic = false);
   ~GroundTruthScene();
   GroundTruthScene(GroundTruthScene&&) noexcept;
   GroundTruthScene& operator=(GroundTruthScene&&) noexcept;
@@ -89,8 +93,22 @@ class GroundTruthScene {
   // scene stores world-space vertices). Several meshes (chunks) may share an
   // id. Throws std::invalid_argument (id 0, index out of range, indices not a
   // multiple of 3, non-finite position) and GroundTruthError after commit().
-  void add_mesh(uint32_t object_id, std::span<const float> positions, std::span<const uint32_t> indices,
-                const glm::mat4& model = glm::mat4(1.0f));
+  // Returns the mesh's handle for update_mesh (kNoMesh for a mesh without
+  // triangles, which is skipped). refittable: its vertices will move with a
+  // fixed topology (rigidly moving or deforming objects): Embree refits its
+  // BVH on update (RTC_BUILD_QUALITY_REFIT; dynamic scenes only).
+  static constexpr uint32_t kNoMesh = 0xffffffffu;
+  uint32_t add_mesh(uint32_t object_id, std::span<const float> positions, std::span<const uint32_t> indices,
+                    const glm::mat4& model = glm::mat4(1.0f), bool refittable = false);
+  // Dynamic scenes, after commit(): new object-space positions (same vertex
+  // count: the topology is unchanged) and object -> world transform of mesh
+  // `mesh`. Queries need commit() again, which refits (refittable meshes) or
+  // rebuilds only the updated meshes' BVHs and the top level. Throws
+  // GroundTruthError on a static scene, std::invalid_argument for an unknown
+  // mesh, a different vertex count or a non-finite position (the mesh is
+  // left unchanged).
+  void update_mesh(uint32_t mesh, std::span<const float> positions, const glm::mat4& model);
+  bool dynamic() const;
   // Builds the BVH. Throws GroundTruthError with Embree's message on failure.
   void commit();
   bool committed() const;

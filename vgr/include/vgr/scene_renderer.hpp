@@ -24,7 +24,7 @@
 // object's motion file at `time`, else the rest pose) and deformable objects
 // (OpenSubdiv cage animated at `time`, vgr::DeformableModel, re-uploaded
 // whenever the time changes). The Embree ground truth follows the same
-// transforms and deformation (rebuilt when they change).
+// transforms and deformation (built once, then refitted where they change).
 //
 // Thread affinity: construct, render and destroy on the GL thread. The
 // decode workers are internal.
@@ -104,7 +104,8 @@ struct FrameStats {
   uint32_t queries = 0;             // occlusion queries issued
   uint32_t objects_moved = 0;       // objects not in their rest pose
   double wait_ms = 0.0, visibility_ms = 0.0, relevance_ms = 0.0, upload_ms = 0.0, dynamics_ms = 0.0;
-  double truth_build_ms = 0.0;      // groundtruth: Embree (re)build in this frame, 0 if reused
+  double truth_build_ms = 0.0;      // groundtruth: Embree full build in this frame, 0 if reused
+  double truth_refit_ms = 0.0;      //   Embree update of the moved/deformed meshes (refit) + commit, 0 if none
   double truth_decode_ms = 0.0;     //   of which decoding chunks that were not in the CPU cache
   std::vector<uint32_t> relevant_chunks;  // sorted chunk indices (tests, debugging)
 };
