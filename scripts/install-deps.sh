@@ -7,6 +7,8 @@ export DEBIAN_FRONTEND=noninteractive
 packages=(
   # toolchain
   build-essential cmake ninja-build pkg-config git ca-certificates
+  # libFuzzer targets (scripts/run-fuzz.sh): clang + its fuzzer runtime
+  clang-14 libclang-rt-14-dev libfuzzer-14-dev
   # geometry / rendering stack (DESIGN §8)
   libosd-dev libopenvdb-dev libboost-iostreams-dev libtbb-dev
   libembree-dev libglfw3-dev libglm-dev

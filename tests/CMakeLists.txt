@@ -45,15 +45,33 @@ if(SERVER_TESTS)
     target_compile_definitions(test_server PRIVATE SSDF_HAVE_SSDFD=1)
   endif()
 endif()
-# libFuzzer target for the frame decoder + verifiers (clang only).
+# libFuzzer targets (clang only; scripts/run-fuzz.sh builds and runs them
+# for a bounded time in CI): the frame decoder + every payload verifier, and
+# the importers of `ssdf-data import`. fuzz_frame_seeds writes a seed corpus
+# of valid frames of every message type.
 option(SSDF_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang)" OFF)
 if(SSDF_FUZZ AND CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  set(SSDF_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
   add_executable(fuzz_frame fuzz/fuzz_frame.cpp)
-  target_compile_options(fuzz_frame PRIVATE -fsanitize=fuzzer,address,undefined)
-  target_link_options(fuzz_frame PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_compile_options(fuzz_frame PRIVATE ${SSDF_FUZZ_FLAGS})
+  target_link_options(fuzz_frame PRIVATE ${SSDF_FUZZ_FLAGS})
   target_link_libraries(fuzz_frame PRIVATE protocol::protocol)
+  add_executable(fuzz_frame_seeds fuzz/fuzz_frame_seeds.cpp)
+  target_link_libraries(fuzz_frame_seeds PRIVATE protocol::protocol)
+  # The parsers are compiled into the target itself so that they carry the
+  # fuzzer's coverage instrumentation (the data_tools library does not).
+  find_package(draco REQUIRED)
+  add_executable(fuzz_import fuzz/fuzz_import.cpp
+    ${PROJECT_SOURCE_DIR}/data_tools/src/import.cpp ${PROJECT_SOURCE_DIR}/data_tools/src/import_gltf.cpp
+    ${PROJECT_SOURCE_DIR}/data_tools/src/import_obj.cpp ${PROJECT_SOURCE_DIR}/data_tools/src/import_ply.cpp
+    ${PROJECT_SOURCE_DIR}/data_tools/src/import_stl.cpp ${PROJECT_SOURCE_DIR}/data_tools/src/import_tinygltf.cpp
+    ${PROJECT_SOURCE_DIR}/data_tools/src/package_writer.cpp)
+  target_compile_options(fuzz_import PRIVATE ${SSDF_FUZZ_FLAGS})
+  target_link_options(fuzz_import PRIVATE ${SSDF_FUZZ_FLAGS})
+  target_include_directories(fuzz_import PRIVATE ${PROJECT_SOURCE_DIR}/data_tools/include ${TINYGLTF_INCLUDE_DIR})
+  target_link_libraries(fuzz_import PRIVATE vgr::vgr draco::draco nlohmann_json::nlohmann_json Threads::Threads)
 elseif(SSDF_FUZZ)
-  message(WARNING "SSDF_FUZZ needs clang (libFuzzer); ${CMAKE_CXX_COMPILER_ID} found, fuzz_frame not built")
+  message(WARNING "SSDF_FUZZ needs clang (libFuzzer); ${CMAKE_CXX_COMPILER_ID} found, fuzz targets not built")
 endif()
 
 # Command-line contracts of the tools (DESIGN §9), run as real processes.

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The protocol and server tests under AddressSanitizer + UndefinedBehavior-
+# Sanitizer (-DSSDF_SANITIZE=ON): test_protocol (frame decoder, verifiers,
+# mutation loop) and test_server (the server logic over real sockets with the
+# fake backend, and the real ssdfd binary, itself sanitized, with the real
+# renderer on llvmpipe). Any ASan/UBSan report fails the run.
+#
+# LeakSanitizer is off for the ssdfd child processes only: Mesa's llvmpipe
+# keeps driver-global allocations (shader cache, LLVM) alive until exit,
+# which LSan reports as leaks we cannot fix; the in-process server tests (no
+# GL) keep leak detection on.
+#
+# usage: scripts/run-sanitized-tests.sh [BUILD_DIR]   (default: build-asan)
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+build=${1:-$root/build-asan}
+cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSSDF_SANITIZE=ON -DSSDF_BUILD_BENCH=OFF >/dev/null
+ninja -C "$build" test_protocol test_server ssdfd
+export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1
+"$build/bin/test_protocol" --gtest_brief=1
+"$build/bin/test_server" --gtest_brief=1 --gtest_filter='ServerLogic.*'
+ASAN_OPTIONS=detect_leaks=0:strict_string_checks=1 "$build/bin/test_server" --gtest_brief=1 --gtest_filter='Ssdfd.*'
+echo "run-sanitized-tests.sh: protocol + server tests clean under ASan/UBSan"
