@@ -12,7 +12,9 @@
 //
 // usage: bench_table1 [--scene DIR [--camera CAM.json] [--radius D]]...
 //                     [--res 200,400,800] [--exact-max-res 200]
-//                     [--abuffer list|two-pass|stencil]
+//                     [--abuffer list|two-pass|stencil] [--ratio-only]
+// --ratio-only: just grid and halton 128 (the issue-3 target ratio), for
+// quick before/after measurements; the other cells print "-".
 #include <vgr/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
@@ -80,6 +82,7 @@ int main(int argc, char** argv) {
   std::vector<SceneArg> scenes;
   std::vector<int> resolutions = {200, 400, 800};
   int exact_max_res = 200;
+  bool ratio_only = false;
   ssdf::ABufferMode mode = ssdf::ABufferMode::LinkedList;
   for (int i = 1; i < argc; ++i) {
     auto next = [&]() -> const char* {
@@ -95,10 +98,11 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--res")) resolutions = parse_list(next());
     else if (!std::strcmp(argv[i], "--abuffer")) mode = ssdf::abuffer_mode_from_string(next());
     else if (!std::strcmp(argv[i], "--exact-max-res")) exact_max_res = std::stoi(next());
+    else if (!std::strcmp(argv[i], "--ratio-only")) ratio_only = true;
     else {
       std::fprintf(stderr,
                    "usage: bench_table1 [--scene DIR [--camera CAM.json] [--radius D]]... [--res 200,400,800] "
-                   "[--exact-max-res 200] [--abuffer list|two-pass|stencil]\n");
+                   "[--exact-max-res 200] [--abuffer list|two-pass|stencil] [--ratio-only]\n");
       return 2;
     }
   }
@@ -162,10 +166,19 @@ int main(int argc, char** argv) {
       double halton128 = 0;
       for (ssdf::KernelType k : {ssdf::KernelType::Random, ssdf::KernelType::Halton})
         for (int s : {64, 128, 256}) {
+          if (ratio_only && !(k == ssdf::KernelType::Halton && s == 128)) {
+            std::printf(" - |");
+            continue;
+          }
           double ms = run(k, s, &tmp, nullptr, nullptr, nullptr);
           if (k == ssdf::KernelType::Halton && s == 128) halton128 = ms;
           std::printf(" %.1f ms & %.1f%% |", ms, 100.0 * mean_rel_error(tmp, exact, sa.radius));
         }
+      if (ratio_only) {
+        std::printf(" - | - | %.2f× |\n", grid_ms > 0 ? halton128 / grid_ms : 0.0);
+        std::fflush(stdout);
+        continue;
+      }
       double xray_ms = run(ssdf::KernelType::XRay, 1, nullptr, nullptr, nullptr, nullptr);
       double dir_ms = run(ssdf::KernelType::Directed, 1, nullptr, nullptr, nullptr, nullptr);
       std::printf(" %.1f ms | %.1f ms | %.2f× |\n", xray_ms, dir_ms, grid_ms > 0 ? halton128 / grid_ms : 0.0);

@@ -2,12 +2,16 @@
 // exact with respect to the A-buffer, i.e. the same (distance, id) as
 // exact-image, bit for bit (shared frag_point/point_distance/consider).
 //
-// Default: visit cells in shells of growing Chebyshev radius k around p's
-// cell. Every cell of shell k is at least (k - 1) * cell away from p, so the
-// search stops once that exceeds the best distance so far (which starts at
-// D); inside a shell a cell is skipped if its box is farther than the best,
-// or if its bucket's id summary proves it holds nothing but p's own object
-// (min id == max id == A) or nothing of the environment set (hash mask).
+// Default: visit the cells around p's cell nearest-first by walking a table
+// of cell offsets sorted by their lower bound (grid_order, built on the CPU:
+// the least distance from any point of p's cell to any point of the offset
+// cell). The search stops at the first offset whose bound exceeds the best
+// distance so far (which starts at D); the table holds only offsets whose
+// bound is within D, so a pixel with nothing near visits the ball's cells,
+// not the cube's. A cell is then skipped, before any memory is read, if its
+// box is farther than the best; then if its bucket is empty, or its id
+// summary proves it holds nothing but p's own object (min id == max id == A)
+// or nothing of the environment set (hash mask).
 // GRID_NAIVE: 27 cells of edge D around p, every fragment read — the
 // baseline the summary and the early exit are measured against.
 // Sources: common.glsl, kernel_common.glsl, kernel_grid_common.glsl, this file.
@@ -26,36 +30,11 @@ void scan_entries(uint i, uint end, Visible v, inout Best b) {
   KG_SCAN1(0u) KG_SCAN1(1u) KG_SCAN1(2u) KG_SCAN1(3u) KG_SCAN1(4u) KG_SCAN1(5u) KG_SCAN1(6u) KG_SCAN1(7u)
 }
 
-#ifdef GRID_NAIVE
-uint shell_cells(int k) { return 27u; }
-ivec3 shell_cell(int k, uint c) { return ivec3(int(c % 3u), int((c / 3u) % 3u), int(c / 9u)) - 1; }
-#else
-// Shell k = the cells at Chebyshev distance k from p's cell: the faces
-// z = +-k in full, then the y = +-k rows between them, then the x = +-k
-// columns in between — decoded from an index without a loop.
-uint shell_cells(int k) {
-  if (k == 0) return 1u;
-  uint a = uint(2 * k + 1), c = uint(2 * k - 1);
-  return a * a * a - c * c * c;
-}
-ivec3 shell_cell(int k, uint c) {
-  if (k == 0) return ivec3(0);
-  uint a = uint(2 * k + 1), m = uint(2 * k - 1);
-  uint ga = 2u * a * a, gb = 2u * m * a;
-  if (c < ga) {
-    uint r = c % (a * a);
-    return ivec3(int(r % a) - k, int(r / a) - k, c < a * a ? -k : k);
-  }
-  c -= ga;
-  if (c < gb) {
-    uint r = c % (m * a);
-    return ivec3(int(r % a) - k, c < m * a ? -k : k, int(r / a) - (k - 1));
-  }
-  c -= gb;
-  uint r = c % (m * m);
-  return ivec3(c < m * m ? -k : k, int(r % m) - (k - 1), int(r / m) - (k - 1));
-}
-
+#ifndef GRID_NAIVE
+// Offsets (dx, dy, dz, floatBitsToInt(lower bound in metres)), ascending
+// bound (kernels.cpp, grid_order_table).
+layout(std430, binding = 14) readonly buffer GridOrder { ivec4 grid_order[]; };
+uniform uint u_order_count;
 // Slack on every "too far" test: cells are assigned by floor(P / cell) and
 // tested against boxes [c, c + 1] * cell, both rounded; visiting a few more
 // cells never changes the result, skipping one could.
@@ -76,36 +55,44 @@ void main() {
   Best b = best_start(o);
   ivec3 c0 = cell_of(v.p);
 #ifdef GRID_NAIVE
-  const int kmax = 0;
+  uint count = 27u;
 #else
   float slack = 1e-3 * u_cell + 1e-6 * length(v.p);
-  int kmax = int(ceil(u_radius / u_cell)) + 1;
+  uint count = u_order_count;
 #endif
-  // One flat loop; state: shell k, cell index in the shell, entry cursor
-  // (0 = the cell is not yet tested).
-  int k = int(st.x);
-  uint c = st.y, cursor = st.z;
+  // One flat loop; state: offset index c, entry cursor (0 = the cell is
+  // not yet tested).
+  uint c = st.x, cursor = st.y;
   uint it = 0u;
-  while (k <= kmax) {
+  while (c < count) {
     if (it++ >= u_budget) {
-      suspend_pixel(o, b, uvec3(uint(k), c, cursor));
+      suspend_pixel(o, b, uvec3(c, cursor, 0u));
       return;
     }
-#ifndef GRID_NAIVE
-    // Every cell of shell k is at least (k - 1) * cell from p.
-    if (c == 0u && cursor == 0u && float(k - 1) * u_cell - slack > b.d) break;
+#ifdef GRID_NAIVE
+    ivec3 cell = c0 + ivec3(int(c % 3u), int((c / 3u) % 3u), int(c / 9u)) - 1;
+    bool skip = false;
+#else
+    ivec4 ord = grid_order[c];
+    // Every later offset is at least this far from p: done.
+    if (cursor == 0u && intBitsToFloat(ord.w) - slack > b.d) break;
+    ivec3 cell = c0 + ord.xyz;
+    // The box test needs no memory: do it before the bucket is read.
+    bool skip = cursor == 0u && box_distance(cell, v.p) - slack > b.d;
 #endif
-    ivec3 cell = c0 + shell_cell(k, c);
-    uint bkt = bucket_of(cell);
-    uint base = bkt * kSlots;
-    uint i0 = grid_offsets[base], i1 = grid_offsets[base + kSlots];
-    bool skip = i0 == i1;
+    uint bkt = 0u, base = 0u, i0 = 0u, i1 = 0u;
+    if (!skip) {
+      bkt = bucket_of(cell);
+      base = bkt * kSlots;
+      i0 = grid_offsets[base];
+      i1 = grid_offsets[base + kSlots];
+      skip = i0 == i1;
+    }
 #ifndef GRID_NAIVE
     if (cursor == 0u && !skip) {
       uvec4 m = grid_meta[bkt];
       skip = (m.x == v.id && m.y == v.id)      // only p's own object
-             || (m.z & u_env_mask) == 0u       // no environment object
-             || box_distance(cell, v.p) - slack > b.d;
+             || (m.z & u_env_mask) == 0u;      // no environment object
     }
 #endif
     if (!skip) {
@@ -127,10 +114,7 @@ void main() {
     }
     if (skip) {
       cursor = 0u;
-      if (++c == shell_cells(k)) {
-        c = 0u;
-        ++k;
-      }
+      ++c;
     }
   }
   finish_pixel(o, b);

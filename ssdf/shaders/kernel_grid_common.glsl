@@ -17,7 +17,7 @@
 //   SSBO 10..13 entries: vec4(P.xyz, uintBitsToFloat(id)), split over up to
 //            four bindings like the fragment pool (u_entry_shift)
 
-const uint kSlots = 16u;
+const uint kSlots = 4u;  // kGridSlots in kernels.cpp (measured there)
 layout(std430, binding = 7) buffer GridSlots { uvec4 grid_slot[]; };
 layout(std430, binding = 8) buffer GridOffsets { uint grid_offsets[]; };
 layout(std430, binding = 9) buffer GridMeta { uvec4 grid_meta[]; };

@@ -99,7 +99,46 @@ gl::Texture make_image(GLenum format, int w, int h) {
 // --cell-sweep, 100^2 dense scene, llvmpipe): D 1492 ms, D/2 660, D/4 456,
 // D/8 1307 — larger cells read more fragments, smaller ones visit more cells.
 constexpr float kDefaultCellFraction = 0.25f;
-constexpr uint32_t kGridSlots = 16;  // id slots per bucket (kSlots in kernel_grid_common.glsl)
+// Id slots per bucket (kSlots in kernel_grid_common.glsl). Measured by a
+// CPU replay of the kernel on the 400^2 factory buffer (0.5 M fragments,
+// D/4 cells): with 2^19 buckets 4 slots read 2552 entries per pixel, 16
+// read 2383 — the bucket count matters, the slots barely, and 4 slots take
+// a quarter of the memory and clearing.
+constexpr uint32_t kGridSlots = 4;
+
+// The grid's visiting order: every cell offset (dx, dy, dz) around p's cell
+// whose lower bound — the least distance from any point of p's cell to any
+// point of the offset cell, cell * |max(|d| - 1, 0)| — is within D, sorted
+// by that bound (kernel_grid.comp walks it and stops at the first bound
+// beyond its best distance). Compared with the Chebyshev shells of the cube
+// it replaces, a pixel with nothing within D visits ~half the cells (667 of
+// 1331 at D/4) and no integer division decodes the cell.
+std::vector<int32_t> grid_order_table(float radius, float cell) {
+  const int kmax = int(std::ceil(radius / cell)) + 1;
+  const double limit = double(radius) / cell * 1.001 + 0.01;  // generous: visiting more never changes the result
+  struct Offset {
+    int d[3];
+    double lb;
+  };
+  std::vector<Offset> v;
+  for (int z = -kmax; z <= kmax; ++z)
+    for (int y = -kmax; y <= kmax; ++y)
+      for (int x = -kmax; x <= kmax; ++x) {
+        double g[3] = {double(std::max(std::abs(x) - 1, 0)), double(std::max(std::abs(y) - 1, 0)),
+                       double(std::max(std::abs(z) - 1, 0))};
+        double lb = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+        if (lb <= limit) v.push_back({{x, y, z}, lb});
+      }
+  std::stable_sort(v.begin(), v.end(), [](const Offset& a, const Offset& b) { return a.lb < b.lb; });
+  std::vector<int32_t> out;
+  out.reserve(v.size() * 4);
+  for (const Offset& o : v) {
+    // Rounded down so the bound stays a bound (the shader also subtracts a slack).
+    float lb = std::nextafter(float(o.lb * cell), 0.0f);
+    out.insert(out.end(), {o.d[0], o.d[1], o.d[2], std::bit_cast<int32_t>(std::max(lb, 0.0f))});
+  }
+  return out;
+}
 
 // Sub-pixel refinement tolerances (kernel_subpixel.comp): depth continuity
 // |z_n - z_q| <= 4 fp per pixel step (sheets up to atan 4 = 76 deg from
@@ -133,7 +172,9 @@ struct DistanceKernels::Impl {
   long long max_block_bytes = 1ll << 27;
 
   // Grid storage, grown on demand (immutable buffers are re-created).
-  gl::Buffer grid_offsets, grid_meta_buf, grid_slots, grid_entries[4], dummy;
+  gl::Buffer grid_offsets, grid_meta_buf, grid_slots, grid_entries[4], grid_order, dummy;
+  uint32_t grid_order_count = 0;
+  float grid_order_radius = 0.0f, grid_order_cell = 0.0f;
   uint32_t grid_buckets_cap = 0;
   uint32_t entries_per_binding = 0;
   int entry_bindings = 0;
@@ -418,11 +459,14 @@ struct DistanceKernels::Impl {
   // Bins every fragment of the buffer. Returns the bucket count used.
   uint32_t build_grid(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, float cell,
                       uint32_t query_words, uint32_t env_words) {
-    // Buckets: a power of two of about 1/64 of the fragment count (a cell
-    // holds many fragments, so the load factor stays low), times kGridSlots
-    // id slots each; capped so the scan's dispatches stay under the
-    // 32768-group limit.
-    uint32_t buckets = std::clamp<uint32_t>(next_pow2(fb.fragment_count / 64), 256u, 1u << 18);
+    // Buckets: the power of two at or above the fragment count, times
+    // kGridSlots id slots each. Colliding cells share a bucket, and a query
+    // then reads (and pays for) its neighbour's entries: measured by a CPU
+    // replay on the 400^2 factory buffer (0.5 M fragments, 11 k occupied
+    // D/4 cells), 8192 buckets (the former fragments/64) read 12.3 k entries
+    // per pixel and 2^19 read 2.4 k. Capped at 2^20 so the scan's
+    // dispatches stay under the 32768-group limit (4 Mi + 1 counters).
+    uint32_t buckets = std::clamp<uint32_t>(next_pow2(fb.fragment_count), 256u, 1u << 20);
     ensure_grid(buckets, fb.fragment_count);
     const uint32_t zero = 0;
     glClearNamedBufferSubData(grid_offsets.id(), GL_R32UI, 0, GLsizeiptr(buckets * kGridSlots + 1) * 4,
@@ -533,6 +577,17 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
       m.stats.build_ms = ms_since(t0);
       prog = params.grid_naive ? &m.grid_naive : &m.grid;
       m.set_grid_uniforms(*prog, cell, buckets);
+      if (!params.grid_naive) {
+        if (!m.grid_order || m.grid_order_radius != params.radius_m || m.grid_order_cell != cell) {
+          std::vector<int32_t> order = grid_order_table(params.radius_m, cell);
+          m.grid_order = gl::make_buffer(GLsizeiptr(order.size() * 4), order.data());
+          m.grid_order_count = uint32_t(order.size() / 4);
+          m.grid_order_radius = params.radius_m;
+          m.grid_order_cell = cell;
+        }
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 14, m.grid_order.id());
+        glProgramUniform1ui(prog->id(), prog->uniform("u_order_count"), m.grid_order_count);
+      }
       glProgramUniform1ui(prog->id(), prog->uniform("u_env_mask"), env_mask);
       m.bind_grid();
       break;
