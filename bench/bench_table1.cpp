@@ -4,7 +4,8 @@
 // ms for random/halton at 64/128/256 samples with their mean relative error
 // against the image-space exact result (the paper's "image-space ground
 // truth"), exact-image, grid, xray and 1-vector (directed along the normal).
-// One Markdown table per scene, all numbers from this run.
+// One Markdown table per scene, all numbers from this run. The grid cell
+// also names its build time (octree or binning; part of its total).
 //
 // The error reference is `grid`, which equals exact-image bit for bit (tested
 // in tests/ssdf/test_kernels.cpp, and checked here wherever exact-image runs);
@@ -128,6 +129,7 @@ int main(int argc, char** argv) {
     for (int res : resolutions) {
       ssdf::Camera cam = base;
       cam.width = cam.height = res;
+      double build_ms = 0;
       auto run = [&](ssdf::KernelType k, int samples, std::vector<float>* dist, double* abuf_ms, int* passes,
                      uint64_t* frags) {
         vgr::RenderRequest req;
@@ -142,6 +144,7 @@ int main(int argc, char** argv) {
         if (abuf_ms) *abuf_ms = st["timings_ms"]["abuffer"].get<double>();
         if (passes) *passes = st["abuffer"]["passes"].get<int>();
         if (frags) *frags = st["abuffer"]["fragments"].get<uint64_t>();
+        if (k == ssdf::KernelType::Grid) build_ms = st["timings_ms"]["build"].get<double>();
         return st["timings_ms"]["kernel"].get<double>();
       };
       std::vector<float> exact, grid, tmp;
@@ -161,8 +164,9 @@ int main(int argc, char** argv) {
         grid_note = mismatch ? " (" + std::to_string(mismatch) + " px differ from exact-image)" : " (= exact-image)";
       }
       exact = grid;  // the image-space exact reference for the sampling errors
-      std::printf("| %d² | %.1f ms (%d × %.1f) | %.2f M | %s | %.1f ms%s |", res, abuf_ms, passes,
-                  passes ? abuf_ms / passes : 0.0, frags / 1e6, exact_cell.c_str(), grid_ms, grid_note.c_str());
+      std::printf("| %d² | %.1f ms (%d × %.1f) | %.2f M | %s | %.1f ms (build %.1f)%s |", res, abuf_ms, passes,
+                  passes ? abuf_ms / passes : 0.0, frags / 1e6, exact_cell.c_str(), grid_ms, build_ms,
+                  grid_note.c_str());
       double halton128 = 0;
       for (ssdf::KernelType k : {ssdf::KernelType::Random, ssdf::KernelType::Halton})
         for (int s : {64, 128, 256}) {

@@ -1,6 +1,9 @@
-// kernel_grid_build.comp — binning passes of the grid (count -> prefix sum
-// -> scatter). One invocation per buffer pixel over its fragments (at most a
-// few hundred: far below llvmpipe's loop cap). The scatter pass also folds
+// kernel_grid_build.comp — GRID_POINTS: every fragment's view-space point
+// and id at its own index (the octree's input, kernels.cpp build_tree; id 0
+// marks a fragment at infinite depth). Otherwise the binning passes of the
+// hashed grid (count -> prefix sum -> scatter). One invocation per buffer
+// pixel over its fragments (at most a few hundred: far below llvmpipe's
+// loop cap). The scatter pass also folds
 // each fragment's id into its bucket's summary with atomics (min id, max id,
 // id-hash mask): a per-bucket loop over the entries could run past the cap
 // on a dense cell. Sources: common.glsl, kernel_common.glsl,
@@ -13,6 +16,11 @@ void main() {
   uint i1 = frag_offsets[pixel_index(q) + 1u];
   for (uint i = i0; i < i1; ++i) {
     Fragment f = load_fragment(i);
+#if defined(GRID_POINTS)
+    store_entry(i, f.depth < kInf ? vec4(frag_point(vec2(q), f.depth), uintBitsToFloat(f.id_flags & kObjectIdMask))
+                                  : vec4(0.0));
+    continue;
+#endif
     if (!(f.depth < kInf)) continue;  // only finite fragments can be near anything
     vec3 P = frag_point(vec2(q), f.depth);
     uint bkt = bucket_of(cell_of(P));

@@ -18,7 +18,9 @@
 #include <algorithm>
 #include <bit>
 #include <chrono>
+#include <array>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 namespace ssdf {
@@ -147,6 +149,139 @@ std::vector<int32_t> grid_order_table(float radius, float cell) {
 constexpr float kSubpixelSlope = 4.0f;
 constexpr float kSubpixelKink = 0.5f;
 
+// ---- the grid's octree (kernel_grid_tree.comp), built on the CPU ----------
+// std430 twin of struct Node in kernel_grid_tree.comp.
+struct TreeNode {
+  float lo[4];      // box min, w = parent index (uint bits)
+  float hi[4];      // box max, w = first child / first entry (uint bits)
+  uint32_t info[4]; // count | kTreeLeaf, min id, max id, id_bit mask
+};
+static_assert(sizeof(TreeNode) == 48);
+constexpr uint32_t kTreeLeaf = 0x80000000u;
+// Points per leaf: one unrolled scan step of the query (8 entries).
+constexpr uint32_t kTreeLeafSize = 8;
+
+uint64_t spread_bits3(uint32_t v) {  // 21 bits -> every third bit of 63
+  uint64_t x = v & 0x1fffff;
+  x = (x | x << 32) & 0x1f00000000ffffull;
+  x = (x | x << 16) & 0x1f0000ff0000ffull;
+  x = (x | x << 8) & 0x100f00f00f00f00full;
+  x = (x | x << 4) & 0x10c30c30c30c30c3ull;
+  x = (x | x << 2) & 0x1249249249249249ull;
+  return x;
+}
+
+// Sparse octree over the valid points (id != 0) of `points` (vec4: xyz, id
+// bits). Points are ordered by the Morton code of their position in the
+// bounding cube (21 bits per axis), so every node is a contiguous range;
+// nodes are allocated breadth first, so children are contiguous and follow
+// their parent; a level where all points fall in one octant makes no node.
+// Leaves hold <= kTreeLeafSize points (more only when 21 levels cannot
+// separate them: equal points). Writes the points in leaf order to `sorted`.
+std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& points,
+                                   std::vector<std::array<float, 4>>& sorted) {
+  float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  std::vector<uint32_t> valid;
+  valid.reserve(points.size());
+  for (uint32_t i = 0; i < points.size(); ++i) {
+    if (std::bit_cast<uint32_t>(points[i][3]) == 0u) continue;
+    valid.push_back(i);
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], points[i][a]);
+      hi[a] = std::max(hi[a], points[i][a]);
+    }
+  }
+  std::vector<std::pair<uint64_t, uint32_t>> keyed(valid.size());
+  double edge = 0.0;
+  for (int a = 0; a < 3; ++a) edge = std::max(edge, double(hi[a]) - double(lo[a]));
+  const double scale = edge > 0.0 ? double(1u << 21) / (edge * (1.0 + 1e-6)) : 0.0;
+  for (size_t k = 0; k < valid.size(); ++k) {
+    const auto& p = points[valid[k]];
+    uint64_t code = 0;
+    for (int a = 0; a < 3; ++a) {
+      double q = std::floor((double(p[a]) - lo[a]) * scale);
+      code |= spread_bits3(uint32_t(std::clamp(q, 0.0, double((1u << 21) - 1)))) << a;
+    }
+    keyed[k] = {code, valid[k]};
+  }
+  std::sort(keyed.begin(), keyed.end());
+  sorted.resize(keyed.size());
+  for (size_t k = 0; k < keyed.size(); ++k) sorted[k] = points[keyed[k].second];
+
+  std::vector<TreeNode> nodes(1);
+  struct Task {
+    uint32_t node, begin, end;
+    int shift;  // bit of the next octant digit (60, 57, ..., 0; < 0: none left)
+  };
+  std::vector<Task> tasks = {{0u, 0u, uint32_t(keyed.size()), 60}};
+  auto set_u = [](float& f, uint32_t u) { f = std::bit_cast<float>(u); };
+  for (size_t t = 0; t < tasks.size(); ++t) {
+    Task task = tasks[t];
+    for (;;) {
+      if (task.end - task.begin <= kTreeLeafSize || task.shift < 0) {
+        TreeNode& nd = nodes[task.node];
+        set_u(nd.hi[3], task.begin);
+        nd.info[0] = (task.end - task.begin) | kTreeLeaf;
+        break;
+      }
+      // Octant boundaries (the codes share every bit above `shift + 2`).
+      uint32_t bound[9];
+      bound[0] = task.begin;
+      bound[8] = task.end;
+      for (uint64_t digit = 1; digit < 8; ++digit)
+        bound[digit] = uint32_t(std::partition_point(keyed.begin() + bound[digit - 1], keyed.begin() + task.end,
+                                                     [&](const auto& e) { return ((e.first >> task.shift) & 7u) < digit; }) -
+                                keyed.begin());
+      int children = 0;
+      for (int d = 0; d < 8; ++d) children += bound[d + 1] > bound[d];
+      if (children == 1) {
+        task.shift -= 3;
+        continue;
+      }
+      uint32_t first = uint32_t(nodes.size());
+      for (int d = 0; d < 8; ++d) {
+        if (bound[d + 1] == bound[d]) continue;
+        TreeNode c{};
+        set_u(c.lo[3], task.node);
+        nodes.push_back(c);
+        tasks.push_back({uint32_t(nodes.size() - 1), bound[d], bound[d + 1], task.shift - 3});
+      }
+      TreeNode& nd = nodes[task.node];
+      set_u(nd.hi[3], first);
+      nd.info[0] = uint32_t(children);
+      break;
+    }
+  }
+  // Boxes and id summaries bottom-up (children have larger indices).
+  for (size_t k = nodes.size(); k-- > 0;) {
+    TreeNode& nd = nodes[k];
+    float b0[3] = {INFINITY, INFINITY, INFINITY}, b1[3] = {-INFINITY, -INFINITY, -INFINITY};
+    uint32_t mn = 0xffffffffu, mx = 0u, mask = 0u;
+    uint32_t first = std::bit_cast<uint32_t>(nd.hi[3]), count = nd.info[0] & ~kTreeLeaf;
+    for (uint32_t i = first; i < first + count; ++i) {
+      if (nd.info[0] & kTreeLeaf) {
+        const auto& p = sorted[i];
+        uint32_t id = std::bit_cast<uint32_t>(p[3]);
+        for (int a = 0; a < 3; ++a) b0[a] = std::min(b0[a], p[a]), b1[a] = std::max(b1[a], p[a]);
+        mn = std::min(mn, id);
+        mx = std::max(mx, id);
+        mask |= id_bit(id);
+      } else {
+        const TreeNode& c = nodes[i];
+        for (int a = 0; a < 3; ++a) b0[a] = std::min(b0[a], c.lo[a]), b1[a] = std::max(b1[a], c.hi[a]);
+        mn = std::min(mn, c.info[1]);
+        mx = std::max(mx, c.info[2]);
+        mask |= c.info[3];
+      }
+    }
+    for (int a = 0; a < 3; ++a) nd.lo[a] = b0[a], nd.hi[a] = b1[a];
+    nd.info[1] = mn;
+    nd.info[2] = mx;
+    nd.info[3] = mask;
+  }
+  return nodes;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------
@@ -154,7 +289,7 @@ constexpr float kSubpixelKink = 0.5f;
 // ---------------------------------------------------------------------------
 
 struct DistanceKernels::Impl {
-  gl::Program random, halton, exact, grid, grid_naive, directed, directed_cone, xray, xray_back, colormap;
+  gl::Program random, halton, exact, grid, grid_tree, grid_points, grid_naive, directed, directed_cone, xray, xray_back, colormap;
   gl::Program grid_count, grid_scatter, scan_block, scan_add;
   gl::Program subpixel;
   gl::Texture point, witness;  // kernel_common.glsl image 4; kernel_subpixel.comp image 5
@@ -172,7 +307,9 @@ struct DistanceKernels::Impl {
   long long max_block_bytes = 1ll << 27;
 
   // Grid storage, grown on demand (immutable buffers are re-created).
-  gl::Buffer grid_offsets, grid_meta_buf, grid_slots, grid_entries[4], grid_order, dummy;
+  gl::Buffer grid_offsets, grid_meta_buf, grid_slots, grid_entries[4], grid_order, grid_nodes, dummy;
+  size_t grid_nodes_cap = 0;
+  std::vector<std::array<float, 4>> tree_points, tree_sorted;  // CPU side of build_tree, kept to reuse memory
   uint32_t grid_order_count = 0;
   float grid_order_radius = 0.0f, grid_order_cell = 0.0f;
   uint32_t grid_buckets_cap = 0;
@@ -195,6 +332,10 @@ struct DistanceKernels::Impl {
     halton = gl::Program::compute("kernel_sample(halton)", with({s::kernel_sample_comp}), "#define KERNEL_HALTON\n");
     exact = gl::Program::compute("kernel_exact", with({s::kernel_exact_comp}));
     grid = gl::Program::compute("kernel_grid", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}));
+    grid_tree = gl::Program::compute("kernel_grid_tree", with({s::kernel_grid_common_glsl, s::kernel_grid_tree_comp}));
+    grid_points = gl::Program::compute("kernel_grid_build(points)",
+                                       with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
+                                       "#define GRID_POINTS\n");
     grid_naive = gl::Program::compute("kernel_grid(naive)", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}),
                                       "#define GRID_NAIVE\n");
     grid_count = gl::Program::compute("kernel_grid_build(count)",
@@ -385,6 +526,7 @@ struct DistanceKernels::Impl {
   // -------------------------------------------------------------------------
 
   void ensure_grid(uint32_t buckets, uint64_t entries) {
+    ensure_entries(entries);
     if (buckets > grid_buckets_cap) {
       grid_offsets = gl::make_buffer(GLsizeiptr(buckets * kGridSlots + 1) * 4, nullptr);
       grid_meta_buf = gl::make_buffer(GLsizeiptr(buckets) * 16, nullptr);
@@ -399,6 +541,9 @@ struct DistanceKernels::Impl {
         scan_sums_cap.push_back(uint32_t(n));
       }
     }
+  }
+
+  void ensure_entries(uint64_t entries) {
     if (entries > entries_cap || entries_per_binding == 0) {
       uint32_t per = 1;
       while (uint64_t(per) * 2 * 16 <= uint64_t(max_block_bytes) && per < (1u << 30)) per *= 2;
@@ -492,6 +637,52 @@ struct DistanceKernels::Impl {
     glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
     return buckets;
   }
+
+  // Copies n entries between grid_entries (split over bindings) and `v`.
+  void transfer_entries(std::vector<std::array<float, 4>>& v, uint64_t n, bool upload) const {
+    for (int b = 0; b < entry_bindings; ++b) {
+      uint64_t first = uint64_t(b) * entries_per_binding;
+      if (first >= n) break;
+      uint64_t cnt = std::min<uint64_t>(entries_per_binding, n - first);
+      if (upload)
+        glNamedBufferSubData(grid_entries[b].id(), 0, GLsizeiptr(cnt * 16), v.data() + first);
+      else
+        glGetNamedBufferSubData(grid_entries[b].id(), 0, GLsizeiptr(cnt * 16), v.data() + first);
+    }
+  }
+
+  // The octree of kernel_grid_tree.comp: the GPU writes every fragment's
+  // point (the same frag_point() as exact-image, so distances match bit for
+  // bit), the CPU sorts them into an octree (build_octree) and uploads nodes
+  // and leaf-ordered points. Why the CPU: a GPU radix sort is several passes
+  // of scans on llvmpipe; the CPU sort of 0.5 M keys takes tens of ms here.
+  void build_tree(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, uint32_t query_words,
+                  uint32_t env_words) {
+    const uint64_t n = fb.fragment_count;
+    ensure_entries(std::max<uint64_t>(n, 1));
+    bind_grid_entries();
+    set_common(grid_points, fb, view, params, false, query_words, env_words);
+    glProgramUniform1ui(grid_points.id(), grid_points.uniform("u_entry_shift"),
+                        uint32_t(std::countr_zero(entries_per_binding)));
+    grid_points.use();
+    dispatch_pixels(view.buffer_width(), view.buffer_height());
+    glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
+    tree_points.resize(n);
+    transfer_entries(tree_points, n, false);
+    std::vector<TreeNode> nodes = build_octree(tree_points, tree_sorted);
+    transfer_entries(tree_sorted, tree_sorted.size(), true);
+    if (nodes.size() > grid_nodes_cap || !grid_nodes) {
+      grid_nodes_cap = nodes.size() + nodes.size() / 8;
+      grid_nodes = gl::make_buffer(GLsizeiptr(grid_nodes_cap * sizeof(TreeNode)), nullptr);
+    }
+    glNamedBufferSubData(grid_nodes.id(), 0, GLsizeiptr(nodes.size() * sizeof(TreeNode)), nodes.data());
+  }
+
+  void bind_grid_entries() const {
+    for (int b = 0; b < 4; ++b)
+      glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 10 + GLuint(b),
+                       (b < entry_bindings ? grid_entries[b] : grid_entries[0]).id());
+  }
 };
 
 // ---------------------------------------------------------------------------
@@ -568,6 +759,19 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
       }
       break;
     case KernelType::Grid: {
+      if (!params.grid_naive && params.grid_cell_fraction == 0.0f) {
+        // Default: the octree (kernel_grid_tree.comp).
+        m.build_tree(fb, view, params, uint32_t(qw.size()), uint32_t(ew.size()));
+        glFinish();
+        m.stats.build_ms = ms_since(t0);
+        prog = &m.grid_tree;
+        glProgramUniform1ui(prog->id(), prog->uniform("u_entry_shift"),
+                            uint32_t(std::countr_zero(m.entries_per_binding)));
+        glProgramUniform1ui(prog->id(), prog->uniform("u_env_mask"), env_mask);
+        m.bind_grid_entries();
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 14, m.grid_nodes.id());
+        break;
+      }
       float fraction = params.grid_naive ? 1.0f
                        : params.grid_cell_fraction > 0.0f ? params.grid_cell_fraction
                                                           : kDefaultCellFraction;

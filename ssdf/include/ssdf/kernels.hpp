@@ -47,9 +47,11 @@ struct KernelParams {
   bool directed_cone = false;           // false: along the normal ("1 Vector")
   float cone_half_angle_deg = 30.0f;
   float threshold_m = 0.0f;             // colour: pixels below it in the warning colour (0 = off)
-  // grid only: cell edge as a fraction of D (0 = the measured default, D/4;
-  // bench_kernels --cell-sweep), and the naive variant (27 cells of edge D,
-  // every fragment read, no id summary) to measure against.
+  // grid only: 0 = the default, a sparse octree over the fragments
+  // (kernel_grid_tree.comp); > 0 = the hashed cell grid with cells of this
+  // fraction of D (kernel_grid.comp; bench_kernels --cell-sweep); and the
+  // naive variant (27 cells of edge D, every fragment read, no id summary)
+  // to measure against. All are exact (== exact-image bit for bit).
   float grid_cell_fraction = 0.0f;
   bool grid_naive = false;
   // exact-image and grid: refine the result on the fragment mesh of the
