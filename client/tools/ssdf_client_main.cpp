@@ -46,7 +46,7 @@ struct RenderOptions {
   int samples = 128, frames = 1, guard = 0, width = 0, height = 0;
   float radius = 1.0f, threshold_mm = 0.0f, cone_deg = 0.0f;
   std::vector<uint32_t> query, environment;
-  bool progressive = false, no_clearance = false;
+  bool progressive = false, no_clearance = false, no_subpixel = false;
   uint32_t deadline_ms = 0;
 };
 
@@ -78,6 +78,8 @@ void add_render_options(CLI::App* app, RenderOptions& o, bool with_camera) {
   app->add_flag("--progressive", o.progressive, "Accept an incomplete frame (flagged in stats.json) instead of waiting");
   app->add_option("--deadline-ms", o.deadline_ms, "The render must start within this many ms (0 = no deadline)");
   app->add_flag("--no-clearance", o.no_clearance, "Skip the clearance report even with --threshold");
+  app->add_flag("--no-subpixel", o.no_subpixel,
+                "exact-image / grid: no sub-pixel surface refinement (pure A-buffer sample distances, as ssdf-render)");
 }
 
 protocol::RenderRequest make_request(const RenderOptions& o, protocol::CameraMsg camera) {
@@ -98,6 +100,7 @@ protocol::RenderRequest make_request(const RenderOptions& o, protocol::CameraMsg
   if (o.cone_deg > 0.0f) r.cone_half_angle_deg = o.cone_deg;
   r.progressive = o.progressive;
   r.deadline_ms = o.deadline_ms;
+  r.subpixel = !o.no_subpixel;
   return r;
 }
 

@@ -304,7 +304,7 @@ std::vector<uint8_t> encode(uint64_t id, const RenderRequest& m) {
   auto ab = b.CreateString(m.abuffer);
   b.Finish(w::CreateRenderRequest(b, cam, kernel, m.samples, m.radius_m, q, e, m.outputs, m.refine, m.progressive,
                                   m.deadline_ms, ab, m.frames, m.guard_px, m.threshold_m, m.directed_cone,
-                                  m.cone_half_angle_deg));
+                                  m.cone_half_angle_deg, m.subpixel));
   return finish(b, MessageType::RenderRequest, id);
 }
 
@@ -358,6 +358,7 @@ Decoded<RenderRequest> decode_render_request(const Frame& f, const Limits& limit
   if (!(std::isfinite(m.threshold_m) && m.threshold_m >= 0.0f)) return {invalid("render.threshold_m: must be >= 0")};
   m.directed_cone = h->directed_cone();
   m.cone_half_angle_deg = h->cone_half_angle_deg();
+  m.subpixel = h->subpixel();
   if (!(m.cone_half_angle_deg > 0.0f && m.cone_half_angle_deg < 90.0f))
     return {invalid("render.cone_half_angle_deg: must be in (0, 90)")};
   out.v = std::move(m);

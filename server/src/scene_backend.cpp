@@ -91,6 +91,7 @@ class SceneBackend final : public RenderBackend {
     req.params.directed_cone = r.directed_cone;
     req.params.cone_half_angle_deg = r.cone_half_angle_deg;
     req.params.threshold_m = r.threshold_m;
+    req.params.subpixel = r.subpixel;
     req.frames = r.frames;
     req.guard_px = r.guard_px;
     req.time = scene.time_s;

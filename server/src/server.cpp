@@ -217,6 +217,7 @@ std::string refine_key(const protocol::RenderRequest& r, const SessionScene& sce
   put(&r.threshold_m, sizeof r.threshold_m);
   put(&r.directed_cone, sizeof r.directed_cone);
   put(&r.cone_half_angle_deg, sizeof r.cone_half_angle_deg);
+  put(&r.subpixel, sizeof r.subpixel);
   put(&scene.time_s, sizeof scene.time_s);
   for (const auto& [id, m] : scene.transforms) {
     put(&id, sizeof id);

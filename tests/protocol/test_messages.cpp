@@ -85,6 +85,8 @@ TEST(Messages, RenderRequestRoundTrip) {
   r.threshold_m = 0.05f;
   r.directed_cone = true;
   r.cone_half_angle_deg = 20.0f;
+  r.subpixel = false;
+  EXPECT_TRUE(decode_render_request(to_frame(encode(11, good_request()))).value().subpixel);  // default on
   auto d = decode_render_request(to_frame(encode(11, r)));
   ASSERT_TRUE(d.ok()) << d.error().message;
   const RenderRequest& b = d.value();
@@ -100,6 +102,7 @@ TEST(Messages, RenderRequestRoundTrip) {
   EXPECT_EQ(b.deadline_ms, 250u);
   EXPECT_EQ(b.abuffer, "two-pass");
   EXPECT_EQ(b.frames, 3);
+  EXPECT_FALSE(b.subpixel);
   EXPECT_EQ(b.guard_px, 8);
   EXPECT_FLOAT_EQ(b.threshold_m, 0.05f);
   EXPECT_TRUE(b.directed_cone);

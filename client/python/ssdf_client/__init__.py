@@ -203,8 +203,9 @@ class Client:
     def render(self, camera: dict, kernel: str = "grid", samples: int = 128, radius: float = 1.0,
                threshold: float = 0.0, abuffer: str = "list", frames: int = 1, guard_px: int = 0,
                query: Sequence[int] = (), environment: Sequence[int] = (), refine: bool = False,
-               progressive: bool = False, deadline_ms: int = 0) -> RenderResultData:
-        """One distance image. radius and threshold in metres (ssdf-render's --threshold is in mm)."""
+               progressive: bool = False, deadline_ms: int = 0, subpixel: bool = True) -> RenderResultData:
+        """One distance image. radius and threshold in metres (ssdf-render's --threshold is in mm);
+        subpixel=False: exact-image / grid without the sub-pixel surface refinement."""
         c = _camera(camera)
         b = flatbuffers.Builder(256)
         k = b.CreateString(kernel)
@@ -245,6 +246,7 @@ class Client:
         RenderRequest.RenderRequestAddFrames(b, frames)
         RenderRequest.RenderRequestAddGuardPx(b, guard_px)
         RenderRequest.RenderRequestAddThresholdM(b, threshold)
+        RenderRequest.RenderRequestAddSubpixel(b, subpixel)
         b.Finish(RenderRequest.RenderRequestEnd(b))
         _, pl, blobs = self._call(T_RENDER_REQUEST, b.Output(), T_RENDER_RESULT)
         r = RenderResult.RenderResult.GetRootAs(pl, 0)

@@ -95,6 +95,7 @@ struct RenderRequest {
   float threshold_m = 0.0f;
   bool directed_cone = false;
   float cone_half_angle_deg = 30.0f;
+  bool subpixel = true;             // exact-image / grid: sub-pixel surface refinement
 };
 
 struct RenderResult {

@@ -180,7 +180,14 @@ class RenderRequest(object):
             return self._tab.Get(flatbuffers.number_types.Float32Flags, o + self._tab.Pos)
         return 30.0
 
-def RenderRequestStart(builder): builder.StartObject(16)
+    # RenderRequest
+    def Subpixel(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(36))
+        if o != 0:
+            return bool(self._tab.Get(flatbuffers.number_types.BoolFlags, o + self._tab.Pos))
+        return True
+
+def RenderRequestStart(builder): builder.StartObject(17)
 def Start(builder):
     return RenderRequestStart(builder)
 def RenderRequestAddCamera(builder, camera): builder.PrependUOffsetTRelativeSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(camera), 0)
@@ -237,6 +244,9 @@ def AddDirectedCone(builder, directedCone):
 def RenderRequestAddConeHalfAngleDeg(builder, coneHalfAngleDeg): builder.PrependFloat32Slot(15, coneHalfAngleDeg, 30.0)
 def AddConeHalfAngleDeg(builder, coneHalfAngleDeg):
     return RenderRequestAddConeHalfAngleDeg(builder, coneHalfAngleDeg)
+def RenderRequestAddSubpixel(builder, subpixel): builder.PrependBoolSlot(16, subpixel, 1)
+def AddSubpixel(builder, subpixel):
+    return RenderRequestAddSubpixel(builder, subpixel)
 def RenderRequestEnd(builder): return builder.EndObject()
 def End(builder):
     return RenderRequestEnd(builder)
