@@ -3,15 +3,23 @@
 //   bench_vgr [--generate] [--scene DIR]... [--size W H] [--all-frames N]
 //     Generated factories of 1 M, 4 M, 16 M triangles (--generate makes them
 //     once under /tmp/ssdf_bench_vgr_*), the same camera path for each:
-//       * cold start: time to the first complete frame vs the pure Draco
-//         decode time (one thread, Package::load_chunk) of the chunks that
-//         frame decoded;
+//       * cold start: time to the first complete frame of a fresh renderer vs
+//         the pure Draco decode time (one thread, Package::load_chunk) of the
+//         chunks it needed (its relevant set) and of those it decoded (RAW
+//         ratio: on llvmpipe the frame itself costs far more than the decode);
+//         then the STREAMING OVERHEAD: a data-cold, GL-warm frame
+//         (SceneRenderer::evict_all) minus its warm twin, paired, and the
+//         frame's own wait + upload time, each over the serial decode time;
 //       * warm frame time and triangles drawn with culling vs drawing all
 //         (--no-culling; N frames of the path, after one loading frame);
-//       * the 16 M / 1 M ratio of the culled frame time.
+//       * the 16 M / 1 M ratio of the culled frame time, sequential (lowest
+//         of 3 rounds' medians) and interleaved (scenes alternating frame by
+//         frame: the same load from other processes on every scene).
 //     Then on the first scene: per-frame cost of one moving object (the
 //     dynamic car) and one deforming object (the hose) vs a static frame,
-//     beside the Embree full build and the refit for the same change.
+//     beside the Embree full build and the refit for the same change, and
+//     the query cost of the two-level (refittable) vs single-level BVH.
+//   bench_vgr --dynamics-only --scene DIR: just that table.
 //   bench_vgr --tile ...
 //     The 1 M factory and copies of it tiled 4 and 16 times side by side (the
 //     same level of detail; the generator raises the detail with the target,
@@ -32,6 +40,7 @@
 
 #include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
+#include <ssdf/groundtruth.hpp>
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>
@@ -42,6 +51,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 #include <numeric>
 #include <set>
@@ -108,7 +118,8 @@ struct ScaleRow {
   uint32_t chunks = 0;
   double cold_ms = 0, cold_plan_ms = 0, cold_decode_1t_ms = 0, cold_decode_worker_ms = 0, cold_warm_ms = 0;
   uint32_t cold_decoded = 0, cold_relevant = 0;
-  double cold_needed_1t_ms = 0, datacold_ms = 0, datacold_warm_ms = 0;
+  double cold_needed_1t_ms = 0, datacold_ms = 0, datacold_warm_ms = 0, datacold_diff_ms = 0, datacold_plan_diff_ms = 0;
+  double datacold_wait_ms = 0, datacold_upload_ms = 0;
   uint32_t datacold_decoded = 0, datacold_cold_rounds = 0;
   int datacold_iterations = 0;
   double cull_ms = 0, cull_plan_ms = 0, cull_abuffer_ms = 0, cull_kernel_ms = 0;
@@ -176,8 +187,8 @@ ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h
     row.cold_warm_ms = median(again);
     // Data-cold, GL-warm: evict_all() drops every chunk, the GL objects and
     // buffers stay; the difference to the warm frame is the streaming path.
-    std::vector<double> dc, dc_warm;
-    for (int i = 0; i < 5; ++i) {
+    std::vector<double> dc, dc_warm, diff, wait, upload, plan_diff;
+    for (int i = 0; i < 7; ++i) {
       r.evict_all();
       auto tc = Clock::now();
       vgr::RenderResult c = r.render(request(path[0]));
@@ -185,12 +196,20 @@ ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h
       row.datacold_decoded = c.vgr.chunks_decoded;
       row.datacold_cold_rounds = c.vgr.cold_rounds;
       row.datacold_iterations = c.vgr.iterations;
+      wait.push_back(c.vgr.wait_ms);
+      upload.push_back(c.vgr.upload_ms);
       auto tw = Clock::now();
-      r.render(request(path[0]));
+      vgr::RenderResult w = r.render(request(path[0]));
       dc_warm.push_back(ms_since(tw));
+      diff.push_back(dc.back() - dc_warm.back());  // paired: the same load hits both
+      plan_diff.push_back(stat_ms(c, "plan") - stat_ms(w, "plan"));
     }
     row.datacold_ms = median(dc);
     row.datacold_warm_ms = median(dc_warm);
+    row.datacold_diff_ms = median(diff);
+    row.datacold_plan_diff_ms = median(plan_diff);
+    row.datacold_wait_ms = median(wait);
+    row.datacold_upload_ms = median(upload);
 
     // Warm path with culling: the path once to load, then 3 rounds measured;
     // the frame time is the lowest of the rounds' medians (the machine is
@@ -255,6 +274,41 @@ ScaleRow run_scale(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h
   return row;
 }
 
+// Paired frame times: one warm renderer per scene, the camera path frame by
+// frame alternating between the scenes, 5 rounds — every scene's frames see
+// the same load from other processes (this machine is shared), so the ratio
+// is meaningful even when the absolute times drift.
+void interleaved(const std::vector<fs::path>& scenes, const ssdf::GlContext& ctx, int w, int h) {
+  std::vector<std::unique_ptr<vgr::Package>> pkgs;
+  std::vector<std::unique_ptr<vgr::SceneRenderer>> rs;
+  for (const fs::path& d : scenes) {
+    pkgs.push_back(std::make_unique<vgr::Package>(vgr::Package::open(d)));
+    rs.push_back(std::make_unique<vgr::SceneRenderer>(*pkgs.back(), ctx));
+  }
+  const std::vector<ssdf::Camera> path = camera_path(scenes.front(), w, h, 12);
+  for (size_t k = 0; k < rs.size(); ++k)
+    for (const ssdf::Camera& c : path) rs[k]->render(request(c));  // load + warm
+  std::vector<std::vector<double>> t(rs.size());
+  std::vector<double> tris(rs.size(), 0.0);
+  for (int round = 0; round < 5; ++round)
+    for (const ssdf::Camera& c : path)
+      for (size_t k = 0; k < rs.size(); ++k) {
+        auto t0 = Clock::now();
+        vgr::RenderResult res = rs[k]->render(request(c));
+        t[k].push_back(ms_since(t0));
+        tris[k] += double(res.vgr.triangles_drawn);
+      }
+  std::printf("\n## Interleaved warm frames (culling; 5 rounds x 12 frames, scenes alternating frame by frame)\n\n");
+  std::printf("| scene | frame ms median | p10 | p90 | tris drawn | ratio to first |\n|---|---|---|---|---|---|\n");
+  auto pct = [](std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[size_t(q * double(v.size() - 1))];
+  };
+  for (size_t k = 0; k < rs.size(); ++k)
+    std::printf("| %s | %.0f | %.0f | %.0f | %.3f M | %.2f |\n", scenes[k].filename().c_str(), median(t[k]),
+                pct(t[k], 0.1), pct(t[k], 0.9), tris[k] / double(t[k].size()) / 1e6, median(t[k]) / median(t[0]));
+}
+
 void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
   vgr::Package pkg = vgr::Package::open(dir);
   const vgr::Manifest& m = pkg.manifest();
@@ -314,6 +368,42 @@ void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
     std::printf("| %s (%s) | %.1f | %.1f | %+.1f%% | %.2f | %.0f (%.0f) | %.1f | %.0f |\n", o == car ? "moving car" : "deforming hose",
                 o->name.c_str(), s, d, 100.0 * (d - s) / s, median(dyn_ms), built.vgr.truth_build_ms,
                 built.vgr.truth_decode_ms, median(refit), median(truth_render));
+  }
+  // What the two-level (refittable) BVH costs the queries: the same triangles
+  // in the single-level HIGH-quality scene (static) and the two-level one
+  // (dynamic), the same view and kernel.
+  {
+    ssdf::Camera cam;
+    cam.target = car->bounds.center();
+    cam.position = cam.target + glm::vec3(2.5f, 1.8f, 3.2f);
+    cam.width = w;
+    cam.height = h;
+    cam.near = 0.05f;
+    cam.far = 200.0f;
+    cam.fov_y_deg = 55.0f;
+    const ssdf::ViewParams view = ssdf::make_view(cam);
+    ssdf::KernelParams p;
+    p.kernel = ssdf::KernelType::ExactImage;
+    p.radius_m = 0.5f;
+    std::vector<vgr::ChunkMesh> meshes;
+    for (const vgr::ChunkInfo& c : m.chunks) meshes.push_back(pkg.load_chunk(c.index));
+    std::printf("\n| Embree scene | build ms | truth render ms (median of 3) |\n|---|---|---|\n");
+    for (bool dyn : {false, true}) {
+      auto t0 = Clock::now();
+      ssdf::GroundTruthScene g(0, dyn);
+      for (const vgr::ChunkInfo& c : m.chunks)
+        g.add_mesh(c.object_id, meshes[c.index].positions, meshes[c.index].indices, m.objects[c.object_id - 1].transform);
+      g.commit();
+      const double b = ms_since(t0);
+      std::vector<double> rt;
+      for (int i = 0; i < 3; ++i) {
+        auto tr = Clock::now();
+        (void)g.render(view, p);
+        rt.push_back(ms_since(tr));
+      }
+      std::printf("| %s | %.0f | %.0f |\n", dyn ? "dynamic (two-level, LOW top + per-mesh BVHs)" : "static (single-level, HIGH)", b,
+                  median(rt));
+    }
   }
 }
 
@@ -379,6 +469,7 @@ int rss_run(const fs::path& dir, double gpu_mb, double cache_mb, int w, int h, b
 }  // namespace
 
 int main(int argc, char** argv) {
+  bool dynamics_only = false;
   std::vector<fs::path> scenes;
   bool generate = false, tile = false, rss_all = false, skip_all = false;
   int w = 320, h = 240, all_frames = 3;
@@ -400,6 +491,7 @@ int main(int argc, char** argv) {
     else if (a == "--kernel") g_kernel = ssdf::kernel_from_string(next());
     else if (a == "--tile") tile = true;
     else if (a == "--skip-all") skip_all = true;
+    else if (a == "--dynamics-only") dynamics_only = true;
     else if (a == "--no-culling") rss_all = true;
     else if (a == "--rss") rss_dir = next();
     else if (a == "--gpu-budget-mb") gpu_mb = std::stod(next());
@@ -444,6 +536,10 @@ int main(int argc, char** argv) {
       }
     }
     ssdf::GlContext ctx;
+    if (dynamics_only) {
+      dynamics(scenes.front(), ctx, w, h);
+      return 0;
+    }
     std::printf("# bench_vgr on %s (%s), %dx%d, kernel %s, D = 0.5 m, two-pass A-buffer, 12-frame camera path\n\n",
                 ctx.renderer().c_str(), ctx.platform().c_str(), w, h, ssdf::to_string(g_kernel));
     std::vector<ScaleRow> rows;
@@ -465,17 +561,21 @@ int main(int argc, char** argv) {
                   rows.back().name.c_str(), rows.front().name.c_str(), rows.back().cull_ms / rows.front().cull_ms,
                   rows.back().all_ms / rows.front().all_ms);
     std::printf("\n## Cold start (fresh renderer, first complete frame at the path's first camera)\n\n");
-    std::printf("| scene | first frame ms (fresh renderer) | of which plan ms | warm same view ms | chunks decoded | relevant (needed) | Draco decode, 1 thread: decoded / needed ms | worker decode ms | RAW first / decode(needed) | data-cold frame ms (evict_all, GL warm) | its warm twin ms | STREAMING OVERHEAD (data-cold - warm) / decode(decoded) | rounds (CPU cold rounds) |\n");
-    std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
-    for (const ScaleRow& r : rows)
-      std::printf("| %s | %.0f | %.0f | %.0f | %u | %u | %.1f / %.1f | %.1f | %.1f | %.0f | %.0f | %.2f | %d (%u) |\n", r.name.c_str(),
-                  r.cold_ms, r.cold_plan_ms, r.cold_warm_ms, r.cold_decoded, r.cold_relevant, r.cold_decode_1t_ms,
-                  r.cold_needed_1t_ms, r.cold_decode_worker_ms, r.cold_ms / std::max(1e-3, r.cold_needed_1t_ms),
-                  r.datacold_ms, r.datacold_warm_ms, (r.datacold_ms - r.datacold_warm_ms) / std::max(1e-3, r.cold_decode_1t_ms),
-                  r.datacold_iterations, r.datacold_cold_rounds);
+    std::printf("| scene | first frame ms (fresh renderer) | of which plan ms | warm same view ms | chunks decoded | relevant (needed) | Draco decode, 1 thread: decoded / needed ms | worker decode ms | RAW first / decode(needed) | data-cold frame ms (evict_all, GL warm) | its warm twin ms | paired diff ms (plan diff) | wait + upload ms | STREAMING OVERHEAD paired diff / decode(decoded) | (wait + upload) / decode(decoded) | rounds (CPU cold rounds) |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for (const ScaleRow& r : rows) {
+      const double dec = std::max(1e-3, r.cold_decode_1t_ms);
+      std::printf("| %s | %.0f | %.0f | %.0f | %u | %u | %.1f / %.1f | %.1f | %.1f | %.0f | %.0f | %.1f (%.1f) | %.1f + %.1f | %.2f | %.2f | %d (%u) |\n",
+                  r.name.c_str(), r.cold_ms, r.cold_plan_ms, r.cold_warm_ms, r.cold_decoded, r.cold_relevant,
+                  r.cold_decode_1t_ms, r.cold_needed_1t_ms, r.cold_decode_worker_ms,
+                  r.cold_ms / std::max(1e-3, r.cold_needed_1t_ms), r.datacold_ms, r.datacold_warm_ms, r.datacold_diff_ms,
+                  r.datacold_plan_diff_ms, r.datacold_wait_ms, r.datacold_upload_ms, r.datacold_diff_ms / dec,
+                  (r.datacold_wait_ms + r.datacold_upload_ms) / dec, r.datacold_iterations, r.datacold_cold_rounds);
+    }
     std::printf("\n(no-culling loading frame: ");
     for (const ScaleRow& r : rows) std::printf("%s %.0f ms; ", r.name.c_str(), r.all_load_ms);
     std::printf(")\n");
+    if (scenes.size() >= 2) interleaved(scenes, ctx, w, h);
     dynamics(scenes.front(), ctx, w, h);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_vgr: error: %s\n", e.what());
