@@ -338,6 +338,34 @@ int main(int argc, char** argv) {
       }
       double grid_ms = 0, grid_err = 0, exact_err = 0;
       std::string subpixel_notes;
+      // Where the mean error of the exact kernels comes from: the
+      // contribution of each band of d / fp(z_q*) to the mean relative error
+      // (same pixels and denominator as the table: same visible object,
+      // truth < D, |k - t| / max(t, D/1000), clear counted as D).
+      const float band_edges[] = {0.5f, 1.0f, 3.0f, 10.0f, 30.0f, INFINITY};
+      constexpr int kBands = 6;
+      std::string band_rows;
+      auto bands = [&](const std::string& name, const vgr::RenderResult& r) {
+        double sum[kBands] = {0};
+        uint64_t n[kBands] = {0}, total = 0;
+        for (size_t i = 0; i < r.distance.size(); ++i) {
+          const float t = truth.distance[i];
+          if (r.visible_id[i] == 0 || r.visible_id[i] != truth.visible_id[i] || !std::isfinite(t) ||
+              std::isnan(r.distance[i]))
+            continue;
+          const float k = std::isfinite(r.distance[i]) ? r.distance[i] : D;
+          const float f = t / geom.footprint_m[i];
+          int b = 0;
+          while (b < kBands - 1 && !(f < band_edges[b])) ++b;
+          sum[b] += std::fabs(k - t) / std::max(t, D / 1000.0f);
+          ++n[b];
+          ++total;
+        }
+        std::string row = "| " + name + " |";
+        for (int b = 0; b < kBands; ++b)
+          row += fmt(" %llu px: %s |", (unsigned long long)n[b], pct(total ? sum[b] / double(total) : 0.0).c_str());
+        band_rows += row + "\n";
+      };
       emit("### Distance kernels vs geometric truth (and vs " + reference + ", the image-space truth of the paper)\n\n");
       emit("| kernel | A-buffer ms | kernel ms | truth ms / (A-buffer + kernel) | mean rel. err | p95 rel. err | "
            "> 5 % | max abs (mm) | within 2 fp | below truth | false clears (all / beyond 2 fp) | "
@@ -371,6 +399,8 @@ int main(int argc, char** argv) {
             ssdf::compare(r.distance, r.visible_id, truth.distance, truth.visible_id, &geom, vopt);
         ssdf::CompareOptions eopt = copt;
         ssdf::CompareMetrics ve = ssdf::compare(r.distance, r.visible_id, exact.distance, exact.visible_id, nullptr, eopt);
+        if ((row.kernel == ssdf::KernelType::Grid || row.kernel == ssdf::KernelType::ExactImage) && !row.naive)
+          bands(row.name, r);
         if (row.kernel == ssdf::KernelType::Grid && !row.naive && row.subpixel) {
           grid_ms = t.abuffer + t.kernel;
           grid_err = m.mean_rel;
@@ -408,6 +438,10 @@ int main(int argc, char** argv) {
                100 * grid_err, grid_ms, tt.kernel, tt.kernel / std::max(1e-9, grid_ms), reference.c_str(),
                100 * exact_err, 100 * error_scale, cs.c_str()));
       if (!subpixel_notes.empty()) emit(subpixel_notes + "\n");
+      if (!band_rows.empty())
+        emit("Contribution of each band of d / fp(q*) to the mean relative error (pixels in the band: share of the "
+             "mean; the shares add up to the table's mean):\n\n| kernel | d < 0.5 fp | 0.5–1 fp | 1–3 fp | 3–10 fp | "
+             "10–30 fp | ≥ 30 fp |\n|---|---|---|---|---|---|---|\n" + band_rows + "\n");
 
       // ---- Other quantities: directed and X-ray vs their own truth ---------
       emit("### Directed and X-ray kernels vs the Embree truth of the same quantity\n\n"

@@ -228,11 +228,16 @@ void expect_grid_equals_exact(const Scene& s) {
 // boundary, are only checked for the bounds: the true edge lies up to a
 // pixel beyond the last fragment, where no fragment mesh reaches.)
 TEST(Subpixel, TiltedParallelPlanesExact) {
+ for (float axis_deg : {0.0f, 45.0f}) {
   Scene s;
   s.radius = 1.0f;
   s.view = make_view(camera({0, 0, 3}, {0, 0, 0}, 32));
   const float gap = 0.05f, tilt = glm::radians(50.0f);
-  const glm::vec3 n(0.0f, std::sin(tilt), std::cos(tilt)), u(1, 0, 0), v = glm::cross(n, u);
+  // Tilt axis along the image x axis (rectangular fragment lattice on the
+  // back quad) or the diagonal (a sheared lattice).
+  const float ax = glm::radians(axis_deg);
+  const glm::vec3 u(std::cos(ax), std::sin(ax), 0.0f), w(-std::sin(ax), std::cos(ax), 0.0f);
+  const glm::vec3 n = std::sin(tilt) * w + std::cos(tilt) * glm::vec3(0, 0, 1), v = glm::cross(n, u);
   Mesh a, b;
   a.id = 1;
   a.quad(-0.8f * u - 0.8f * v, 1.6f * u, 1.6f * v);
@@ -259,9 +264,9 @@ TEST(Subpixel, TiltedParallelPlanesExact) {
       ADD_FAILURE() << "pixel " << x << "," << y << ": refined " << sub.d[o] << " vs gap " << gap << " (unrefined "
                     << raw.d[o] << ")";
   }
-  std::printf("[ tilted planes ] %d front-quad pixels: mean rel. error unrefined %.3f %%, refined %.5f %%; "
+  std::printf("[ tilted planes, axis %.0f deg ] %d front-quad pixels: mean rel. error unrefined %.3f %%, refined %.5f %%; "
               "all compared pixels (%d, %d finite): %.3f %% -> %.3f %%, %d lowered\n",
-              on_a, 100 * raw_err / on_a, 100 * sub_err / on_a, m.compared, m.finite, 100 * m.err_raw / m.finite,
+              double(axis_deg), on_a, 100 * raw_err / on_a, 100 * sub_err / on_a, m.compared, m.finite, 100 * m.err_raw / m.finite,
               100 * m.err_sub / m.finite, m.refined_lower);
   EXPECT_GT(on_a, 100);
   EXPECT_EQ(exact, on_a);
@@ -269,6 +274,7 @@ TEST(Subpixel, TiltedParallelPlanesExact) {
   EXPECT_LT(sub_err, 1e-3 * raw_err);
   EXPECT_LT(m.err_sub, m.err_raw);
   expect_grid_equals_exact(s);
+ }
 }
 
 // A tessellated sphere above a plane at 48^2: the truth (Embree, same
