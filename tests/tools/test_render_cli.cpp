@@ -104,12 +104,19 @@ TEST_F(RenderCli, WritesTheFourFilesWithTheContractedShapes) {
 }
 
 TEST_F(RenderCli, GroundTruthAndGridAgreeWithinAFewPixelFootprints) {
-  fs::path a = dir_ / "g", b = dir_ / "t";
-  ASSERT_EQ(run(render("--kernel grid --radius 0.5 --out " + a.string())).code, 0);
+  // grid without the sub-pixel refinement: the pure image-space minimum,
+  // never below the truth; with it (the default): never above that, and
+  // below the truth only by the concave-curvature allowance
+  // (ssdf/shaders/kernel_subpixel.comp).
+  fs::path a = dir_ / "g", b = dir_ / "t", c = dir_ / "s";
+  ASSERT_EQ(run(render("--kernel grid --no-subpixel --radius 0.5 --out " + a.string())).code, 0);
+  ASSERT_EQ(run(render("--kernel grid --radius 0.5 --out " + c.string())).code, 0);
   ProcessResult r = run(render("--kernel groundtruth --radius 0.5 --out " + b.string()));
   ASSERT_EQ(r.code, 0) << r.err;
   std::vector<float> g = protocol::npy::read(a / "distance.npy").as_float();
   std::vector<float> t = protocol::npy::read(b / "distance.npy").as_float();
+  std::vector<float> s = protocol::npy::read(c / "distance.npy").as_float();
+  ASSERT_EQ(s.size(), g.size());
   // Pixel footprint at the camera's focus distance: the view-space size of
   // one pixel there, 2 z tan(fov/2) / H (H = 48 here).
   std::ifstream cam_in(dir_ / "scene" / "cameras" / "default.json");
@@ -127,6 +134,8 @@ TEST_F(RenderCli, GroundTruthAndGridAgreeWithinAFewPixelFootprints) {
       // footprint (the sampled surface points are pixel-centre samples).
       EXPECT_LE(t[i], g[i] + 1e-4f);
       close += g[i] - t[i] < 1.5f * footprint;
+      EXPECT_LE(s[i], g[i]);
+      EXPECT_LE(t[i], s[i] + 1e-4f + 0.25f * footprint);  // measured: 2.6 mm = 0.03 fp on one pixel
     }
   ASSERT_GT(both, 100u);
   EXPECT_GT(double(close) / both, 0.9) << "footprint " << footprint << " m";
