@@ -77,6 +77,20 @@ double mean_rel_error(const std::vector<float>& a, const std::vector<float>& ref
   return n ? sum / n : 0.0;
 }
 
+// halton 128 / grid; grid's time includes the optional sub-pixel refinement
+// (KernelParams::subpixel, exact-image and grid only), so the ratio without
+// it — the A-buffer-exact kernel against the sampler — is given too.
+std::string ratio_cell(double halton128, double grid_ms, double subpixel_ms) {
+  char buf[96];
+  if (!(grid_ms > 0)) return "-";
+  if (subpixel_ms > 0 && grid_ms > subpixel_ms)
+    std::snprintf(buf, sizeof buf, "%.2f× (%.2f× without sub-pixel)", halton128 / grid_ms,
+                  halton128 / (grid_ms - subpixel_ms));
+  else
+    std::snprintf(buf, sizeof buf, "%.2f×", halton128 / grid_ms);
+  return buf;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -129,7 +143,7 @@ int main(int argc, char** argv) {
     for (int res : resolutions) {
       ssdf::Camera cam = base;
       cam.width = cam.height = res;
-      double build_ms = 0;
+      double build_ms = 0, subpixel_ms = 0;
       auto run = [&](ssdf::KernelType k, int samples, std::vector<float>* dist, double* abuf_ms, int* passes,
                      uint64_t* frags) {
         vgr::RenderRequest req;
@@ -144,7 +158,11 @@ int main(int argc, char** argv) {
         if (abuf_ms) *abuf_ms = st["timings_ms"]["abuffer"].get<double>();
         if (passes) *passes = st["abuffer"]["passes"].get<int>();
         if (frags) *frags = st["abuffer"]["fragments"].get<uint64_t>();
-        if (k == ssdf::KernelType::Grid) build_ms = st["timings_ms"]["build"].get<double>();
+        if (k == ssdf::KernelType::Grid) {
+          build_ms = st["timings_ms"]["build"].get<double>();
+          const auto& sp = st["subpixel"];
+          subpixel_ms = sp.is_object() && sp.value("enabled", false) ? sp["ms"].get<double>() : 0.0;
+        }
         return st["timings_ms"]["kernel"].get<double>();
       };
       std::vector<float> exact, grid, tmp;
@@ -164,9 +182,9 @@ int main(int argc, char** argv) {
         grid_note = mismatch ? " (" + std::to_string(mismatch) + " px differ from exact-image)" : " (= exact-image)";
       }
       exact = grid;  // the image-space exact reference for the sampling errors
-      std::printf("| %d² | %.1f ms (%d × %.1f) | %.2f M | %s | %.1f ms (build %.1f)%s |", res, abuf_ms, passes,
-                  passes ? abuf_ms / passes : 0.0, frags / 1e6, exact_cell.c_str(), grid_ms, build_ms,
-                  grid_note.c_str());
+      std::printf("| %d² | %.1f ms (%d × %.1f) | %.2f M | %s | %.1f ms (build %.1f, sub-pixel %.1f)%s |", res,
+                  abuf_ms, passes, passes ? abuf_ms / passes : 0.0, frags / 1e6, exact_cell.c_str(), grid_ms,
+                  build_ms, subpixel_ms, grid_note.c_str());
       double halton128 = 0;
       for (ssdf::KernelType k : {ssdf::KernelType::Random, ssdf::KernelType::Halton})
         for (int s : {64, 128, 256}) {
@@ -179,13 +197,13 @@ int main(int argc, char** argv) {
           std::printf(" %.1f ms & %.1f%% |", ms, 100.0 * mean_rel_error(tmp, exact, sa.radius));
         }
       if (ratio_only) {
-        std::printf(" - | - | %.2f× |\n", grid_ms > 0 ? halton128 / grid_ms : 0.0);
+        std::printf(" - | - | %s |\n", ratio_cell(halton128, grid_ms, subpixel_ms).c_str());
         std::fflush(stdout);
         continue;
       }
       double xray_ms = run(ssdf::KernelType::XRay, 1, nullptr, nullptr, nullptr, nullptr);
       double dir_ms = run(ssdf::KernelType::Directed, 1, nullptr, nullptr, nullptr, nullptr);
-      std::printf(" %.1f ms | %.1f ms | %.2f× |\n", xray_ms, dir_ms, grid_ms > 0 ? halton128 / grid_ms : 0.0);
+      std::printf(" %.1f ms | %.1f ms | %s |\n", xray_ms, dir_ms, ratio_cell(halton128, grid_ms, subpixel_ms).c_str());
       std::fflush(stdout);
     }
     std::printf("\n");

@@ -21,9 +21,10 @@
 // up to 8 fragments), stops after u_budget iterations, saves where it is in
 // u_state (w = 0) and counts itself unfinished; the next pass (u_resume)
 // continues from there with the partial minimum kept in the output images.
-// With a single loop the SIMD batch iterates max-over-lanes times, so a
-// budget below 65535 can never hit the cap. The canary below detects any
-// loop that still did (the C++ side then refuses the result).
+// With a single loop the SIMD batch iterates max-over-lanes times; the
+// count is shared by all the batches of a work group (docs/driver-notes.md),
+// hence u_budget = 4000 on llvmpipe. The canary below detects any loop that
+// still hit the cap (the C++ side then refuses the result).
 
 layout(std430, binding = 5) readonly buffer IdSets { uint id_sets[]; };
 uniform uint u_query_words;   // 0 = every visible object is queried

@@ -171,6 +171,61 @@ uint64_t spread_bits3(uint32_t v) {  // 21 bits -> every third bit of 63
   return x;
 }
 
+// Widens the tree: a node's children are replaced by their own children,
+// largest subtree first, while the node keeps <= 8 (the query evaluates all
+// of a node's children in one step, so depth costs steps and width does
+// not). Surface octree nodes have ~4 children. Measured on the 400^2
+// factory view (per-pixel step counter): 63 steps per pixel (75 as the max
+// over 8-pixel rows, what a SIMD batch pays) without it, 56 (67) with it;
+// leaves of 4 or 16 points instead of 8 gave 58 (70) and 55 (66).
+// Boxes and id summaries are the subtrees', copied.
+std::vector<TreeNode> collapse_octree(const std::vector<TreeNode>& in) {
+  auto first_of = [&](const TreeNode& n) { return std::bit_cast<uint32_t>(n.hi[3]); };
+  auto count_of = [&](const TreeNode& n) { return n.info[0] & ~kTreeLeaf; };
+  auto points_of = [&](uint32_t k) {  // for choosing the largest subtree: box diagonal
+    const TreeNode& n = in[k];
+    double d = 0;
+    for (int a = 0; a < 3; ++a) d += double(n.hi[a] - n.lo[a]) * double(n.hi[a] - n.lo[a]);
+    return d;
+  };
+  std::vector<TreeNode> out(1, in[0]);
+  struct Task {
+    uint32_t out_index, in_index;
+  };
+  std::vector<Task> tasks = {{0u, 0u}};
+  std::vector<uint32_t> kids;
+  for (size_t t = 0; t < tasks.size(); ++t) {
+    const Task task = tasks[t];
+    const TreeNode& src = in[task.in_index];
+    if (src.info[0] & kTreeLeaf) continue;  // copied as is (entries are not renumbered)
+    kids.clear();
+    for (uint32_t c = first_of(src); c < first_of(src) + count_of(src); ++c) kids.push_back(c);
+    for (;;) {
+      int best = -1;
+      for (size_t k = 0; k < kids.size(); ++k) {
+        const TreeNode& c = in[kids[k]];
+        if ((c.info[0] & kTreeLeaf) || kids.size() - 1 + count_of(c) > 8) continue;
+        if (best < 0 || points_of(kids[k]) > points_of(kids[size_t(best)])) best = int(k);
+      }
+      if (best < 0) break;
+      const TreeNode& c = in[kids[size_t(best)]];
+      kids.erase(kids.begin() + best);
+      for (uint32_t g = first_of(c); g < first_of(c) + count_of(c); ++g) kids.push_back(g);
+    }
+    uint32_t first = uint32_t(out.size());
+    for (uint32_t k : kids) {
+      TreeNode c = in[k];
+      c.lo[3] = std::bit_cast<float>(task.out_index);
+      out.push_back(c);
+      tasks.push_back({uint32_t(out.size() - 1), k});
+    }
+    TreeNode& dst = out[task.out_index];
+    dst.hi[3] = std::bit_cast<float>(first);
+    dst.info[0] = uint32_t(kids.size());
+  }
+  return out;
+}
+
 // Sparse octree over the valid points (id != 0) of `points` (vec4: xyz, id
 // bits). Points are ordered by the Morton code of their position in the
 // bounding cube (21 bits per axis), so every node is a contiguous range;
@@ -279,7 +334,7 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
     nd.info[2] = mx;
     nd.info[3] = mask;
   }
-  return nodes;
+  return collapse_octree(nodes);
 }
 
 }  // namespace
@@ -289,7 +344,7 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
 // ---------------------------------------------------------------------------
 
 struct DistanceKernels::Impl {
-  gl::Program random, halton, exact, grid, grid_tree, grid_points, grid_naive, directed, directed_cone, xray, xray_back, colormap;
+  gl::Program random, halton, exact, grid, grid_tree, grid_tree1, grid_points, grid_naive, directed, directed_cone, xray, xray_back, colormap;
   gl::Program grid_count, grid_scatter, scan_block, scan_add;
   gl::Program subpixel;
   gl::Texture point, witness;  // kernel_common.glsl image 4; kernel_subpixel.comp image 5
@@ -298,8 +353,14 @@ struct DistanceKernels::Impl {
   gl::Texture dir_lut;
   gl::Texture distance, nearest_id, color, state;
   gl::Buffer counters;  // pass_unfinished, pass_truncated (kernel_common.glsl)
-  // Loop iterations per invocation per pass: below gallivm's shared cap of
-  // 65535 (LP_MAX_TGSI_LOOP_ITERATIONS) with room for the canary loop.
+  // Loop iterations per invocation per pass. gallivm's cap of 65535
+  // (LP_MAX_TGSI_LOOP_ITERATIONS) is a counter initialised once per jitted
+  // compute function, and llvmpipe runs all the SIMD batches of a work group
+  // in one call, so the batches of an 8x8 group share it: measured on the
+  // 200^2 factory view, exact-image with 60000 per invocation tripped the
+  // canary on 1744 invocations, with 8000 it ran clean (= grid bit for
+  // bit). 64 invocations in batches of >= 4 lanes are <= 16 batches:
+  // 16 * (4000 + canary) < 65535. Other drivers have no such cap.
   uint32_t budget = 60000;
   int out_w = 0, out_h = 0;
   bool have_previous = false;
@@ -322,6 +383,7 @@ struct DistanceKernels::Impl {
   explicit Impl(const GlContext& context) {
     namespace s = ssdf::shaders;
     if (context.limits().max_ssbo_block_bytes > 0) max_block_bytes = context.limits().max_ssbo_block_bytes;
+    if (context.renderer().find("llvmpipe") != std::string::npos) budget = 4000;
     const std::vector<std::string_view> base = {s::common_glsl, s::kernel_common_glsl};
     auto with = [&](std::initializer_list<std::string_view> more) {
       std::vector<std::string_view> v = base;
@@ -333,6 +395,9 @@ struct DistanceKernels::Impl {
     exact = gl::Program::compute("kernel_exact", with({s::kernel_exact_comp}));
     grid = gl::Program::compute("kernel_grid", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}));
     grid_tree = gl::Program::compute("kernel_grid_tree", with({s::kernel_grid_common_glsl, s::kernel_grid_tree_comp}));
+    grid_tree1 = gl::Program::compute("kernel_grid_tree(one binding)",
+                                      with({s::kernel_grid_common_glsl, s::kernel_grid_tree_comp}),
+                                      "#define GRID_ONE_BINDING\n");
     grid_points = gl::Program::compute("kernel_grid_build(points)",
                                        with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
                                        "#define GRID_POINTS\n");
@@ -764,7 +829,7 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
         m.build_tree(fb, view, params, uint32_t(qw.size()), uint32_t(ew.size()));
         glFinish();
         m.stats.build_ms = ms_since(t0);
-        prog = &m.grid_tree;
+        prog = m.entry_bindings == 1 ? &m.grid_tree1 : &m.grid_tree;
         glProgramUniform1ui(prog->id(), prog->uniform("u_entry_shift"),
                             uint32_t(std::countr_zero(m.entries_per_binding)));
         glProgramUniform1ui(prog->id(), prog->uniform("u_env_mask"), env_mask);
@@ -837,6 +902,7 @@ const gl::Texture& DistanceKernels::nearest_id() const { return impl_->nearest_i
 const gl::Texture& DistanceKernels::color() const { return impl_->color; }
 const gl::Texture& DistanceKernels::nearest_point() const { return impl_->witness; }
 const KernelStats& DistanceKernels::stats() const { return impl_->stats; }
+uint32_t DistanceKernels::iteration_budget() const { return impl_->budget; }
 void DistanceKernels::set_iteration_budget(uint32_t iterations) {
   if (iterations < 1 || iterations > 60000)
     throw std::invalid_argument("DistanceKernels::set_iteration_budget: must be 1..60000");

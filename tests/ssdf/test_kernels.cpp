@@ -819,10 +819,11 @@ TEST(Kernels, ResumedPassesGiveIdenticalResults) {
       if (variant == 1 && k != KernelType::Grid && k != KernelType::Directed) continue;
       Result one = run(fb, view, p);
       EXPECT_EQ(kernels().stats().passes, 1) << to_string(k);
+      const uint32_t budget = kernels().iteration_budget();
       kernels().set_iteration_budget(2);
       Result many = run(fb, view, p);
       int passes = kernels().stats().passes;
-      kernels().set_iteration_budget(60000);
+      kernels().set_iteration_budget(budget);
       EXPECT_GT(passes, 2) << to_string(k);
       int finite = 0;
       for (size_t i = 0; i < one.d.size(); ++i) {

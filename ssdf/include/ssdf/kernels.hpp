@@ -93,13 +93,15 @@ class DistanceKernels {
   const gl::Texture& nearest_point() const;  // RGBA32F, see the header
   const KernelStats& stats() const;
 
-  // Loop iterations one shader invocation may run per dispatch (default and
-  // maximum 60000). llvmpipe silently ends every loop of an invocation after
-  // 65535 iterations in total (gallivm LP_MAX_TGSI_LOOP_ITERATIONS), so the
-  // heavy kernels stop at this budget, save their state and continue in
-  // further dispatches (stats().passes); results do not depend on it (tests
-  // set it tiny to exercise resumption).
+  // Loop iterations one shader invocation may run per dispatch (maximum
+  // 60000; default 60000, 4000 on llvmpipe). llvmpipe silently ends every
+  // loop after 65535 iterations in total (gallivm LP_MAX_TGSI_LOOP_ITERATIONS),
+  // a count shared by all the invocations of a work group (measured:
+  // docs/driver-notes.md), so the heavy kernels stop at this budget, save
+  // their state and continue in further dispatches (stats().passes); results
+  // do not depend on it (tests set it tiny to exercise resumption).
   void set_iteration_budget(uint32_t iterations);
+  uint32_t iteration_budget() const;
 
   // Read-backs in GL row order (row 0 = bottom), width*height values.
   std::vector<float> read_distance() const;
