@@ -171,6 +171,31 @@ uint64_t spread_bits3(uint32_t v) {  // 21 bits -> every third bit of 63
   return x;
 }
 
+// LSD radix sort by key (11-bit digits; a digit all keys share is skipped:
+// the high bits of a bounded scene mostly are). Stable, so equal keys keep
+// their fragment order: the build is deterministic. Measured on the 400^2
+// factory view (0.5 M keys, under a shared load): the whole CPU build took
+// 146 ms with std::sort, 92 ms with this.
+void radix_sort(std::vector<std::pair<uint64_t, uint32_t>>& v) {
+  std::vector<std::pair<uint64_t, uint32_t>> tmp(v.size());
+  constexpr int kBits = 11;
+  constexpr size_t kBuckets = size_t(1) << kBits;
+  std::vector<uint32_t> count(kBuckets);
+  for (int shift = 0; shift < 64; shift += kBits) {
+    std::fill(count.begin(), count.end(), 0u);
+    for (const auto& e : v) ++count[(e.first >> shift) & (kBuckets - 1)];
+    if (!v.empty() && count[(v[0].first >> shift) & (kBuckets - 1)] == v.size()) continue;
+    uint32_t sum = 0;
+    for (auto& c : count) {
+      uint32_t k = c;
+      c = sum;
+      sum += k;
+    }
+    for (const auto& e : v) tmp[count[(e.first >> shift) & (kBuckets - 1)]++] = e;
+    v.swap(tmp);
+  }
+}
+
 // Widens the tree: a node's children are replaced by their own children,
 // largest subtree first, while the node keeps <= 8 (the query evaluates all
 // of a node's children in one step, so depth costs steps and width does
@@ -182,12 +207,14 @@ uint64_t spread_bits3(uint32_t v) {  // 21 bits -> every third bit of 63
 std::vector<TreeNode> collapse_octree(const std::vector<TreeNode>& in) {
   auto first_of = [&](const TreeNode& n) { return std::bit_cast<uint32_t>(n.hi[3]); };
   auto count_of = [&](const TreeNode& n) { return n.info[0] & ~kTreeLeaf; };
-  auto points_of = [&](uint32_t k) {  // for choosing the largest subtree: box diagonal
+  std::vector<float> diag(in.size());  // for choosing the largest subtree: box diagonal
+  for (size_t k = 0; k < in.size(); ++k) {
     const TreeNode& n = in[k];
-    double d = 0;
-    for (int a = 0; a < 3; ++a) d += double(n.hi[a] - n.lo[a]) * double(n.hi[a] - n.lo[a]);
-    return d;
-  };
+    float d = 0;
+    for (int a = 0; a < 3; ++a) d += (n.hi[a] - n.lo[a]) * (n.hi[a] - n.lo[a]);
+    diag[k] = d;
+  }
+  auto points_of = [&](uint32_t k) { return diag[k]; };
   std::vector<TreeNode> out(1, in[0]);
   struct Task {
     uint32_t out_index, in_index;
@@ -259,20 +286,30 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
     }
     keyed[k] = {code, valid[k]};
   }
-  std::sort(keyed.begin(), keyed.end());
+  radix_sort(keyed);
   sorted.resize(keyed.size());
   for (size_t k = 0; k < keyed.size(); ++k) sorted[k] = points[keyed[k].second];
 
   std::vector<TreeNode> nodes(1);
+  nodes.reserve(keyed.size() / 2 + 1);
   struct Task {
     uint32_t node, begin, end;
     int shift;  // bit of the next octant digit (60, 57, ..., 0; < 0: none left)
   };
   std::vector<Task> tasks = {{0u, 0u, uint32_t(keyed.size()), 60}};
+  tasks.reserve(keyed.size() / 2 + 1);
   auto set_u = [](float& f, uint32_t u) { f = std::bit_cast<float>(u); };
   for (size_t t = 0; t < tasks.size(); ++t) {
     Task task = tasks[t];
     for (;;) {
+      // Levels where every point falls in one octant make no node: jump to
+      // the octant digit of the highest bit where the range's codes differ
+      // (sorted, so the first and last codes show it).
+      if (task.end - task.begin > kTreeLeafSize && task.shift >= 0) {
+        uint64_t diff = keyed[task.begin].first ^ keyed[task.end - 1].first;
+        int top = diff ? 63 - std::countl_zero(diff) : -1;
+        task.shift = std::min(task.shift, top < 0 ? -1 : top - top % 3);
+      }
       if (task.end - task.begin <= kTreeLeafSize || task.shift < 0) {
         TreeNode& nd = nodes[task.node];
         set_u(nd.hi[3], task.begin);
