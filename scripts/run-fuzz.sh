@@ -7,7 +7,8 @@
 # leaves the reproducer in BUILD/fuzz-artifacts/ (replay: BUILD/bin/fuzz_X FILE).
 #
 # usage: scripts/run-fuzz.sh [BUILD_DIR]     (default: build-fuzz)
-# env:   SSDF_FUZZ_SECONDS (per target, default 60), SSDF_FUZZ_JOBS (default 1)
+# env:   SSDF_FUZZ_SECONDS (per target, default 60), SSDF_FUZZ_SEED (default 1:
+#        CI runs are reproducible; set another seed, or 0 for a random one, to explore)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=${1:-$root/build-fuzz}
@@ -25,7 +26,8 @@ ninja -C "$build" fuzz_frame fuzz_frame_seeds fuzz_import
 art="$build/fuzz-artifacts"
 mkdir -p "$art"
 # Leaks count as failures; timeouts (-timeout) too: a decoder must never spin.
-common=(-max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix="$art/")
+common=(-max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -seed="${SSDF_FUZZ_SEED:-1}" -print_final_stats=1
+  -artifact_prefix="$art/")
 
 corpus="$build/fuzz-corpus/frame"
 rm -rf "$corpus" && mkdir -p "$corpus"

@@ -14,7 +14,10 @@
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=${1:-$root/build-asan}
-cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSSDF_SANITIZE=ON -DSSDF_BUILD_BENCH=OFF >/dev/null
+# -O1 -g1 (line tables): ASan's recommended optimisation, and about half the
+# compile time of -O2 -g on the 2-core CI machine.
+cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS="-O1 -g1" -DCMAKE_C_FLAGS="-O1 -g1" \
+  -DSSDF_SANITIZE=ON -DSSDF_BUILD_BENCH=OFF >/dev/null
 ninja -C "$build" test_protocol test_server ssdfd
 export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1

@@ -65,11 +65,15 @@ if(SSDF_FUZZ AND CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     ${PROJECT_SOURCE_DIR}/data_tools/src/import.cpp ${PROJECT_SOURCE_DIR}/data_tools/src/import_gltf.cpp
     ${PROJECT_SOURCE_DIR}/data_tools/src/import_obj.cpp ${PROJECT_SOURCE_DIR}/data_tools/src/import_ply.cpp
     ${PROJECT_SOURCE_DIR}/data_tools/src/import_stl.cpp ${PROJECT_SOURCE_DIR}/data_tools/src/import_tinygltf.cpp
-    ${PROJECT_SOURCE_DIR}/data_tools/src/package_writer.cpp)
+    ${PROJECT_SOURCE_DIR}/data_tools/src/package_writer.cpp
+    ${PROJECT_SOURCE_DIR}/vgr/src/package.cpp ${PROJECT_SOURCE_DIR}/vgr/src/chunk_codec.cpp)
   target_compile_options(fuzz_import PRIVATE ${SSDF_FUZZ_FLAGS})
   target_link_options(fuzz_import PRIVATE ${SSDF_FUZZ_FLAGS})
-  target_include_directories(fuzz_import PRIVATE ${PROJECT_SOURCE_DIR}/data_tools/include ${TINYGLTF_INCLUDE_DIR})
-  target_link_libraries(fuzz_import PRIVATE vgr::vgr draco::draco nlohmann_json::nlohmann_json Threads::Threads)
+  # Only the package format of vgr (reader types + Draco codec), not the
+  # renderer: keeps the clang build to these files in CI.
+  target_include_directories(fuzz_import PRIVATE ${PROJECT_SOURCE_DIR}/data_tools/include
+    ${PROJECT_SOURCE_DIR}/vgr/include ${TINYGLTF_INCLUDE_DIR})
+  target_link_libraries(fuzz_import PRIVATE glm::glm draco::draco nlohmann_json::nlohmann_json Threads::Threads)
 elseif(SSDF_FUZZ)
   message(WARNING "SSDF_FUZZ needs clang (libFuzzer); ${CMAKE_CXX_COMPILER_ID} found, fuzz targets not built")
 endif()
