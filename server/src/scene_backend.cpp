@@ -6,7 +6,6 @@
 
 #include <vgr/package.hpp>
 #include <vgr/scene_renderer.hpp>
-#include <vgr/scene_state.hpp>
 
 #include <ssdf/gl_context.hpp>
 #include <ssdf/groundtruth.hpp>
@@ -119,41 +118,23 @@ class SceneBackend final : public RenderBackend {
   }
 
   protocol::PointQueryResult point_query(const protocol::PointQuery& q, const SessionScene& scene) override {
-    if (!pose_) pose_.emplace(package_);
-    try {
-      pose_->update(scene.time_s, overrides_of(scene));
-    } catch (const std::invalid_argument& e) {
-      throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
-    }
-    if (!truth_ || truth_key_ != pose_->pose_key()) {
-      // The true triangles in world space, in this pose: every static chunk
-      // under its object's current transform, deformables from their
-      // evaluated mesh (their chunks hold the t = 0 surface, see
-      // vgr/scene_state.hpp). Decoded again per pose: the renderer's caches
-      // live on its own budgets, this path must not grow them.
-      const auto t0 = std::chrono::steady_clock::now();
-      truth_.reset();
-      ssdf::GroundTruthScene truth;
-      const vgr::Manifest& m = package_.manifest();
-      for (const vgr::ChunkInfo& c : m.chunks) {
-        if (pose_->chunk_is_deformable(c.index)) continue;
-        vgr::ChunkMesh mesh = package_.load_chunk(c.index);
-        truth.add_mesh(c.object_id, mesh.positions, mesh.indices, pose_->transform(c.object_id));
-      }
-      for (const vgr::SceneState::Deformable& d : pose_->deformables())
-        truth.add_mesh(d.object_id, d.positions, d.model->indices(), pose_->transform(d.object_id));
-      truth.commit();
-      truth_.emplace(std::move(truth));
-      truth_key_ = pose_->pose_key();
-      log_event(LogLevel::Info, "groundtruth_built",
-                {{"triangles", truth_->triangle_count()}, {"objects_moved", pose_->objects_moved()},
-                 {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
-    }
     std::vector<glm::vec3> pts;
     pts.reserve(q.points.size());
     for (const protocol::Vec3& p : q.points) pts.push_back(vec(p));
-    std::vector<ssdf::PointQueryResult> res =
-        truth_->query_points(pts, q.max_distance_m, q.exclude_object, q.environment_set);
+    // The renderer's Embree truth in the session's pose (refit, not rebuilt,
+    // when only dynamic objects moved since the last query or groundtruth
+    // render).
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<ssdf::PointQueryResult> res;
+    try {
+      res = renderer_->point_query(pts, q.max_distance_m, q.exclude_object, q.environment_set, scene.time_s,
+                                   overrides_of(scene));
+    } catch (const std::invalid_argument& e) {
+      throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
+    }
+    log_event(LogLevel::Info, "point_query",
+              {{"points", pts.size()}, {"objects_moved", scene.transforms.size()},
+               {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
     protocol::PointQueryResult out;
     for (const ssdf::PointQueryResult& r : res) {
       out.distance.push_back(r.distance);
@@ -164,8 +145,6 @@ class SceneBackend final : public RenderBackend {
   }
 
   void stop() override {
-    truth_.reset();
-    pose_.reset();
     renderer_.reset();  // GL objects before the context
     context_.reset();
   }
@@ -180,9 +159,6 @@ class SceneBackend final : public RenderBackend {
   protocol::SceneInfo info_;
   std::optional<ssdf::GlContext> context_;
   std::optional<vgr::SceneRenderer> renderer_;
-  std::optional<vgr::SceneState> pose_;        // point queries' pose
-  std::optional<ssdf::GroundTruthScene> truth_;
-  std::vector<double> truth_key_;             // pose_->pose_key() truth_ was built in
   std::string describe_;
 };
 

@@ -520,6 +520,29 @@ TEST(VgrDynamic, MovingABoxChangesDistancesByTheClosedForm) {
     }
   EXPECT_GT(checked, 100);
   EXPECT_GT(c_pixels, 50);
+
+  // World point queries follow the same pose: (0.6, 0, 0), excluding A, is
+  // 0.4 m from B's face x = 1 at rest and 0.4 + offset moved; C is 2.5 m up.
+  const glm::vec3 q[2] = {{0.6f, 0.0f, 0.0f}, {0.0f, 2.5f, 0.0f}};
+  for (float o : {0.0f, offset, 0.0f}) {
+    std::map<uint32_t, glm::mat4> pose;
+    if (o != 0.0f) pose[2] = glm::translate(glm::mat4(1.0f), glm::vec3(1.5f + o, 0, 0));
+    const auto pq = r.point_query(q, INFINITY, 1, {}, 0.0, pose);
+    ASSERT_EQ(pq.size(), 2u);
+    EXPECT_NEAR(pq[0].distance, 0.4f + o, 1e-3f) << o;
+    EXPECT_EQ(pq[0].object_id, 2u);
+    EXPECT_NEAR(pq[0].closest.x, 1.0f + o, 1e-3f);
+    EXPECT_NEAR(pq[1].distance, 0.5f, 1e-3f);  // C's bottom face y = 3
+    EXPECT_EQ(pq[1].object_id, 3u);
+  }
+  // Bounded and filtered: nothing but C within 0.45 m of (0, 2.5, 0); B alone is 0.4 + far.
+  const uint32_t only_b[] = {2};
+  const auto bounded = r.point_query(std::span(q + 1, 1), 0.45f, 0, only_b, 0.0, {});
+  EXPECT_TRUE(std::isinf(bounded[0].distance));
+  EXPECT_EQ(bounded[0].object_id, 0u);
+  std::map<uint32_t, glm::mat4> bad;
+  bad[9] = glm::mat4(1.0f);
+  EXPECT_THROW(r.point_query(q, INFINITY, 0, {}, 0.0, bad), std::invalid_argument);
 }
 
 // ---------------------------------------------------------------------------

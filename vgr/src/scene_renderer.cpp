@@ -756,6 +756,28 @@ SceneRenderer::~SceneRenderer() = default;
 
 const SceneRendererOptions& SceneRenderer::options() const { return impl_->options; }
 
+std::vector<ssdf::PointQueryResult> SceneRenderer::point_query(std::span<const glm::vec3> points, float max_distance,
+                                                               uint32_t exclude_object,
+                                                               std::span<const uint32_t> environment, double time,
+                                                               const std::map<uint32_t, glm::mat4>& object_transforms) {
+  Impl& s = *impl_;
+  if (!std::isfinite(time)) throw std::invalid_argument("time must be a finite number of seconds");
+  FrameStats scratch;  // pose() and ensure_truth() report into a frame's stats
+  s.fs = &scratch;
+  RenderRequest req;
+  req.time = time;
+  req.object_transforms = object_transforms;
+  try {
+    s.pose(req);
+    s.ensure_truth();
+  } catch (...) {
+    s.fs = nullptr;
+    throw;
+  }
+  s.fs = nullptr;
+  return s.truth->query_points(points, max_distance, exclude_object, environment);
+}
+
 void SceneRenderer::evict_all() { impl_->evict_all(); }
 
 RenderResult SceneRenderer::render(const RenderRequest& req) {

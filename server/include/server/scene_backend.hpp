@@ -6,11 +6,11 @@
 // RenderRequest's time / object_transforms (vgr poses dynamic objects, animates
 // deformables and culls moved objects by their current bounds).
 //
-// Point queries are served by ssdf::GroundTruthScene (Embree, the true
-// triangles in world space) in the session's pose (vgr::SceneState: the same
-// transforms and deformed meshes the renderer draws), built lazily on the
-// render thread at the first point query and rebuilt when a query arrives in
-// another pose (the last pose's BVH is kept).
+// Point queries are served by the renderer's Embree ground truth
+// (vgr::SceneRenderer::point_query: the true triangles in world space, in the
+// session's pose — the same transforms and deformed meshes the renderer
+// draws), built on the render thread at the first query and refit when the
+// pose changes.
 #pragma once
 
 #include <server/backend.hpp>

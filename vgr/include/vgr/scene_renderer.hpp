@@ -36,6 +36,7 @@
 #include <ssdf/abuffer.hpp>
 #include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
+#include <ssdf/groundtruth.hpp>
 #include <ssdf/kernels.hpp>
 
 #include <glm/glm.hpp>
@@ -43,6 +44,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -146,6 +148,17 @@ class SceneRenderer {
   // Throws std::invalid_argument for bad parameters, PackageError when a chunk
   // fails to load.
   RenderResult render(const RenderRequest& request);
+
+  // World-space closest points (Embree over the true triangles, exact) in
+  // the pose of `time` / `object_transforms`: the same truth a groundtruth
+  // render uses, following pose changes by refit. For each point the nearest
+  // surface within max_distance, skipping `exclude_object` (0 = none) and, if
+  // `environment` is non-empty, every object not in it. Throws
+  // std::invalid_argument for an override naming no object. GL thread (the
+  // pose is the renderer's, deformable meshes included).
+  std::vector<ssdf::PointQueryResult> point_query(std::span<const glm::vec3> points, float max_distance,
+                                                  uint32_t exclude_object, std::span<const uint32_t> environment,
+                                                  double time, const std::map<uint32_t, glm::mat4>& object_transforms);
 
   const SceneRendererOptions& options() const;
 
