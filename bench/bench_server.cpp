@@ -94,25 +94,19 @@ int main(int argc, char** argv) {
   req.kernel = "grid";
   req.radius_m = 0.5f;
 
-  // In-process reference.
-  std::vector<double> local_ms;
-  {
-    ssdf::GlContext ctx;
-    vgr::SceneRenderer renderer(pkg, ctx);
-    vgr::RenderRequest r;
-    r.camera.position = {req.camera.position[0], req.camera.position[1], req.camera.position[2]};
-    r.camera.target = {req.camera.target[0], req.camera.target[1], req.camera.target[2]};
-    r.camera.width = r.camera.height = size;
-    r.camera.far = req.camera.far;
-    r.params.kernel = ssdf::KernelType::Grid;
-    r.params.radius_m = req.radius_m;
-    renderer.render(r);  // warm-up
-    for (int i = 0; i < reps; ++i) {
-      auto t0 = Clock::now();
-      vgr::RenderResult res = renderer.render(r);
-      local_ms.push_back(ms_since(t0));
-    }
-  }  // context released before ssdfd competes for the cores
+  // In-process reference and the two loopback variants, interleaved rep by
+  // rep so that they share the machine's load (one renders at a time: the
+  // in-process renderer idles while ssdfd works and vice versa).
+  ssdf::GlContext ctx;
+  vgr::SceneRenderer renderer(pkg, ctx);
+  vgr::RenderRequest r;
+  r.camera.position = {req.camera.position[0], req.camera.position[1], req.camera.position[2]};
+  r.camera.target = {req.camera.target[0], req.camera.target[1], req.camera.target[2]};
+  r.camera.width = r.camera.height = size;
+  r.camera.far = req.camera.far;
+  r.params.kernel = ssdf::KernelType::Grid;
+  r.params.radius_m = req.radius_m;
+  renderer.render(r);  // warm-up
 
   Daemon d(scene, {"--max-sessions", "80"});
   if (d.address.empty()) {
@@ -122,23 +116,23 @@ int main(int argc, char** argv) {
   SyncClient cl = SyncClient::connect(d.address);
   cl.hello();
   const uint64_t rss_start = std::get<0>(cl.stats()).resident_bytes;
-  std::vector<double> remote_ms, remote_render_ms;
+  std::vector<double> local_ms, remote_ms, remote_render_ms, remote_png_ms;
   RenderRequest dist_only = req;
   dist_only.outputs = kOutDistance | kOutNearestId;
   cl.render(dist_only);  // warm-up
   for (int i = 0; i < reps; ++i) {
     auto t0 = Clock::now();
-    auto res = cl.render(dist_only, 600000);
+    vgr::RenderResult res = renderer.render(r);
+    local_ms.push_back(ms_since(t0));
+    t0 = Clock::now();
+    auto rd = cl.render(dist_only, 600000);
     remote_ms.push_back(ms_since(t0));
-    if (res.index() == 0) remote_render_ms.push_back(std::get<0>(res).render_ms);
-  }
-  std::vector<double> remote_png_ms;
-  for (int i = 0; i < reps; ++i) {
-    auto t0 = Clock::now();
+    if (rd.index() == 0) remote_render_ms.push_back(std::get<0>(rd).render_ms);
+    t0 = Clock::now();
     cl.render(req, 600000);
     remote_png_ms.push_back(ms_since(t0));
   }
-  std::printf("\n%dx%d grid kernel, D = %.2f m, median of %d (after one warm-up)\n", size, size, req.radius_m, reps);
+  std::printf("\n%dx%d grid kernel, D = %.2f m, median of %d interleaved reps (after one warm-up)\n", size, size, req.radius_m, reps);
   std::printf("  in-process SceneRenderer::render        %8.1f ms\n", median(local_ms));
   std::printf("  ssdfd loopback (distance + id)          %8.1f ms  (server render %.1f ms)  ratio %.3f\n",
               median(remote_ms), median(remote_render_ms), median(remote_ms) / median(local_ms));

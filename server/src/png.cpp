@@ -29,6 +29,12 @@ std::vector<uint8_t> encode_png(const std::vector<uint8_t>& rgba, int width, int
     const auto* p = static_cast<const uint8_t*>(data);
     v->insert(v->end(), p, p + size);
   };
+  // Colour-mapped distance images are flat regions + a legend: the Sub
+  // filter on every row beats stb's per-row trial of all five filters in
+  // both time and size (measured on the default factory's 400x456 colour
+  // image: 16.7 ms / 113 KB vs 26.7 ms / 115 KB). These globals are local to
+  // this file (STB_IMAGE_WRITE_STATIC) and only the render thread encodes.
+  stbi_write_force_png_filter = 1;
   if (!stbi_write_png_to_func(sink, &out, width, height, 4, rgba.data(), width * 4) || out.empty())
     throw std::runtime_error("encode_png: stb_image_write failed");
   return out;
