@@ -25,6 +25,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -98,7 +99,7 @@ int main(int argc, char** argv) {
   std::vector<int> resolutions = {200, 400, 800};
   int exact_max_res = 200;
   bool ratio_only = false;
-  ssdf::ABufferMode mode = ssdf::ABufferMode::LinkedList;
+  std::optional<ssdf::ABufferMode> mode;  // none: ssdf::preferred_abuffer_mode (the renderer's default)
   for (int i = 1; i < argc; ++i) {
     auto next = [&]() -> const char* {
       if (i + 1 >= argc) {
@@ -127,8 +128,9 @@ int main(int argc, char** argv) {
   }
 
   ssdf::GlContext context;
+  if (!mode) mode = ssdf::preferred_abuffer_mode(context);
   std::printf("# Table 1 on %s (%s), A-buffer mode %s\n\n", context.renderer().c_str(), context.platform().c_str(),
-              ssdf::to_string(mode));
+              ssdf::to_string(*mode));
   for (const SceneArg& sa : scenes) {
     vgr::Package pkg = vgr::Package::open(sa.dir);
     ssdf::Camera base = default_camera(pkg.manifest(), sa.camera.empty() && std::ifstream(sa.dir + "/cameras/default.json")

@@ -134,7 +134,7 @@ std::string pct(double v) { return fmt("%.2f %%", 100.0 * v); }
 
 int main(int argc, char** argv) {
   CLI::App app{"eval_accuracy — kernels vs Embree geometric ground truth (issue 4, the paper's Table 1)"};
-  std::string scene, out = "eval", abuffer = "list", vdb_file, vdb_log, label;
+  std::string scene, out = "eval", abuffer = "auto", vdb_file, vdb_log, label;
   std::vector<std::string> cameras;
   float radius = 1.0f, threshold_mm = 0.0f, error_scale = 0.10f;
   int res = 400;
@@ -149,7 +149,7 @@ int main(int argc, char** argv) {
   app.add_option("--res", res, "Image width (height follows the camera's aspect)")->check(CLI::Range(16, 4096))
       ->capture_default_str();
   app.add_option("--out", out, "Output directory")->capture_default_str();
-  app.add_option("--abuffer", abuffer, "A-buffer mode")->check(CLI::IsMember({"stencil", "list", "two-pass"}))
+  app.add_option("--abuffer", abuffer, "A-buffer mode (auto = preferred for the driver)")->check(CLI::IsMember({"auto", "stencil", "list", "two-pass"}))
       ->capture_default_str();
   app.add_option("--query-object", query_object, "Query object id: adds the query table with the VDB column");
   app.add_option("--vdb", vdb_file, "Environment grid baked without the query object (default SCENE/distance.vdb)");
@@ -233,7 +233,7 @@ int main(int argc, char** argv) {
       base.camera = cam;
       base.params.radius_m = D;
       base.params.threshold_m = T;
-      base.abuffer = ssdf::abuffer_mode_from_string(abuffer);
+      if (abuffer != "auto") base.abuffer = ssdf::abuffer_mode_from_string(abuffer);
       auto render = [&](const Row& row, bool truth, const std::vector<uint32_t>& query = {},
                         const std::vector<uint32_t>& env = {}) {
         vgr::RenderRequest r = base;

@@ -42,7 +42,7 @@ struct UsageError : std::runtime_error {
 };
 
 struct RenderOptions {
-  std::string camera_path, kernel = "grid", abuffer = "list", out = "out";
+  std::string camera_path, kernel = "grid", abuffer = "auto", out = "out";
   int samples = 128, frames = 1, guard = 0, width = 0, height = 0;
   float radius = 1.0f, threshold_mm = 0.0f, cone_deg = 0.0f;
   std::vector<uint32_t> query, environment;
@@ -62,8 +62,8 @@ void add_render_options(CLI::App* app, RenderOptions& o, bool with_camera) {
   app->add_option("--samples", o.samples, "Samples per pixel per frame")->check(CLI::Range(1, 4096))->capture_default_str();
   app->add_option("--radius", o.radius, "Domain radius D in metres: distances >= D are clear")
       ->check(CLI::Range(1e-4f, 1e4f))->capture_default_str();
-  app->add_option("--abuffer", o.abuffer, "A-buffer mode: stencil | list | two-pass")
-      ->check(CLI::IsMember({"stencil", "list", "two-pass"}))->capture_default_str();
+  app->add_option("--abuffer", o.abuffer, "A-buffer mode: auto (the server's choice for its driver) | stencil | list | two-pass")
+      ->check(CLI::IsMember({"auto", "stencil", "list", "two-pass"}))->capture_default_str();
   app->add_option("--frames", o.frames, "Refinement frames (min-combined)")->check(CLI::Range(1, 64))->capture_default_str();
   app->add_option("--out", o.out, "Output directory")->capture_default_str();
   app->add_option("--guard-band", o.guard, "Extra pixels captured around the view")->check(CLI::Range(0, 256))->capture_default_str();
@@ -92,7 +92,7 @@ protocol::RenderRequest make_request(const RenderOptions& o, protocol::CameraMsg
   r.radius_m = o.radius;
   r.query_set = o.query;
   r.environment_set = o.environment;
-  r.abuffer = o.abuffer;
+  r.abuffer = o.abuffer == "auto" ? "" : o.abuffer;  // "": the server's choice for its driver
   r.frames = o.frames;
   r.guard_px = o.guard;
   r.threshold_m = o.threshold_mm * 1e-3f;

@@ -51,6 +51,10 @@ ABufferMode abuffer_mode_from_string(const std::string& name) {
   throw std::invalid_argument("unknown A-buffer mode '" + name + "' (expected stencil, list or two-pass)");
 }
 
+ABufferMode preferred_abuffer_mode(const GlContext& context) {
+  return context.is_software() ? ABufferMode::TwoPass : ABufferMode::LinkedList;
+}
+
 namespace {
 
 // ---------------------------------------------------------------- helpers

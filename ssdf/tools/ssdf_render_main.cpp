@@ -29,7 +29,7 @@ std::string read_text(const fs::path& p) {
 
 int main(int argc, char** argv) {
   CLI::App app{"ssdf-render — render a screen-space distance image of a scene package (no server)"};
-  std::string scene, camera_path, kernel = "grid", abuffer = "list", out = "out";
+  std::string scene, camera_path, kernel = "grid", abuffer = "auto", out = "out";
   int samples = 128, frames = 1, guard = 0, width = 0, height = 0;
   float radius = 1.0f, threshold_mm = 0.0f, cone_deg = 0.0f;
   std::vector<uint32_t> query, environment;
@@ -50,8 +50,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 4096))->capture_default_str();
   app.add_option("--radius", radius, "Domain radius D in metres: distances >= D are clear")
       ->check(CLI::Range(1e-4f, 1e4f))->capture_default_str();
-  app.add_option("--abuffer", abuffer, "A-buffer mode: stencil | list | two-pass")
-      ->check(CLI::IsMember({"stencil", "list", "two-pass"}))->capture_default_str();
+  app.add_option("--abuffer", abuffer, "A-buffer mode: auto (two-pass on llvmpipe, list on GPUs) | stencil | list | two-pass")
+      ->check(CLI::IsMember({"auto", "stencil", "list", "two-pass"}))->capture_default_str();
   app.add_option("--frames", frames, "Refinement frames (min-combined)")->check(CLI::Range(1, 10000))->capture_default_str();
   app.add_option("--out", out, "Output directory")->capture_default_str();
   app.add_option("--guard-band", guard, "Extra pixels captured around the view (viewport-edge fix)")
@@ -112,7 +112,7 @@ int main(int argc, char** argv) {
     req.params.subpixel = !no_subpixel;
     req.params.directed_cone = cone_deg > 0.0f;
     if (cone_deg > 0.0f) req.params.cone_half_angle_deg = cone_deg;
-    req.abuffer = ssdf::abuffer_mode_from_string(abuffer);
+    if (abuffer != "auto") req.abuffer = ssdf::abuffer_mode_from_string(abuffer);
     req.frames = frames;
     req.guard_px = guard;
     req.culling = !no_culling;

@@ -247,7 +247,7 @@ TEST_F(VgrFactory, XRayAndStencilModeAlsoMatch) {
       return r.stats_json.find("\"exact_capture\": true") != std::string::npos;
     };
     if (!exact(x) || !exact(y)) {
-      std::printf("note: %s capture not exact on this driver; comparison skipped\n", ssdf::to_string(req.abuffer));
+      std::printf("note: %s capture not exact on this driver; comparison skipped\n", ssdf::to_string(*req.abuffer));
       continue;
     }
     EXPECT_TRUE(same_bits(x.distance, y.distance)) << ssdf::to_string(k);

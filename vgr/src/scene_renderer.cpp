@@ -828,11 +828,12 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
     fs.triangles_drawn = s.truth->triangle_count();
   } else {
     s.ensure_gl();
-    if (!s.abuffer || s.abuffer_mode != req.abuffer) {
+    const ssdf::ABufferMode mode = req.abuffer.value_or(ssdf::preferred_abuffer_mode(s.context));
+    if (!s.abuffer || s.abuffer_mode != mode) {
       ssdf::ABufferOptions opt;
-      opt.mode = req.abuffer;
+      opt.mode = mode;
       s.abuffer = std::make_unique<ssdf::ABuffer>(s.context, opt);
-      s.abuffer_mode = req.abuffer;
+      s.abuffer_mode = mode;
     }
     auto t_plan = Clock::now();
     s.vis->reset_counters();

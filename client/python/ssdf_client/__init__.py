@@ -201,11 +201,12 @@ class Client:
                 "bounds": [v3(s.BoundsMin()), v3(s.BoundsMax())], "scene_dir": (s.SceneDir() or b"").decode()}
 
     def render(self, camera: dict, kernel: str = "grid", samples: int = 128, radius: float = 1.0,
-               threshold: float = 0.0, abuffer: str = "list", frames: int = 1, guard_px: int = 0,
+               threshold: float = 0.0, abuffer: str = "", frames: int = 1, guard_px: int = 0,
                query: Sequence[int] = (), environment: Sequence[int] = (), refine: bool = False,
                progressive: bool = False, deadline_ms: int = 0, subpixel: bool = True) -> RenderResultData:
         """One distance image. radius and threshold in metres (ssdf-render's --threshold is in mm);
-        subpixel=False: exact-image / grid without the sub-pixel surface refinement."""
+        subpixel=False: exact-image / grid without the sub-pixel surface refinement; abuffer "" = the server's
+        choice for its driver (stencil | list | two-pass to force one)."""
         c = _camera(camera)
         b = flatbuffers.Builder(256)
         k = b.CreateString(kernel)

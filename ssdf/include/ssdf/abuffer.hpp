@@ -36,6 +36,13 @@ namespace ssdf {
 enum class ABufferMode { StencilRouted, LinkedList, TwoPass };
 const char* to_string(ABufferMode mode);
 ABufferMode abuffer_mode_from_string(const std::string& name);  // "stencil" | "list" | "two-pass"
+// The mode to use when none is asked for ("auto"), chosen by measurement per
+// driver: two-pass on software rasterisers (llvmpipe: every linked-list
+// append serialises on one atomic counter; bench_abuffer, 400^2: two-pass
+// 145 vs list 240 ms on 20k random triangles, 131-141 vs 220-303 ms on the
+// default factory view), linked lists elsewhere (one geometry pass suits
+// out-of-core streaming, DESIGN §3).
+ABufferMode preferred_abuffer_mode(const GlContext& context);
 
 struct ABufferStats {
   ABufferMode mode = ABufferMode::LinkedList;

@@ -44,6 +44,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -54,7 +55,7 @@ struct RenderRequest {
   ssdf::Camera camera;
   ssdf::KernelParams params;        // kernel, samples, D, query/environment sets, threshold
   bool groundtruth = false;         // Embree geometric exact (same params.kernel semantics) instead of GL
-  ssdf::ABufferMode abuffer = ssdf::ABufferMode::LinkedList;
+  std::optional<ssdf::ABufferMode> abuffer;  // none: ssdf::preferred_abuffer_mode(context)
   int frames = 1;                   // refinement frames (min-combined)
   int guard_px = 0;                 // guard band (DESIGN §4)
   // --- scene state (issue 5) ---
