@@ -95,6 +95,12 @@ struct Timing {
   bool subpixel_ran = false;  // stats.json "subpixel" (ssdf/kernels.hpp KernelStats)
   double subpixel_ms = 0;
   uint64_t subpixel_examined = 0, subpixel_refined = 0, subpixel_over_budget = 0;
+  bool subpixel_triangles = false;  // measured to the true triangles (KernelParams::subpixel_source)
+  uint64_t triangle_tests = 0;
+  // A-buffer with triangle references (ABufferOptions::triangle_refs):
+  uint64_t triangles = 0, triangle_table_bytes = 0, triangle_ref_bytes = 0;
+  uint32_t ref_bytes_per_fragment = 0, node_bytes = 0;
+  double triangle_table_ms = 0;
 };
 
 Timing timing_of(const vgr::RenderResult& r) {
@@ -106,7 +112,16 @@ Timing timing_of(const vgr::RenderResult& r) {
   t.kernel = tm.value("kernel", 0.0);
   t.build = tm.value("build", 0.0);
   t.total = tm.value("total", 0.0);
-  if (st["abuffer"].is_object()) t.fragments = st["abuffer"].value("fragments", uint64_t(0));
+  if (st["abuffer"].is_object()) {
+    const json& ab = st["abuffer"];
+    t.fragments = ab.value("fragments", uint64_t(0));
+    t.triangles = ab.value("triangles", uint64_t(0));
+    t.triangle_table_bytes = ab.value("triangle_table_bytes", uint64_t(0));
+    t.triangle_ref_bytes = ab.value("triangle_ref_bytes", uint64_t(0));
+    t.ref_bytes_per_fragment = ab.value("ref_bytes_per_fragment", 0u);
+    t.node_bytes = ab.value("node_bytes", 0u);
+    t.triangle_table_ms = ab.value("triangle_table_ms", 0.0);
+  }
   t.exact_capture = st.value("exact_capture", true);
   if (st.contains("subpixel") && st["subpixel"].is_object()) {
     const json& sp = st["subpixel"];
@@ -115,6 +130,8 @@ Timing timing_of(const vgr::RenderResult& r) {
     t.subpixel_examined = sp.value("examined_pixels", uint64_t(0));
     t.subpixel_refined = sp.value("refined_pixels", uint64_t(0));
     t.subpixel_over_budget = sp.value("over_budget_pixels", uint64_t(0));
+    t.subpixel_triangles = sp.value("triangles", false);
+    t.triangle_tests = sp.value("triangle_tests", uint64_t(0));
   }
   return t;
 }
@@ -126,7 +143,20 @@ struct Row {
   bool naive = false;
   bool cone = false;
   bool subpixel = true;  // exact-image, grid: KernelParams::subpixel
+  // What the refinement measures to: the fragment mesh (Auto on a capture
+  // without references) or the true triangles (the renderer then captures
+  // with ABufferOptions::triangle_refs), in (2 r + 1)^2 pixels.
+  ssdf::KernelParams::SubpixelSource source = ssdf::KernelParams::SubpixelSource::Auto;
+  int sub_radius = 1;
+  bool triangles() const { return subpixel && source == ssdf::KernelParams::SubpixelSource::Triangles; }
 };
+
+Row triangles_row(std::string name, ssdf::KernelType k, int r) {
+  Row row{std::move(name), k};
+  row.source = ssdf::KernelParams::SubpixelSource::Triangles;
+  row.sub_radius = r;
+  return row;
+}
 
 std::string pct(double v) { return fmt("%.2f %%", 100.0 * v); }
 
@@ -242,6 +272,8 @@ int main(int argc, char** argv) {
         r.params.grid_naive = row.naive;
         r.params.directed_cone = row.cone;
         r.params.subpixel = row.subpixel;
+        r.params.subpixel_source = row.source;
+        r.params.subpixel_radius_px = row.sub_radius;
         r.params.query_set = query;
         r.params.environment_set = env;
         r.frames = truth ? 1 : row.frames;
@@ -311,7 +343,9 @@ int main(int argc, char** argv) {
       std::vector<Row> rows = {{"exact-image, no sub-pixel", ssdf::KernelType::ExactImage, 1, 1, false, false, false},
                                {"grid, no sub-pixel", ssdf::KernelType::Grid, 1, 1, false, false, false},
                                {"exact-image", ssdf::KernelType::ExactImage},
-                               {"grid", ssdf::KernelType::Grid}};
+                               {"grid", ssdf::KernelType::Grid},
+                               triangles_row("grid, true triangles 3x3", ssdf::KernelType::Grid, 1),
+                               triangles_row("grid, true triangles 5x5", ssdf::KernelType::Grid, 2)};
       if (!skip_naive) rows.push_back({"grid (naive, 27 cells of D)", ssdf::KernelType::Grid, 1, 1, true, false, false});
       for (int s : quick ? std::vector<int>{64} : std::vector<int>{64, 128, 256}) {
         rows.push_back({"random " + std::to_string(s), ssdf::KernelType::Random, s});
@@ -336,7 +370,7 @@ int main(int argc, char** argv) {
         exact = render(rows[1], false);
         emit("exact-image " + exact_failure + "; the image-space reference below is grid.\n\n");
       }
-      double grid_ms = 0, grid_err = 0, exact_err = 0;
+      double grid_ms = 0, grid_err = 0, exact_err = 0, tri_ms = 0, tri_err = 0;
       std::string subpixel_notes;
       // Where the mean error of the exact kernels comes from: the
       // contribution of each band of d / fp(z_q*) to the mean relative error
@@ -386,10 +420,21 @@ int main(int argc, char** argv) {
         }
         const Timing t = timing_of(r);
         if (row.subpixel && t.subpixel_ran)
-          subpixel_notes += fmt("%s: sub-pixel pass %.0f ms of the kernel's %.0f ms, %llu of %llu pixels lowered "
-                                "(%llu over the loop budget, left unrefined).\n",
-                                row.name.c_str(), t.subpixel_ms, t.kernel, (unsigned long long)t.subpixel_refined,
-                                (unsigned long long)t.subpixel_examined, (unsigned long long)t.subpixel_over_budget);
+          subpixel_notes += fmt("- %s: sub-pixel pass (%s) %.0f ms of the kernel's %.0f ms, %llu of %llu pixels lowered "
+                                "(%llu over the loop budget%s).\n",
+                                row.name.c_str(), t.subpixel_triangles ? "true triangles" : "fragment mesh",
+                                t.subpixel_ms, t.kernel, (unsigned long long)t.subpixel_refined,
+                                (unsigned long long)t.subpixel_examined, (unsigned long long)t.subpixel_over_budget,
+                                t.subpixel_triangles ? ", kept the triangles seen so far" : ", left unrefined");
+        if (row.triangles() && t.subpixel_triangles)
+          subpixel_notes += fmt("  - A-buffer with triangle references: %llu fragments x %u B = %.2f MB of references, "
+                                "triangle table %llu triangles = %.2f MB built in %.0f ms (part of the A-buffer "
+                                "ms), staging nodes %u B; %llu point-triangle distances (%.1f per examined pixel).\n",
+                                (unsigned long long)t.fragments, t.ref_bytes_per_fragment,
+                                double(t.triangle_ref_bytes) / 1e6, (unsigned long long)t.triangles,
+                                double(t.triangle_table_bytes) / 1e6, t.triangle_table_ms, t.node_bytes,
+                                (unsigned long long)t.triangle_tests,
+                                double(t.triangle_tests) / double(std::max<uint64_t>(1, t.subpixel_examined)));
         std::vector<float> rel_map;
         ssdf::CompareMetrics m =
             ssdf::compare(r.distance, r.visible_id, truth.distance, truth.visible_id, &geom, copt, &rel_map);
@@ -401,9 +446,13 @@ int main(int argc, char** argv) {
         ssdf::CompareMetrics ve = ssdf::compare(r.distance, r.visible_id, exact.distance, exact.visible_id, nullptr, eopt);
         if ((row.kernel == ssdf::KernelType::Grid || row.kernel == ssdf::KernelType::ExactImage) && !row.naive)
           bands(row.name, r);
-        if (row.kernel == ssdf::KernelType::Grid && !row.naive && row.subpixel) {
+        if (row.kernel == ssdf::KernelType::Grid && !row.naive && row.subpixel && !row.triangles()) {
           grid_ms = t.abuffer + t.kernel;
           grid_err = m.mean_rel;
+        }
+        if (row.triangles() && row.sub_radius == 1 && row.kernel == ssdf::KernelType::Grid) {
+          tri_ms = t.abuffer + t.kernel;
+          tri_err = m.mean_rel;
         }
         if (row.name == reference) exact_err = m.mean_rel;
         const double ratio = tt.kernel / std::max(1e-9, t.abuffer + t.kernel);
@@ -427,7 +476,7 @@ int main(int argc, char** argv) {
         int eh = 0;
         std::vector<uint8_t> png = ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh);
         ssdf::write_png(fs::path(out) / ("error_" + cs + "_" + slug(row.name) + ".png"), png, r.width, eh);
-        if (row.kernel == ssdf::KernelType::Grid && !row.naive && row.subpixel)
+        if (row.kernel == ssdf::KernelType::Grid && !row.naive && row.subpixel && !row.triangles())
           ssdf::write_png(fs::path(out) / ("grid_" + cs + ".png"), r.color, r.width, r.color_height);
       }
       emit(fmt("| Embree ground truth | — | %.0f (BVH %.0f once) | 1 | 0 | 0 | 0 | 0 | — | — | — | — | — | — | — |\n\n",
@@ -437,6 +486,10 @@ int main(int argc, char** argv) {
                "0 .. %.0f %%): `error_%s_*.png`.\n\n",
                100 * grid_err, grid_ms, tt.kernel, tt.kernel / std::max(1e-9, grid_ms), reference.c_str(),
                100 * exact_err, 100 * error_scale, cs.c_str()));
+      if (tri_ms > 0)
+        emit(fmt("Grid with the sub-pixel refinement on the true triangles (3x3): %.2f %% mean relative error vs "
+                 "geometric truth in %.0f ms (A-buffer + kernel).\n\n",
+                 100 * tri_err, tri_ms));
       if (!subpixel_notes.empty()) emit(subpixel_notes + "\n");
       if (!band_rows.empty())
         emit("Contribution of each band of d / fp(q*) to the mean relative error (pixels in the band: share of the "
@@ -508,6 +561,7 @@ int main(int argc, char** argv) {
         const std::vector<Row> qrows = {{"exact-image", ssdf::KernelType::ExactImage},
                                         {"grid, no sub-pixel", ssdf::KernelType::Grid, 1, 1, false, false, false},
                                         {"grid", ssdf::KernelType::Grid},
+                                        triangles_row("grid, true triangles 3x3", ssdf::KernelType::Grid, 1),
                                         {"random 64", ssdf::KernelType::Random, 64},
                                         {"halton 64", ssdf::KernelType::Halton, 64},
                                         {"halton 64 x 8 frames (refined)", ssdf::KernelType::Halton, 64, 8}};

@@ -7,6 +7,9 @@
 //   CAPTURE_STENCIL     stencil routing (Myers & Bavoil 2007): the colour write
 //                       lands in the one sample whose stencil equals 2
 // No depth test, no culling: every rasterised fragment is captured.
+// ABUF_TRIANGLES (ABufferOptions::triangle_refs): each fragment also carries
+// its triangle's table index (abuf_fragment_triangle), in the fill pass's
+// refs array, the list node, or the routed sample's third channel.
 
 #if defined(CAPTURE_COUNT) || defined(CAPTURE_COUNT_HASH)
 layout(std430, binding = 5) buffer Counts { uint counts[]; };
@@ -22,7 +25,11 @@ layout(r32ui, binding = 0) uniform coherent uimage2D u_heads;
 #endif
 
 #ifdef CAPTURE_STENCIL
+#ifdef ABUF_TRIANGLES
+layout(location = 0) out uvec4 o_fragment;  // RGBA32UI: (depth bits, id_flags, triangle, 0)
+#else
 layout(location = 0) out uvec2 o_fragment;  // RG32UI: (depth bits, id_flags)
+#endif
 #endif
 
 void main() {
@@ -37,16 +44,24 @@ void main() {
   atomicAdd(counts[2u * p + 1u], abuf_fragment_hash(floatBitsToUint(depth), id_flags));
 #elif defined(CAPTURE_FILL)
   uint i = atomicAdd(cursor[p], 1u);
-  if (i < fill_offsets[p + 1u]) abuf_store_fragment(i, uvec2(floatBitsToUint(depth), id_flags));
-  else atomicAdd(abuf_status[ST_OVERFLOW], 1u);
+  if (i < fill_offsets[p + 1u]) {
+    abuf_store_fragment(i, uvec2(floatBitsToUint(depth), id_flags));
+#ifdef ABUF_TRIANGLES
+    abuf_store_ref(i, abuf_fragment_triangle());
+#endif
+  } else atomicAdd(abuf_status[ST_OVERFLOW], 1u);
 #elif defined(CAPTURE_LIST)
   uint node = atomicAdd(abuf_status[ST_NODE_COUNTER], 1u);
   // Past the pool: keep counting (the CPU reads the total, grows, re-draws).
   if (node < u_pool_capacity) {
     uint next = imageAtomicExchange(u_heads, px, node);
-    abuf_store_node(node, Node(depth, id_flags, next));
+    abuf_store_node(node, abuf_node(depth, id_flags, next, abuf_fragment_triangle()));
   }
 #elif defined(CAPTURE_STENCIL)
+#ifdef ABUF_TRIANGLES
+  o_fragment = uvec4(floatBitsToUint(depth), id_flags, abuf_fragment_triangle(), 0u);
+#else
   o_fragment = uvec2(floatBitsToUint(depth), id_flags);
+#endif
 #endif
 }

@@ -52,6 +52,25 @@ void abuf_store_fragment(uint i, uvec2 f) {  // f = (depth bits, id_flags)
   else if (b == 2u) out_frags2[k] = f;
   else out_frags3[k] = f;
 }
+#ifdef ABUF_TRIANGLES
+// FragmentBuffer::triangle_refs, writable: one uint per fragment, the same
+// split as the fragments (binding b <-> fragments binding b). The bindings
+// start at ABUF_REFS0 (defined by the C++ side per pass: 8 in the two-pass
+// fill, where the node pool is unused; 12 in the list copy, where 8..11 are
+// the pool; the kernels read them at 8, fragment_buffer.hpp).
+layout(std430, binding = ABUF_REFS0) writeonly buffer OutRefs0 { uint out_refs0[]; };
+layout(std430, binding = ABUF_REFS0 + 1) writeonly buffer OutRefs1 { uint out_refs1[]; };
+layout(std430, binding = ABUF_REFS0 + 2) writeonly buffer OutRefs2 { uint out_refs2[]; };
+layout(std430, binding = ABUF_REFS0 + 3) writeonly buffer OutRefs3 { uint out_refs3[]; };
+void abuf_store_ref(uint i, uint tri) {
+  uint b = i >> u_out_shift;
+  uint k = i & ((1u << u_out_shift) - 1u);
+  if (b == 0u) out_refs0[k] = tri;
+  else if (b == 1u) out_refs1[k] = tri;
+  else if (b == 2u) out_refs2[k] = tri;
+  else out_refs3[k] = tri;
+}
+#endif
 #endif
 
 #ifdef ABUF_POOL
@@ -61,7 +80,24 @@ struct Node {
   float depth;    // linear view depth
   uint id_flags;  // id | front bit
   uint next;      // next node index, 0xffffffff = end
+#ifdef ABUF_TRIANGLES
+  uint tri;       // triangle table index (ABufferOptions::triangle_refs): 16-byte nodes
+#endif
 };
+Node abuf_node(float depth, uint id_flags, uint next, uint tri) {
+#ifdef ABUF_TRIANGLES
+  return Node(depth, id_flags, next, tri);
+#else
+  return Node(depth, id_flags, next);
+#endif
+}
+uint abuf_node_tri(Node n) {
+#ifdef ABUF_TRIANGLES
+  return n.tri;
+#else
+  return 0u;
+#endif
+}
 const uint kEndOfList = 0xffffffffu;
 layout(std430, binding = 8) coherent buffer Pool0 { Node pool0[]; };
 layout(std430, binding = 9) coherent buffer Pool1 { Node pool1[]; };
@@ -120,4 +156,17 @@ float abuf_fragment_depth() {
 uint abuf_fragment_id_flags() {
   return (u_object_id & 0x7fffffffu) | (gl_FrontFacing ? 0x80000000u : 0u);
 }
+#ifdef ABUF_TRIANGLES
+// Index of this fragment's triangle in the per-frame table
+// (abuffer_triangles.comp): the draw's first entry + the primitive number
+// within the draw. Without a geometry shader gl_PrimitiveID counts the
+// primitives of the draw call, and visible.vert's glDrawArrays(GL_TRIANGLES,
+// 0, index_count) makes primitive i the mesh's triangle i (GLSL 4.50
+// §7.1.5; checked on llvmpipe by test_subpixel_triangles.cpp: every
+// fragment lies on its referenced triangle).
+uniform uint u_tri_base;
+uint abuf_fragment_triangle() { return u_tri_base + uint(gl_PrimitiveID); }
+#else
+uint abuf_fragment_triangle() { return 0u; }
+#endif
 #endif

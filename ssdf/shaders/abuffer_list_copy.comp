@@ -1,7 +1,8 @@
 // abuffer_list_copy.comp — compaction step 3 (list and stencil modes): walk
 // each pixel's list again and write it contiguously at offsets[p] into the
 // FragmentBuffer layout (ssdf/fragment_buffer.hpp).
-// After abuffer_common.glsl with ABUF_POOL, ABUF_WRITE_FRAGMENTS.
+// After abuffer_common.glsl with ABUF_POOL, ABUF_WRITE_FRAGMENTS (+ ABUF_TRIANGLES,
+// ABUF_REFS0 12: the triangle refs ride along).
 layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(r32ui, binding = 0) uniform readonly uimage2D u_heads;
@@ -15,6 +16,9 @@ void main() {
   uint node = imageLoad(u_heads, px).x;
   while (node != kEndOfList && o < end) {
     Node n = abuf_load_node(node);
+#ifdef ABUF_TRIANGLES
+    abuf_store_ref(o, n.tri);
+#endif
     abuf_store_fragment(o++, uvec2(floatBitsToUint(n.depth), n.id_flags));
     node = n.next;
   }

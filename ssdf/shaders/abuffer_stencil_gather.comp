@@ -7,7 +7,7 @@
 // After abuffer_common.glsl with ABUF_POOL, ABUF_STATUS.
 layout(local_size_x = 8, local_size_y = 8) in;
 
-uniform usampler2DMS u_samples;  // RG32UI (depth bits, id_flags), K samples
+uniform usampler2DMS u_samples;  // RG32UI (depth bits, id_flags), K samples; RGBA32UI (+ triangle) with ABUF_TRIANGLES
 uniform int u_sample_count;      // K
 layout(r32ui, binding = 0) uniform uimage2D u_heads;
 
@@ -19,11 +19,11 @@ void main() {
   barrier();
   ivec2 px = ivec2(gl_GlobalInvocationID.xy);
   bool inside = all(lessThan(px, u_abuf_size));
-  uvec2 f[8];
+  uvec4 f[8];
   uint c = 0u;
   if (inside) {
     for (int s = 0; s < u_sample_count; ++s) {
-      uvec2 v = texelFetch(u_samples, px, s).xy;
+      uvec4 v = texelFetch(u_samples, px, s);
       if (v.y != 0u) f[c++] = v;
     }
   }
@@ -39,7 +39,7 @@ void main() {
   }
   uint head = imageLoad(u_heads, px).x;
   for (uint j = 0u; j < c; ++j) {
-    abuf_store_node(base + j, Node(uintBitsToFloat(f[j].x), f[j].y, head));
+    abuf_store_node(base + j, abuf_node(uintBitsToFloat(f[j].x), f[j].y, head, f[j].z));
     head = base + j;
   }
   imageStore(u_heads, px, uvec4(head));

@@ -47,6 +47,28 @@
 // strip one pixel wide in that direction (no opposite neighbour); then (1)
 // alone bounds the bridge. nearest_id is kept (the refined point is on B).
 // Cost: the fragment lists of 9 pixels per refined pixel, independent of D.
+//
+// SUBPIXEL_TRIANGLES (KernelParams::subpixel_source = Triangles; an A-buffer
+// captured with ABufferOptions::triangle_refs): instead of the fragment
+// mesh, the exact distance to the TRUE triangles. Every fragment names the
+// triangle it was rasterised from (FragmentBuffer::triangle_refs -> the
+// per-frame view-space triangle table); this variant takes
+//   d_tri = min(d_img, min over the fragments f of the winning object B in
+//           the (2r+1)^2 pixels around q (r = u_tri_radius) of dist(p, T(f))).
+// Why it is an upper bound with NO concave undershoot: each T(f) is a real
+// triangle of B, a subset of B's surface, so dist(p, T(f)) >= dist(p, B) = d
+// exactly (no chord, no sagitta, no continuity test needed: layers,
+// silhouettes and depth steps do not matter — every candidate is real
+// geometry; only float rounding of the view-space corners and of the
+// Ericson closest-point arithmetic separates the two). And d_tri = d (to
+// float rounding) as soon as the triangle holding the true closest point q*
+// is among the T(f): it then yields q* itself — in particular at the edges
+// and rims of B that lie up to a pixel beyond the last fragment centre,
+// which no fragment mesh can reach (docs/eval/README.md). It misses only
+// where q*'s triangle has no fragment in the neighbourhood (thinner than
+// the pixel lattice there, or farther than r pixels from q, or q* out of
+// view). A loop over budget keeps the triangles seen so far (still an
+// upper bound) and is counted.
 layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(rgba32f, binding = 5) uniform writeonly image2D u_out_witness;
@@ -55,9 +77,48 @@ layout(std430, binding = 7) buffer SubpixelCounters {
   uint sp_refined;      // ... whose distance the fragment mesh lowered
   uint sp_unmatched;    // ... whose winning fragment was not found again (must stay 0)
   uint sp_over_budget;  // ... whose 3x3 fragment lists exceeded u_budget (left unrefined)
+  uint sp_triangle_tests;  // SUBPIXEL_TRIANGLES: point-triangle distances evaluated
 };
 uniform float u_slope_tol;  // k of (1)
 uniform float u_kink_tol;   // of (2), in footprints
+
+#ifdef SUBPIXEL_TRIANGLES
+// FragmentBuffer::triangle_refs (split like the fragments) and the table
+// (FragmentBuffer::triangles, u_tri_shift = log2 entries per binding).
+// Bindings: ssdf::kBindingTriangleRefs0 = 8, kBindingTriangles0 = 12.
+layout(std430, binding = 8) readonly buffer TriangleRefs0 { uint tri_refs0[]; };
+layout(std430, binding = 9) readonly buffer TriangleRefs1 { uint tri_refs1[]; };
+layout(std430, binding = 10) readonly buffer TriangleRefs2 { uint tri_refs2[]; };
+layout(std430, binding = 11) readonly buffer TriangleRefs3 { uint tri_refs3[]; };
+layout(std430, binding = 12) readonly buffer Triangles0 { float tris0[]; };
+layout(std430, binding = 13) readonly buffer Triangles1 { float tris1[]; };
+layout(std430, binding = 14) readonly buffer Triangles2 { float tris2[]; };
+layout(std430, binding = 15) readonly buffer Triangles3 { float tris3[]; };
+uniform uint u_tri_shift;
+uniform int u_tri_radius;   // r: (2r+1)^2 pixels
+
+uint load_triangle_ref(uint i) {
+  uint b = i >> u_frag_binding_shift;
+  uint k = i & ((1u << u_frag_binding_shift) - 1u);
+  if (b == 0u) return tri_refs0[k];
+  if (b == 1u) return tri_refs1[k];
+  if (b == 2u) return tri_refs2[k];
+  return tri_refs3[k];
+}
+float tri_float(uint b, uint k) {
+  if (b == 0u) return tris0[k];
+  if (b == 1u) return tris1[k];
+  if (b == 2u) return tris2[k];
+  return tris3[k];
+}
+void load_triangle(uint e, out vec3 a, out vec3 b, out vec3 c) {
+  uint bind = e >> u_tri_shift;
+  uint k = (e & ((1u << u_tri_shift) - 1u)) * 9u;
+  a = vec3(tri_float(bind, k), tri_float(bind, k + 1u), tri_float(bind, k + 2u));
+  b = vec3(tri_float(bind, k + 3u), tri_float(bind, k + 4u), tri_float(bind, k + 5u));
+  c = vec3(tri_float(bind, k + 6u), tri_float(bind, k + 7u), tri_float(bind, k + 8u));
+}
+#endif
 
 // Closest point on triangle (a, b, c) to p: Ericson, Real-Time Collision
 // Detection (2005) §5.1.5 — the GLSL twin of ssdf::closest_point_on_triangle.
@@ -130,6 +191,47 @@ void main() {
   float zq = -q.z;
   ivec2 qp = ivec2(floor(project_to_pixel(q) + 0.5));
   uint it = 0u;
+#ifdef SUBPIXEL_TRIANGLES
+  {
+    // Pixels of the neighbourhood, q's own first (k = 0 -> the centre) so
+    // that the winning fragment is always checked within the budget.
+    const int side = 2 * u_tri_radius + 1, n_px = side * side;
+    bool found = false, centre_scanned = false;
+    float best = d;
+    vec3 witness = q;
+    uint last = 0xffffffffu, tests = 0u;
+    for (int k = 0; k < n_px && it < u_budget; ++k) {
+      int kk = (k + (n_px - 1) / 2) % n_px;
+      ivec2 n = qp + ivec2(kk % side - u_tri_radius, kk / side - u_tri_radius);
+      if (!inside_buffer(n)) continue;
+      uint i0 = frag_offsets[pixel_index(n)], i1 = frag_offsets[pixel_index(n) + 1u];
+      uint i = i0;
+      for (; i < i1 && it < u_budget; ++i, ++it) {
+        Fragment f = load_fragment(i);
+        if ((f.id_flags & kObjectIdMask) != obj) continue;
+        if (k == 0 && f.depth == zq) found = true;
+        uint t = load_triangle_ref(i);
+        if (t == last) continue;  // runs of fragments on one large triangle
+        last = t;
+        vec3 A, B, C;
+        load_triangle(t, A, B, C);
+        ++tests;
+        try_triangle(p, A, B, C, best, witness);
+      }
+      if (k == 0) centre_scanned = i >= i1;
+    }
+    atomicAdd(sp_triangle_tests, tests);
+    if (centre_scanned && !found) atomicAdd(sp_unmatched, 1u);
+    if (it >= u_budget) atomicAdd(sp_over_budget, 1u);
+    if (best < d) {
+      imageStore(u_out_distance, o, vec4(best));
+      atomicAdd(sp_refined, 1u);
+    }
+    imageStore(u_out_witness, o, vec4(witness, 1.0));
+    check_loop_cap();
+    return;
+  }
+#endif
   uint flags = 0u;  // q's id_flags (front bit), 0 = not found
   if (inside_buffer(qp)) {
     uint i0 = frag_offsets[pixel_index(qp)], i1 = frag_offsets[pixel_index(qp) + 1u];

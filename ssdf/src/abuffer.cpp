@@ -81,6 +81,7 @@ class FinishTimer {
 struct GeometryProgram {
   gl::Program program;
   GLint model = -1, object_id = -1, view = -1, projection = -1, size = -1;
+  GLint tri_base = -1;  // ABUF_TRIANGLES: u_tri_base (-1 when the program has none)
 
   GeometryProgram() = default;
   GeometryProgram(std::string name, std::string_view fragment, std::string_view defines) {
@@ -92,6 +93,7 @@ struct GeometryProgram {
     view = program.uniform("u_view");
     projection = program.uniform("u_projection");
     size = program.uniform("u_abuf_size");
+    tri_base = glGetUniformLocation(program.id(), "u_tri_base");
   }
   explicit operator bool() const { return bool(program); }
 
@@ -108,11 +110,18 @@ struct GeometryProgram {
   // Replays the draw list in order (identical every pass: stencil routing
   // relies on the order, DESIGN §3).
   // Vertex pulling (visible.vert): no attributes, the mesh buffers as SSBOs.
+  // With triangle references, u_tri_base = the draw's first entry of the
+  // triangle table: the running triangle count in draw order, exactly as
+  // build_triangle_table() lays the table out.
   void draw(DrawList draws, GLuint empty_vao) const {
     program.use();
     glBindVertexArray(empty_vao);
+    uint32_t first_triangle = 0;
     for (const DrawItem& d : draws) {
+      const uint32_t base = first_triangle;
+      first_triangle += d.mesh->triangle_count();
       if (d.mesh->index_count() == 0) continue;
+      if (tri_base >= 0) glProgramUniform1ui(program.id(), tri_base, base);
       glProgramUniformMatrix4fv(program.id(), model, 1, GL_FALSE, glm::value_ptr(d.model));
       glProgramUniform1ui(program.id(), object_id, d.object_id);
       glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingMeshPositions, d.mesh->position_buffer());
@@ -185,6 +194,7 @@ struct ABuffer::Impl {
 
   GeometryProgram visible, count, count_hash, fill, list, stencil;
   gl::Program fullscreen, gather, list_count, list_verify, list_copy;
+  gl::Program triangles;  // abuffer_triangles.comp (triangle_refs only)
   PrefixSum scan;
 
   // Sized per buffer.
@@ -199,6 +209,8 @@ struct ABuffer::Impl {
   // Fragment buffer allocation plan currently held by `result`.
   SplitPlan frag_plan;
   uint64_t frag_sizes[kMaxFragmentBindings] = {};
+  uint64_t ref_sizes[kMaxFragmentBindings] = {};    // result.triangle_refs[b] bytes
+  uint64_t table_sizes[kMaxFragmentBindings] = {};  // result.triangles[b] bytes
 
   ABufferStats stats;
   bool stencil_exact = true;
@@ -214,7 +226,8 @@ struct ABuffer::Impl {
   void capture_stencil(const ViewParams& view, DrawList draws);
   void compact(bool verify, uint32_t cap);
   void allocate_fragments(uint64_t total);
-  void bind_fragments_for_write(const gl::Program& p) const;
+  void bind_fragments_for_write(const gl::Program& p, GLuint refs_binding) const;
+  void build_triangle_table(const ViewParams& view, DrawList draws);
   std::array<uint32_t, kStatusWords> read_status() const {
     std::array<uint32_t, kStatusWords> s{};
     read_u32(status.id(), 0, kStatusWords, s.data());
@@ -240,6 +253,22 @@ ABuffer::Impl::Impl(const GlContext& ctx, ABufferOptions opt) : context(&ctx), o
                              std::to_string(comp_blocks) + " compute SSBO blocks, " +
                              std::to_string(kSsboBlocksNeeded) + " needed");
   if (options.initial_pool_fragments == 0) options.initial_pool_fragments = 1;
+  const bool refs = options.triangle_refs;
+  if (refs) {
+    // Worst stage: the list copy (offsets, 4 fragment, 4 pool, 4 ref blocks).
+    const int need = 13;
+    if (frag_blocks < need - 2 || comp_blocks < need)
+      throw std::runtime_error("A-buffer triangle references: the driver allows " + std::to_string(frag_blocks) +
+                               " fragment / " + std::to_string(comp_blocks) + " compute SSBO blocks, " +
+                               std::to_string(need - 2) + " / " + std::to_string(need) + " needed");
+    pool = NodePool(kNodeBytesWithTriangle);
+    triangles = make_compute("abuffer triangle table", shaders::abuffer_triangles_comp, "");
+  }
+  // ABUF_TRIANGLES changes the node layout, so every program touching nodes
+  // or writing fragments gets it; the count and visible passes do not.
+  const std::string tri = refs ? "#define ABUF_TRIANGLES\n" : "";
+  const std::string fill_refs = refs ? tri + "#define ABUF_REFS0 " + std::to_string(kBindingFillRefs0) + "\n" : "";
+  const std::string copy_refs = refs ? tri + "#define ABUF_REFS0 " + std::to_string(kBindingCopyRefs0) + "\n" : "";
 
   visible = GeometryProgram("visible", shaders::visible_frag, "");
   scan = PrefixSum(lim);
@@ -250,22 +279,23 @@ ABuffer::Impl::Impl(const GlContext& ctx, ABufferOptions opt) : context(&ctx), o
     case ABufferMode::TwoPass:
       count = GeometryProgram("abuffer capture (count)", shaders::abuffer_capture_frag, "#define CAPTURE_COUNT\n");
       fill = GeometryProgram("abuffer capture (fill)", shaders::abuffer_capture_frag,
-                             "#define CAPTURE_FILL\n#define ABUF_STATUS\n#define ABUF_WRITE_FRAGMENTS\n");
+                             "#define CAPTURE_FILL\n#define ABUF_STATUS\n#define ABUF_WRITE_FRAGMENTS\n" + fill_refs);
       break;
     case ABufferMode::LinkedList:
       list = GeometryProgram("abuffer capture (list)", shaders::abuffer_capture_frag,
-                             "#define CAPTURE_LIST\n#define ABUF_STATUS\n#define ABUF_POOL\n");
+                             "#define CAPTURE_LIST\n#define ABUF_STATUS\n#define ABUF_POOL\n" + tri);
       break;
     case ABufferMode::StencilRouted:
       count_hash = GeometryProgram("abuffer capture (exact count)", shaders::abuffer_capture_frag,
                                    "#define CAPTURE_COUNT_HASH\n");
-      stencil = GeometryProgram("abuffer capture (stencil)", shaders::abuffer_capture_frag, "#define CAPTURE_STENCIL\n");
+      stencil = GeometryProgram("abuffer capture (stencil)", shaders::abuffer_capture_frag,
+                                "#define CAPTURE_STENCIL\n" + tri);
       fullscreen = gl::Program::graphics("abuffer fullscreen", {shaders::abuffer_fullscreen_vert},
                                          {shaders::abuffer_fullscreen_frag});
       gather = make_compute("abuffer stencil gather", shaders::abuffer_stencil_gather_comp,
-                            "#define ABUF_POOL\n#define ABUF_STATUS\n");
+                            "#define ABUF_POOL\n#define ABUF_STATUS\n" + tri);
       list_verify = make_compute("abuffer list count (verify)", shaders::abuffer_list_count_comp,
-                                 "#define ABUF_POOL\n#define ABUF_STATUS\n#define VERIFY\n");
+                                 "#define ABUF_POOL\n#define ABUF_STATUS\n#define VERIFY\n" + tri);
       // K = min(8, GL_MAX_SAMPLES), also bounded by the integer-format limit
       // (the RG32UI attachment).
       {
@@ -277,9 +307,10 @@ ABuffer::Impl::Impl(const GlContext& ctx, ABufferOptions opt) : context(&ctx), o
       break;
   }
   if (options.mode != ABufferMode::TwoPass) {
-    list_count = make_compute("abuffer list count", shaders::abuffer_list_count_comp, "#define ABUF_POOL\n#define ABUF_STATUS\n");
+    list_count = make_compute("abuffer list count", shaders::abuffer_list_count_comp,
+                              "#define ABUF_POOL\n#define ABUF_STATUS\n" + tri);
     list_copy = make_compute("abuffer list copy", shaders::abuffer_list_copy_comp,
-                             "#define ABUF_POOL\n#define ABUF_WRITE_FRAGMENTS\n");
+                             "#define ABUF_POOL\n#define ABUF_WRITE_FRAGMENTS\n" + copy_refs);
   }
   gl::check_error("A-buffer programs");
   if (options.mode == ABufferMode::StencilRouted) self_test_stencil();
@@ -342,7 +373,9 @@ void ABuffer::Impl::ensure_size(int w, int h) {
     // Fixed sample locations: required when textures and renderbuffers are
     // mixed in one framebuffer (GL 4.5 §9.4.2).
     ms_color = gl::make_texture(GL_TEXTURE_2D_MULTISAMPLE);
-    glTextureStorage2DMultisample(ms_color.id(), samples, GL_RG32UI, w, h, GL_TRUE);
+    // RGBA32UI with triangle references: (depth bits, id_flags, triangle, 0).
+    glTextureStorage2DMultisample(ms_color.id(), samples, options.triangle_refs ? GL_RGBA32UI : GL_RG32UI, w, h,
+                                  GL_TRUE);
     ms_stencil = gl::make_renderbuffer();
     glNamedRenderbufferStorageMultisample(ms_stencil.id(), samples, GL_DEPTH24_STENCIL8, w, h);
     GLint tex_samples = 0, rb_samples = 0;
@@ -382,15 +415,97 @@ void ABuffer::Impl::allocate_fragments(uint64_t total) {
   result.fragment_bindings = plan.bindings;
   result.fragments_per_binding = plan.per_binding;
   result.fragment_count = total;
+  if (options.triangle_refs) {
+    // One uint32 per fragment, split like the fragments (same records per
+    // binding, so the shaders index both with u_out_shift / the fragment shift).
+    for (int b = 0; b < plan.bindings; ++b) {
+      uint64_t count = std::min<uint64_t>(plan.per_binding, std::max<uint64_t>(total, 1) - uint64_t(b) * plan.per_binding);
+      uint64_t bytes = count * kTriangleRefBytes;
+      if (!result.triangle_refs[b] || ref_sizes[b] < bytes || !reuse) {
+        result.triangle_refs[b] = gl::make_buffer(GLsizeiptr(bytes), nullptr, GL_DYNAMIC_STORAGE_BIT);
+        ref_sizes[b] = bytes;
+      }
+    }
+    for (int b = plan.bindings; b < kMaxFragmentBindings; ++b) {
+      result.triangle_refs[b].reset();
+      ref_sizes[b] = 0;
+    }
+    result.triangle_ref_bindings = plan.bindings;
+  }
   gl::check_error("fragment buffer allocation");
 }
 
-void ABuffer::Impl::bind_fragments_for_write(const gl::Program& p) const {
+void ABuffer::Impl::bind_fragments_for_write(const gl::Program& p, GLuint refs_binding) const {
   for (int b = 0; b < kMaxFragmentBindings; ++b) {
     const gl::Buffer& buf = b < result.fragment_bindings ? result.fragments[b] : result.fragments[0];
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingFragments0 + GLuint(b), buf.id());
+    if (options.triangle_refs) {
+      const gl::Buffer& r = b < result.triangle_ref_bindings ? result.triangle_refs[b] : result.triangle_refs[0];
+      glBindBufferBase(GL_SHADER_STORAGE_BUFFER, refs_binding + GLuint(b), r.id());
+    }
   }
   glProgramUniform1ui(p.id(), p.uniform("u_out_shift"), frag_plan.shift);
+}
+
+// The per-frame triangle table (ABufferOptions::triangle_refs): entry
+// base(draw) + t = view-space corners of the draw's triangle t, base(draw) =
+// the triangles of the draws before it (GeometryProgram::draw sets the same
+// u_tri_base). One dispatch per draw (abuffer_triangles.comp).
+void ABuffer::Impl::build_triangle_table(const ViewParams& view, DrawList draws) {
+  FinishTimer t;
+  uint64_t total = 0;
+  for (const DrawItem& d : draws) total += d.mesh->triangle_count();
+  if (total >= (uint64_t(1) << 32))
+    throw std::runtime_error("A-buffer triangle table: " + std::to_string(total) +
+                             " triangles in one frame exceed the 32-bit triangle reference");
+  const size_t record = kTriangleFloats * sizeof(float);
+  SplitPlan plan = plan_split(total, record, max_binding_bytes, kMaxFragmentBindings, "A-buffer triangle table");
+  for (int b = 0; b < kMaxFragmentBindings; ++b) {
+    if (b >= plan.bindings) {
+      result.triangles[b].reset();
+      table_sizes[b] = 0;
+      continue;
+    }
+    uint64_t count = std::min<uint64_t>(plan.per_binding, std::max<uint64_t>(total, 1) - uint64_t(b) * plan.per_binding);
+    uint64_t bytes = count * record;
+    if (!result.triangles[b] || table_sizes[b] < bytes) {
+      // Headroom: the drawn set changes from frame to frame.
+      bytes = std::min<uint64_t>(uint64_t(plan.per_binding) * record, bytes + bytes / 4);
+      result.triangles[b] = gl::make_buffer(GLsizeiptr(bytes), nullptr, 0);
+      table_sizes[b] = bytes;
+    }
+  }
+  result.triangle_bindings = plan.bindings;
+  result.triangles_per_binding = plan.per_binding;
+  result.triangle_count = total;
+  for (int b = 0; b < kMaxFragmentBindings; ++b) {
+    const gl::Buffer& buf = b < plan.bindings ? result.triangles[b] : result.triangles[0];
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingTableOut0 + GLuint(b), buf.id());
+  }
+  const GLuint id = triangles.id();
+  glProgramUniformMatrix4fv(id, triangles.uniform("u_view"), 1, GL_FALSE, glm::value_ptr(view.view));
+  glProgramUniform1ui(id, triangles.uniform("u_tri_shift"), plan.shift);
+  triangles.use();
+  const uint64_t max_groups = uint64_t(std::max(1, context->limits().max_work_groups[0]));
+  uint64_t base = 0;
+  for (const DrawItem& d : draws) {
+    const uint32_t n = d.mesh->triangle_count();
+    if (n > 0) {
+      glProgramUniformMatrix4fv(id, triangles.uniform("u_model"), 1, GL_FALSE, glm::value_ptr(d.model));
+      glProgramUniform1ui(id, triangles.uniform("u_tri_base"), GLuint(base));
+      glProgramUniform1ui(id, triangles.uniform("u_count"), n);
+      glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingMeshPositions, d.mesh->position_buffer());
+      glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingMeshIndices, d.mesh->index_buffer());
+      for (uint64_t first = 0; first < n; first += 64 * max_groups) {
+        glProgramUniform1ui(id, triangles.uniform("u_first"), GLuint(first));
+        glDispatchCompute(GLuint(std::min<uint64_t>(max_groups, div_up(n - first, 64))), 1, 1);
+      }
+    }
+    base += n;
+  }
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  gl::check_error("A-buffer triangle table");
+  stats.triangle_table_ms = t.ms();
 }
 
 // ---------------------------------------------------------------- visible pass
@@ -451,7 +566,7 @@ void ABuffer::Impl::capture_two_pass(const ViewParams& view, DrawList draws) {
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingOffsets, result.offsets.id());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingCursor, cursor.id());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingStatus, status.id());
-    bind_fragments_for_write(fill.program);
+    bind_fragments_for_write(fill.program, kBindingFillRefs0);
     fill.set_view(view);
     glBindFramebuffer(GL_FRAMEBUFFER, empty_fbo.id());
     fill.draw(draws, empty_vao.id());
@@ -533,7 +648,7 @@ void ABuffer::Impl::compact(bool verify, uint32_t cap) {
   allocate_fragments(total);
   set_size(list_copy, width, height);
   set_pool(list_copy, pool);
-  bind_fragments_for_write(list_copy);
+  bind_fragments_for_write(list_copy, kBindingCopyRefs0);
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingOffsets, result.offsets.id());
   pool.bind();
   list_copy.use();
@@ -585,7 +700,7 @@ void ABuffer::Impl::capture_stencil(const ViewParams& view, DrawList draws) {
     // geometrically (each growth copies the pool), within the binding limit.
     uint64_t need = std::max<uint64_t>(used + uint64_t(K) * n, options.initial_pool_fragments);
     if (need > pool.capacity()) {
-      uint64_t limit = max_records(sizeof(Node), max_binding_bytes, kMaxPoolBindings);
+      uint64_t limit = max_records(pool.record_bytes(), max_binding_bytes, kMaxPoolBindings);
       pool.reserve(std::max(need, std::min(limit, 2 * pool.capacity())), true, max_binding_bytes);
     }
     glBindFramebuffer(GL_FRAMEBUFFER, ms_fbo.id());
@@ -726,7 +841,7 @@ void ABuffer::Impl::self_test_stencil() {
   Outcome off = run(false);
   Outcome on = run(true);
   max_binding_bytes = caller_limit;
-  pool = NodePool();  // re-allocated under the caller's limit
+  pool = NodePool(pool.record_bytes());  // re-allocated under the caller's limit
   if (off.ok()) {
     stencil_multisample_capture = false;
     stencil_exact = true;
@@ -766,6 +881,7 @@ void ABuffer::Impl::capture(const ViewParams& view, DrawList draws) {
   stats.samples_per_pass = options.mode == ABufferMode::StencilRouted ? samples : 0;
   visible_pass(view, draws);
   FinishTimer t;
+  if (options.triangle_refs) build_triangle_table(view, draws);
   switch (options.mode) {
     case ABufferMode::TwoPass: capture_two_pass(view, draws); break;
     case ABufferMode::LinkedList: capture_list(view, draws); break;
@@ -774,6 +890,14 @@ void ABuffer::Impl::capture(const ViewParams& view, DrawList draws) {
   stats.capture_ms = t.ms();
   stats.fragments = result.fragment_count;
   stats.max_depth_complexity = result.max_depth_complexity;
+  stats.node_bytes = options.mode == ABufferMode::TwoPass ? 0u : uint32_t(pool.record_bytes());
+  if (options.triangle_refs) {
+    stats.triangle_refs = true;
+    stats.triangles = result.triangle_count;
+    stats.triangle_table_bytes = result.triangle_count * kTriangleFloats * sizeof(float);
+    stats.ref_bytes_per_fragment = kTriangleRefBytes;
+    stats.triangle_ref_bytes = result.fragment_count * kTriangleRefBytes;
+  }
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   glBindVertexArray(0);
   glUseProgram(0);

@@ -30,6 +30,12 @@ struct Node {
   uint32_t next;
 };
 static_assert(sizeof(Node) == 12);
+inline constexpr size_t kNodeBytesWithTriangle = 16;  // + uint tri (ABUF_TRIANGLES)
+// ABufferOptions::triangle_refs: write-side bindings of FragmentBuffer::triangle_refs
+// (abuffer_common.glsl ABUF_REFS0) and of the triangle table (abuffer_triangles.comp).
+inline constexpr GLuint kBindingFillRefs0 = 8;   // two-pass fill: the pool bindings are free
+inline constexpr GLuint kBindingCopyRefs0 = 12;  // list copy: 8..11 are the pool
+inline constexpr GLuint kBindingTableOut0 = 8;
 inline constexpr uint32_t kEndOfList = 0xffffffffu;
 
 // Status words (abuffer_common.glsl ST_*).
@@ -63,6 +69,11 @@ SplitPlan plan_split(uint64_t records, size_t record_bytes, long long max_bindin
 // into one new binding and is copied there in one piece).
 class NodePool {
  public:
+  NodePool() = default;
+  // record_bytes: sizeof(Node) = 12, or 16 with the triangle reference
+  // (ABufferOptions::triangle_refs, Node.tri in abuffer_common.glsl).
+  explicit NodePool(size_t record_bytes) : record_bytes_(record_bytes) {}
+  size_t record_bytes() const { return record_bytes_; }
   uint64_t capacity() const { return capacity_; }
   uint32_t shift() const { return plan_.shift; }
   int bindings() const { return plan_.bindings; }
@@ -75,6 +86,7 @@ class NodePool {
   uint64_t sizes_[kMaxPoolBindings] = {};  // bytes
   SplitPlan plan_;
   uint64_t capacity_ = 0;
+  size_t record_bytes_ = sizeof(Node);
 };
 
 // Exclusive prefix sum in place over `count` uint32 of a buffer (binding

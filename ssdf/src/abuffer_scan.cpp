@@ -53,7 +53,7 @@ SplitPlan plan_split(uint64_t records, size_t record_bytes, long long max_bindin
 
 void NodePool::reserve(uint64_t nodes, bool preserve, long long max_binding_bytes) {
   if (nodes <= capacity_) return;
-  SplitPlan plan = plan_split(nodes, sizeof(Node), max_binding_bytes, kMaxPoolBindings, "A-buffer node pool");
+  SplitPlan plan = plan_split(nodes, record_bytes_, max_binding_bytes, kMaxPoolBindings, "A-buffer node pool");
   // Node indices are uint32 with 0xffffffff as end-of-list.
   if (nodes >= kEndOfList) throw std::runtime_error("A-buffer node pool: more than 2^32-1 nodes");
   gl::Buffer fresh[kMaxPoolBindings];
@@ -61,7 +61,7 @@ void NodePool::reserve(uint64_t nodes, bool preserve, long long max_binding_byte
   for (int b = 0; b < plan.bindings; ++b) {
     uint64_t first = uint64_t(b) * plan.per_binding;
     uint64_t count = std::min<uint64_t>(plan.per_binding, nodes - first);
-    sizes[b] = count * sizeof(Node);
+    sizes[b] = count * record_bytes_;
     fresh[b] = gl::make_buffer(GLsizeiptr(sizes[b]), nullptr, 0);
   }
   if (preserve && capacity_ > 0) {
@@ -71,7 +71,7 @@ void NodePool::reserve(uint64_t nodes, bool preserve, long long max_binding_byte
     for (int b = 0; b < plan_.bindings; ++b) {
       uint64_t first = uint64_t(b) * plan_.per_binding;
       int nb = int(first / plan.per_binding);
-      uint64_t offset = (first % plan.per_binding) * sizeof(Node);
+      uint64_t offset = (first % plan.per_binding) * record_bytes_;
       glCopyNamedBufferSubData(buffers_[b].id(), fresh[nb].id(), 0, GLintptr(offset), GLsizeiptr(sizes_[b]));
     }
   }

@@ -383,7 +383,7 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
 struct DistanceKernels::Impl {
   gl::Program random, halton, exact, grid, grid_tree, grid_tree1, grid_points, grid_naive, directed, directed_cone, xray, xray_back, colormap;
   gl::Program grid_count, grid_scatter, scan_block, scan_add;
-  gl::Program subpixel;
+  gl::Program subpixel, subpixel_tri;  // fragment mesh / true triangles (SUBPIXEL_TRIANGLES)
   gl::Texture point, witness;  // kernel_common.glsl image 4; kernel_subpixel.comp image 5
   gl::Buffer subpixel_counters;
   Sampler nearest;
@@ -455,6 +455,8 @@ struct DistanceKernels::Impl {
     xray_back = gl::Program::compute("kernel_xray(back)", with({s::kernel_xray_comp}), "#define XRAY_BACK\n");
     colormap = gl::Program::compute("kernel_colormap", with({s::kernel_colormap_comp}));
     subpixel = gl::Program::compute("kernel_subpixel", with({s::kernel_subpixel_comp}));
+    subpixel_tri = gl::Program::compute("kernel_subpixel(triangles)", with({s::kernel_subpixel_comp}),
+                                        "#define SUBPIXEL_TRIANGLES\n");
 
     // A sampler object decides filtering for the visible-surface textures,
     // whatever their own parameters (a texture left at the default
@@ -490,7 +492,7 @@ struct DistanceKernels::Impl {
     glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
     dummy = gl::make_buffer(16, nullptr);
     counters = gl::make_buffer(8, nullptr);
-    subpixel_counters = gl::make_buffer(16, nullptr);
+    subpixel_counters = gl::make_buffer(32, nullptr);
     gl::check_error("DistanceKernels: setup");
   }
 
@@ -582,35 +584,55 @@ struct DistanceKernels::Impl {
     stats.subpixel = applies;
     stats.subpixel_ms = 0.0;
     stats.subpixel_examined = stats.subpixel_refined = stats.subpixel_over_budget = 0;
+    stats.subpixel_triangle_tests = 0;
+    // The true triangles where asked for (run() refused Triangles on a
+    // buffer without references) or, on Auto, where the capture has them.
+    const bool tris = applies && fb.has_triangle_refs() &&
+                      params.subpixel_source != KernelParams::SubpixelSource::FragmentMesh;
+    stats.subpixel_triangles = tris;
     if (!applies) {
       glCopyImageSubData(point.id(), GL_TEXTURE_2D, 0, 0, 0, 0, witness.id(), GL_TEXTURE_2D, 0, 0, 0, 0, out_w,
                          out_h, 1);
       return;
     }
     auto t0 = Clock::now();
-    set_common(subpixel, fb, view, params, false, query_words, env_words);
-    glProgramUniform1f(subpixel.id(), subpixel.uniform("u_slope_tol"), kSubpixelSlope);
-    glProgramUniform1f(subpixel.id(), subpixel.uniform("u_kink_tol"), kSubpixelKink);
+    const gl::Program& prog = tris ? subpixel_tri : subpixel;
+    set_common(prog, fb, view, params, false, query_words, env_words);
+    if (tris) {
+      glProgramUniform1ui(prog.id(), prog.uniform("u_tri_shift"),
+                          uint32_t(std::countr_zero(std::max(fb.triangles_per_binding, 1u))));
+      glProgramUniform1i(prog.id(), prog.uniform("u_tri_radius"), params.subpixel_radius_px);
+      for (int b = 0; b < kMaxFragmentBindings; ++b) {
+        const gl::Buffer& r = b < fb.triangle_ref_bindings ? fb.triangle_refs[b] : fb.triangle_refs[0];
+        const gl::Buffer& t = b < fb.triangle_bindings ? fb.triangles[b] : fb.triangles[0];
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingTriangleRefs0 + GLuint(b), r.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingTriangles0 + GLuint(b), t.id());
+      }
+    } else {
+      glProgramUniform1f(prog.id(), prog.uniform("u_slope_tol"), kSubpixelSlope);
+      glProgramUniform1f(prog.id(), prog.uniform("u_kink_tol"), kSubpixelKink);
+    }
     // One pass, always the full budget: the result must not depend on
     // set_iteration_budget (which only splits the kernels into passes).
-    glProgramUniform1ui(subpixel.id(), subpixel.uniform("u_budget"), 60000u);
-    const uint32_t zero[4] = {0u, 0u, 0u, 0u};
-    glNamedBufferSubData(subpixel_counters.id(), 0, 16, zero);
+    glProgramUniform1ui(prog.id(), prog.uniform("u_budget"), 60000u);
+    const uint32_t zero[8] = {0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u};
+    glNamedBufferSubData(subpixel_counters.id(), 0, 32, zero);
     glNamedBufferSubData(counters.id(), 0, 8, zero);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, counters.id());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 7, subpixel_counters.id());
     glBindImageTexture(5, witness.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA32F);
-    subpixel.use();
+    prog.use();
     dispatch_pixels(out_w, out_h);
     glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT | GL_SHADER_STORAGE_BARRIER_BIT |
                     GL_TEXTURE_FETCH_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT);
-    uint32_t c[4] = {0u, 0u, 0u, 0u}, pc[2] = {0u, 0u};
-    glGetNamedBufferSubData(subpixel_counters.id(), 0, 16, c);
+    uint32_t c[5] = {0u, 0u, 0u, 0u, 0u}, pc[2] = {0u, 0u};
+    glGetNamedBufferSubData(subpixel_counters.id(), 0, 20, c);
     glGetNamedBufferSubData(counters.id(), 0, 8, pc);
     stats.subpixel_ms = ms_since(t0);
     stats.subpixel_examined = c[0];
     stats.subpixel_refined = c[1];
     stats.subpixel_over_budget = c[3];
+    stats.subpixel_triangle_tests = c[4];
     if (pc[1] > 0)
       throw std::runtime_error("kernel_subpixel: " + std::to_string(pc[1]) +
                                " invocations hit the driver's loop-iteration cap; the result would be truncated");
@@ -815,6 +837,14 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
     throw std::invalid_argument("DistanceKernels::run: cone_half_angle_deg must be in (0, 180]");
   if (params.kernel == KernelType::Grid && params.grid_cell_fraction < 0.0f)
     throw std::invalid_argument("DistanceKernels::run: grid_cell_fraction must be >= 0");
+  if (params.subpixel && params.subpixel_source == KernelParams::SubpixelSource::Triangles &&
+      !fb.has_triangle_refs())
+    throw std::invalid_argument(
+        "DistanceKernels::run: subpixel_source = Triangles needs a fragment buffer captured with "
+        "ABufferOptions::triangle_refs; this one has no triangle references");
+  if (params.subpixel_radius_px < 1 || params.subpixel_radius_px > 3)
+    throw std::invalid_argument("DistanceKernels::run: subpixel_radius_px must be 1, 2 or 3 (got " +
+                                std::to_string(params.subpixel_radius_px) + ")");
 
   if (fb.max_depth_complexity > 60000)
     throw std::invalid_argument("DistanceKernels::run: " + std::to_string(fb.max_depth_complexity) +

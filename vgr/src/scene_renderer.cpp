@@ -101,6 +101,7 @@ struct SceneRenderer::Impl {
 
   std::unique_ptr<ssdf::ABuffer> abuffer;
   ssdf::ABufferMode abuffer_mode{};
+  bool abuffer_triangle_refs = false;  // captured with ABufferOptions::triangle_refs
   std::unique_ptr<ssdf::DistanceKernels> kernels;
   std::unique_ptr<ssdf::GroundTruthScene> truth;
   std::vector<double> truth_key;
@@ -829,11 +830,17 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   } else {
     s.ensure_gl();
     const ssdf::ABufferMode mode = req.abuffer.value_or(ssdf::preferred_abuffer_mode(s.context));
-    if (!s.abuffer || s.abuffer_mode != mode) {
+    // Triangle references only when the refinement is asked to measure to
+    // the true triangles (ssdf/kernels.hpp KernelParams::subpixel_source).
+    const bool refs = req.params.subpixel &&
+                      req.params.subpixel_source == ssdf::KernelParams::SubpixelSource::Triangles;
+    if (!s.abuffer || s.abuffer_mode != mode || s.abuffer_triangle_refs != refs) {
       ssdf::ABufferOptions opt;
       opt.mode = mode;
+      opt.triangle_refs = refs;
       s.abuffer = std::make_unique<ssdf::ABuffer>(s.context, opt);
       s.abuffer_mode = mode;
+      s.abuffer_triangle_refs = refs;
     }
     auto t_plan = Clock::now();
     s.vis->reset_counters();
@@ -857,7 +864,14 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
                     {"dropped_fragments", ab.dropped_fragments},
                     {"overflow_pixels", ab.overflow_pixels},
                     {"stencil_exact", ab.stencil_exact},
-                    {"misrouted_pixels", ab.misrouted_pixels}};
+                    {"misrouted_pixels", ab.misrouted_pixels},
+                    {"triangle_refs", ab.triangle_refs},
+                    {"triangles", ab.triangles},
+                    {"triangle_table_bytes", ab.triangle_table_bytes},
+                    {"triangle_ref_bytes", ab.triangle_ref_bytes},
+                    {"ref_bytes_per_fragment", ab.ref_bytes_per_fragment},
+                    {"node_bytes", ab.node_bytes},
+                    {"triangle_table_ms", ab.triangle_table_ms}};
 
     auto t_kernel = Clock::now();
     for (int f = 0; f < req.frames; ++f) {
@@ -876,7 +890,9 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
                        {"ms", ks.subpixel_ms},
                        {"examined_pixels", ks.subpixel_examined},
                        {"refined_pixels", ks.subpixel_refined},
-                       {"over_budget_pixels", ks.subpixel_over_budget}};
+                       {"over_budget_pixels", ks.subpixel_over_budget},
+                       {"triangles", ks.subpixel_triangles},
+                       {"triangle_tests", ks.subpixel_triangle_tests}};
     }
 
     auto t_read = Clock::now();

@@ -16,6 +16,8 @@
 //   TwoPass        count -> prefix sum -> fill: contiguous, exact memory.
 //                  (Fastest on llvmpipe, where one global atomic counter is
 //                  the list mode's bottleneck: bench/bench_abuffer.cpp.)
+// Optionally (ABufferOptions::triangle_refs) every fragment also names its
+// true triangle in a per-frame view-space triangle table.
 // All modes store the same bits: each fragment's depth is the pixel-centre
 // ray meeting its triangle's view-space plane (shaders/visible.vert).
 // Also renders the visible surface (depth-tested: nearest depth, id, normal).
@@ -60,6 +62,14 @@ struct ABufferStats {
   double capture_ms = 0.0;         // all capture passes + compaction
   double ms_per_pass = 0.0;        // mean of the geometry passes (stencil: init + draw + query + gather)
   double verify_ms = 0.0;          // stencil: the exact count pass + comparison (inside capture_ms)
+  // ABufferOptions::triangle_refs: what carrying the true triangles cost.
+  bool triangle_refs = false;
+  uint64_t triangles = 0;              // entries of the per-frame triangle table (drawn triangles)
+  uint64_t triangle_table_bytes = 0;   // its size (kTriangleFloats * 4 per triangle)
+  uint64_t triangle_ref_bytes = 0;     // the refs: kTriangleRefBytes per fragment (resident with the fragments)
+  uint32_t ref_bytes_per_fragment = 0; // kTriangleRefBytes with the option, else 0
+  uint32_t node_bytes = 0;             // list/stencil staging node (12 B, 16 B with refs)
+  double triangle_table_ms = 0.0;      // building the table (inside capture_ms)
 };
 
 struct ABufferOptions {
@@ -70,6 +80,13 @@ struct ABufferOptions {
   // pool); 0 = the driver's GL_MAX_SHADER_STORAGE_BLOCK_SIZE. Tests lower it
   // to exercise the multi-binding split.
   long long max_binding_bytes = 0;
+  // Also record each fragment's true triangle (FragmentBuffer::triangle_refs
+  // + the per-frame triangle table), for the sub-pixel refinement on the
+  // real triangles (KernelParams::subpixel_source). Every mode carries it:
+  // two-pass in the fill pass, list in the nodes (16 B instead of 12), stencil
+  // in a third channel of the routed sample (RGBA32UI instead of RG32UI).
+  // Depth and id_flags stay the same bits (tests/ssdf/test_subpixel_triangles.cpp).
+  bool triangle_refs = false;
 };
 
 class ABuffer {

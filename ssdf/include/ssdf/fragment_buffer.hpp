@@ -13,6 +13,15 @@
 //    pass with the same vertex transform): depth R32F (linear view depth,
 //    +inf where no surface), id R32UI (0 = no surface), normal RGBA32F
 //    (view-space unit face normal facing the camera, w unused).
+//  * optional (ABufferOptions::triangle_refs): the true triangle of every
+//    fragment. triangle_refs: one uint32 per fragment, split exactly like the
+//    fragments (binding b holds the refs of fragments binding b, same
+//    fragments_per_binding), = index into `triangles`, the per-frame table of
+//    every drawn triangle: 9 floats (corners a, b, c in view space, model and
+//    view transforms applied, the A-buffer's own draw order), split over up
+//    to kMaxFragmentBindings SSBOs of triangles_per_binding records. Without
+//    the option both are empty (triangle_ref_bindings == 0). GLSL twins:
+//    load_triangle_ref() / load_triangle() in shaders/kernel_subpixel.comp.
 #pragma once
 
 #include <ssdf/gl.hpp>
@@ -37,6 +46,11 @@ inline constexpr int kMaxFragmentBindings = 4;
 // SSBO binding points shared by all passes (GLSL twins in common.glsl).
 inline constexpr GLuint kBindingOffsets = 0;
 inline constexpr GLuint kBindingFragments0 = 1;  // .. +kMaxFragmentBindings-1
+// Read side of the optional triangle references (kernel_subpixel.comp only).
+inline constexpr GLuint kBindingTriangleRefs0 = 8;   // .. +kMaxFragmentBindings-1
+inline constexpr GLuint kBindingTriangles0 = 12;     // .. +kMaxFragmentBindings-1
+inline constexpr uint32_t kTriangleFloats = 9;       // a, b, c (view space)
+inline constexpr uint32_t kTriangleRefBytes = 4;     // extra bytes per fragment with triangle refs
 
 struct FragmentBuffer {
   int width = 0, height = 0;              // guarded buffer size
@@ -49,6 +63,14 @@ struct FragmentBuffer {
   gl::Texture visible_depth;              // R32F
   gl::Texture visible_id;                 // R32UI
   gl::Texture visible_normal;             // RGBA32F
+  // Optional triangle references (see above); empty unless captured with them.
+  gl::Buffer triangle_refs[kMaxFragmentBindings];  // uint32 per fragment, same split as fragments
+  int triangle_ref_bindings = 0;                   // 0 = no references captured
+  gl::Buffer triangles[kMaxFragmentBindings];      // kTriangleFloats floats per triangle
+  int triangle_bindings = 0;
+  uint32_t triangles_per_binding = 0;              // records per SSBO (power of two)
+  uint64_t triangle_count = 0;                     // drawn triangles this frame (table entries)
+  bool has_triangle_refs() const { return triangle_ref_bindings > 0 && triangle_bindings > 0; }
 
   // Binds offsets + fragment SSBOs at their binding points (unused fragment
   // bindings get the first buffer so every declared block is backed).
@@ -69,6 +91,12 @@ struct FragmentBufferData {
 // max_binding_bytes: split point between SSBOs (0 = the driver's limit).
 FragmentBuffer upload_fragment_buffer(const FragmentBufferData& data, long long max_binding_bytes = 0);
 FragmentBufferData download_fragment_buffer(const FragmentBuffer& buffer);
+
+// Read-backs of the optional triangle references (abuffer_triangles.cpp):
+// one uint32 per fragment (fragment order), and kTriangleFloats floats per
+// table entry. Empty vectors if the buffer has no references.
+std::vector<uint32_t> download_triangle_refs(const FragmentBuffer& buffer);
+std::vector<float> download_triangles(const FragmentBuffer& buffer);
 
 // Visible object id per camera pixel (guard band cropped), GL row order
 // (row 0 = bottom), width*height values; 0 = no surface. (readback.cpp)

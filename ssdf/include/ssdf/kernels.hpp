@@ -59,6 +59,18 @@ struct KernelParams {
   // docs/eval/README.md measures it). Off: the pure image-space minimum of
   // DESIGN §2 (what the brute-force references of the tests compute).
   bool subpixel = true;
+  // What the refinement measures to. FragmentMesh: the small triangles
+  // between neighbouring fragments of the winning sheet (above; no triangle
+  // references needed). Triangles: the exact distance to the true triangles
+  // of the winning object referenced by its fragments in the
+  // (2 r + 1)^2 pixels around the winning fragment (r = subpixel_radius_px)
+  // — needs a FragmentBuffer captured with ABufferOptions::triangle_refs
+  // (run() throws otherwise); an upper bound of the true distance with no
+  // concave undershoot. Auto: Triangles if the buffer has references, else
+  // FragmentMesh.
+  enum class SubpixelSource { Auto, FragmentMesh, Triangles };
+  SubpixelSource subpixel_source = SubpixelSource::Auto;
+  int subpixel_radius_px = 1;  // Triangles only: 1 = 3x3, 2 = 5x5 (1..3)
 };
 
 struct KernelStats {
@@ -74,6 +86,8 @@ struct KernelStats {
   uint64_t subpixel_examined = 0;       // pixels with a finite distance
   uint64_t subpixel_refined = 0;        // ... whose distance it lowered
   uint64_t subpixel_over_budget = 0;    // ... left unrefined: their 3x3 fragment lists exceed one loop's budget
+  bool subpixel_triangles = false;      // the pass measured to the true triangles (else the fragment mesh)
+  uint64_t subpixel_triangle_tests = 0; // point-triangle distances it evaluated (Triangles)
 };
 
 class DistanceKernels {
