@@ -455,8 +455,8 @@ struct DistanceKernels::Impl {
     xray_back = gl::Program::compute("kernel_xray(back)", with({s::kernel_xray_comp}), "#define XRAY_BACK\n");
     colormap = gl::Program::compute("kernel_colormap", with({s::kernel_colormap_comp}));
     subpixel = gl::Program::compute("kernel_subpixel", with({s::kernel_subpixel_comp}));
-    subpixel_tri = gl::Program::compute("kernel_subpixel(triangles)", with({s::kernel_subpixel_comp}),
-                                        "#define SUBPIXEL_TRIANGLES\n");
+    // subpixel_tri is compiled on first use (it needs 16 compute SSBO
+    // blocks, more than the GL minimum of 8; no other kernel does).
 
     // A sampler object decides filtering for the visible-surface textures,
     // whatever their own parameters (a texture left at the default
@@ -596,6 +596,18 @@ struct DistanceKernels::Impl {
       return;
     }
     auto t0 = Clock::now();
+    if (tris && !subpixel_tri) {
+      GLint blocks = 0;
+      glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &blocks);
+      if (blocks < 16)
+        throw std::runtime_error("kernel_subpixel(triangles): the sub-pixel refinement on the true triangles needs 16 "
+                                 "compute SSBO blocks (fragments, references, triangle table), the driver allows " +
+                                 std::to_string(blocks) + "; use subpixel_source = FragmentMesh");
+      namespace sh = ssdf::shaders;
+      subpixel_tri = gl::Program::compute("kernel_subpixel(triangles)",
+                                          {sh::common_glsl, sh::kernel_common_glsl, sh::kernel_subpixel_comp},
+                                          "#define SUBPIXEL_TRIANGLES\n");
+    }
     const gl::Program& prog = tris ? subpixel_tri : subpixel;
     set_common(prog, fb, view, params, false, query_words, env_words);
     if (tris) {
