@@ -25,6 +25,15 @@
 
 namespace ssdf {
 
+// The triangle variant of kernel_subpixel.comp binds 16 storage blocks.
+constexpr GLint kTriangleSubpixelBlocks = 16;
+
+bool triangle_subpixel_supported(const GlContext&) {
+  GLint blocks = 0;
+  glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &blocks);
+  return blocks >= kTriangleSubpixelBlocks;
+}
+
 // ---------------------------------------------------------------------------
 // [SECTION] names and parameters
 // ---------------------------------------------------------------------------
@@ -599,7 +608,7 @@ struct DistanceKernels::Impl {
     if (tris && !subpixel_tri) {
       GLint blocks = 0;
       glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &blocks);
-      if (blocks < 16)
+      if (blocks < kTriangleSubpixelBlocks)
         throw std::runtime_error("kernel_subpixel(triangles): the sub-pixel refinement on the true triangles needs 16 "
                                  "compute SSBO blocks (fragments, references, triangle table), the driver allows " +
                                  std::to_string(blocks) + "; use subpixel_source = FragmentMesh");

@@ -79,7 +79,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 1e9))->capture_default_str();
   bool no_subpixel = false;
   app.add_flag("--no-subpixel", no_subpixel,
-               "exact-image, grid: no sub-pixel refinement on the fragment mesh (the pure image-space minimum)");
+               "exact-image, grid: no sub-pixel refinement (the pure image-space minimum of the A-buffer samples)");
+  std::string subpixel_source = "auto";
+  app.add_option("--subpixel-source", subpixel_source,
+                 "exact-image, grid: refine to the true triangles (+4 B per fragment, +36 B per drawn triangle) or "
+                 "to the fragment mesh; auto = triangles where the driver can")
+      ->check(CLI::IsMember({"auto", "triangles", "mesh"}))->capture_default_str();
   app.add_flag("-q,--quiet", quiet, "No progress lines on stderr");
   try {
     app.parse(argc, argv);
@@ -110,6 +115,9 @@ int main(int argc, char** argv) {
     req.params.environment_set = environment;
     req.params.threshold_m = threshold_mm * 1e-3f;
     req.params.subpixel = !no_subpixel;
+    req.params.subpixel_source = subpixel_source == "triangles" ? ssdf::KernelParams::SubpixelSource::Triangles
+                                 : subpixel_source == "mesh"    ? ssdf::KernelParams::SubpixelSource::FragmentMesh
+                                                                : ssdf::KernelParams::SubpixelSource::Auto;
     req.params.directed_cone = cone_deg > 0.0f;
     if (cone_deg > 0.0f) req.params.cone_half_angle_deg = cone_deg;
     if (abuffer != "auto") req.abuffer = ssdf::abuffer_mode_from_string(abuffer);

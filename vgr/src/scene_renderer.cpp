@@ -102,6 +102,7 @@ struct SceneRenderer::Impl {
   std::unique_ptr<ssdf::ABuffer> abuffer;
   ssdf::ABufferMode abuffer_mode{};
   bool abuffer_triangle_refs = false;  // captured with ABufferOptions::triangle_refs
+  bool triangle_subpixel = false;      // ssdf::triangle_subpixel_supported(context), at construction
   std::unique_ptr<ssdf::DistanceKernels> kernels;
   std::unique_ptr<ssdf::GroundTruthScene> truth;
   std::vector<double> truth_key;
@@ -739,6 +740,7 @@ SceneRenderer::SceneRenderer(const Package& package, const ssdf::GlContext& cont
     : impl_(std::make_unique<Impl>(package, context, std::move(options))) {
   Impl& s = *impl_;
   s.progress = progress;
+  s.triangle_subpixel = ssdf::triangle_subpixel_supported(context);
   s.state.update(0.0, {});
   for (const SceneState::Deformable& d : s.state.deformables()) {
     s.deformable_meshes.emplace_back(d.positions, d.model->indices());
@@ -830,10 +832,14 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   } else {
     s.ensure_gl();
     const ssdf::ABufferMode mode = req.abuffer.value_or(ssdf::preferred_abuffer_mode(s.context));
-    // Triangle references only when the refinement is asked to measure to
-    // the true triangles (ssdf/kernels.hpp KernelParams::subpixel_source).
-    const bool refs = req.params.subpixel &&
-                      req.params.subpixel_source == ssdf::KernelParams::SubpixelSource::Triangles;
+    // Triangle references when the refinement measures to the true
+    // triangles (ssdf/kernels.hpp KernelParams::subpixel_source): asked for,
+    // or Auto on a driver that can run it; only exact-image and grid refine.
+    using Source = ssdf::KernelParams::SubpixelSource;
+    const bool refining = req.params.subpixel && (req.params.kernel == ssdf::KernelType::ExactImage ||
+                                                  req.params.kernel == ssdf::KernelType::Grid);
+    const bool refs = refining && (req.params.subpixel_source == Source::Triangles ||
+                                   (req.params.subpixel_source == Source::Auto && s.triangle_subpixel));
     if (!s.abuffer || s.abuffer_mode != mode || s.abuffer_triangle_refs != refs) {
       ssdf::ABufferOptions opt;
       opt.mode = mode;

@@ -67,11 +67,18 @@ struct KernelParams {
   // — needs a FragmentBuffer captured with ABufferOptions::triangle_refs
   // (run() throws otherwise); an upper bound of the true distance with no
   // concave undershoot. Auto: Triangles if the buffer has references, else
-  // FragmentMesh.
+  // FragmentMesh (vgr::SceneRenderer captures references for Auto wherever
+  // triangle_subpixel_supported(): the default path measures to the true
+  // triangles — factory 400^2 mean error vs Embree 3.75 % -> 0.98 %,
+  // docs/eval/README.md).
   enum class SubpixelSource { Auto, FragmentMesh, Triangles };
   SubpixelSource subpixel_source = SubpixelSource::Auto;
   int subpixel_radius_px = 1;  // Triangles only: 1 = 3x3, 2 = 5x5 (1..3)
 };
+
+// Whether this driver can run the refinement on the true triangles (16
+// compute SSBO blocks: fragments, references, triangle table).
+bool triangle_subpixel_supported(const GlContext& context);
 
 struct KernelStats {
   double ms = 0.0;                      // GPU time of the kernel (glFinish-bounded), grid build included
