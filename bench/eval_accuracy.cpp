@@ -170,6 +170,7 @@ int main(int argc, char** argv) {
   int res = 400;
   uint32_t query_object = 0;
   bool quick = false, skip_naive = false, no_exact = false;
+  int guard_px = 0;
   app.add_option("--scene", scene, "Scene package directory")->required();
   app.add_option("--camera", cameras, "Camera JSON (repeatable); default SCENE/cameras/default.json, else a camera "
                                       "framing the scene bounds (written to OUT/camera.json)");
@@ -188,6 +189,9 @@ int main(int argc, char** argv) {
   app.add_option("--error-scale", error_scale, "Relative error at the top of the error-map colour scale")
       ->capture_default_str();
   app.add_flag("--quick", quick, "Fewer rows and curve points (smoke runs)");
+  app.add_option("--guard-px", guard_px, "Guard band in pixels for every GL kernel (DESIGN §4: objects just outside "
+                                         "the view still count)")
+      ->check(CLI::Range(0, 256))->capture_default_str();
   app.add_flag("--skip-naive", skip_naive, "Leave out the naive grid row");
   app.add_flag("--no-exact", no_exact, "Leave out exact-image (grid becomes the image-space reference)");
   CLI11_PARSE(app, argc, argv);
@@ -264,6 +268,7 @@ int main(int argc, char** argv) {
       base.params.radius_m = D;
       base.params.threshold_m = T;
       if (abuffer != "auto") base.abuffer = ssdf::abuffer_mode_from_string(abuffer);
+      base.guard_px = guard_px;
       auto render = [&](const Row& row, bool truth, const std::vector<uint32_t>& query = {},
                         const std::vector<uint32_t>& env = {}) {
         vgr::RenderRequest r = base;
