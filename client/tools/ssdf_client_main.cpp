@@ -282,20 +282,6 @@ const protocol::ObjectEntry& object_of(const protocol::SceneInfo& si, uint32_t i
   throw UsageError(what + ": object " + std::to_string(id) + " is not in the scene (see ssdf-client info)");
 }
 
-protocol::Vec3 parse_point(const std::string& s) {
-  protocol::Vec3 p{};
-  std::string t = s;
-  for (char& c : t)
-    if (c == ',') c = ' ';
-  std::istringstream ls(t);
-  std::string extra;
-  if (!(ls >> p[0] >> p[1] >> p[2]) || (ls >> extra))
-    throw UsageError("--at " + s + ": expected X,Y,Z");
-  for (float v : p)
-    if (!std::isfinite(v)) throw UsageError("--at " + s + ": not finite");
-  return p;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -411,7 +397,7 @@ int main(int argc, char** argv) {
     }
     std::vector<protocol::Vec3> points;
     if (point_cmd->parsed()) {
-      for (const auto& s : at) points.push_back(parse_point(s));
+      for (const auto& s : at) points.push_back(parse_triple("--at", s));
       if (!points_file.empty()) {
         auto more = read_points(points_file);
         points.insert(points.end(), more.begin(), more.end());

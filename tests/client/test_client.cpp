@@ -370,6 +370,17 @@ TEST(ClientCli, WrongTokenAndMissingCamera) {
   EXPECT_NE(r.err.find("--camera is required"), std::string::npos) << r.err;
 }
 
+// parse_path must refuse `text` with a message containing `what`.
+static void fails_with(const std::string& text, const std::string& what) {
+  try {
+    client::parse_path(text, "p.json");
+  } catch (const client::Error& e) {
+    EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    return;
+  }
+  ADD_FAILURE() << "accepted: " << text;
+}
+
 TEST(CameraPath, KeyframesSplineAndSlerp) {
   // Two keyframes: the camera orbits a quarter turn about +Y while moving.
   const std::string text = R"({"fps":4,"keyframes":[
@@ -391,15 +402,6 @@ TEST(CameraPath, KeyframesSplineAndSlerp) {
   EXPECT_NEAR(m.position[0], 2.5f, 1e-5f);
   EXPECT_NEAR(m.position[2], 2.5f, 1e-5f);
 
-  auto fails_with = [](const std::string& t, const std::string& what) {
-    try {
-      client::parse_path(t, "p.json");
-    } catch (const client::Error& e) {
-      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
-      return;
-    }
-    ADD_FAILURE() << "accepted: " << t;
-  };
   fails_with("{\"fps\":30,", "p.json: not valid JSON");
   fails_with(R"({"keyframes":[]})", "p.json: fps: missing");
   fails_with(R"({"fps":30,"keyframes":[{"t":1,"camera":{"position":[0,0,5],"target":[0,0,0]}},
@@ -437,15 +439,6 @@ TEST(CameraPath, ObjectPosesInFramesAndKeyframes) {
   EXPECT_EQ(ex[0].objects.at(3)[14], 6.0f);
   EXPECT_TRUE(ex[1].objects.empty());
 
-  auto fails_with = [](const std::string& t, const std::string& what) {
-    try {
-      client::parse_path(t, "p.json");
-    } catch (const client::Error& e) {
-      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
-      return;
-    }
-    ADD_FAILURE() << "accepted: " << t;
-  };
   const std::string cam = R"("camera":{"position":[0,0,5],"target":[0,0,0]})";
   fails_with(R"({"fps":1,"keyframes":[{"t":0,)" + cam + R"(,"objects":[{"id":2,"translation":[0,0,0]}]},{"t":1,)" + cam + "}]}",
              "p.json: keyframes[1].objects: object 2 is in keyframes[0] but not here");

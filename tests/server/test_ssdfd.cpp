@@ -111,6 +111,22 @@ bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * 4) == 0);
 }
 
+// The in-process twin of a grid request made by view(): same camera, D and
+// samples, defaults for the rest (as ssdfd fills them).
+vgr::RenderRequest in_process(const RenderRequest& req) {
+  vgr::RenderRequest local;
+  local.camera.position = {req.camera.position[0], req.camera.position[1], req.camera.position[2]};
+  local.camera.target = {req.camera.target[0], req.camera.target[1], req.camera.target[2]};
+  local.camera.width = req.camera.width;
+  local.camera.height = req.camera.height;
+  local.camera.near = req.camera.near;
+  local.camera.far = req.camera.far;
+  local.params.kernel = ssdf::KernelType::Grid;
+  local.params.samples = req.samples;
+  local.params.radius_m = req.radius_m;
+  return local;
+}
+
 RenderResult must_render(SyncClient& c, const RenderRequest& r) {
   auto res = c.render(r);
   if (res.index() != 0) {
@@ -153,15 +169,7 @@ TEST(Ssdfd, RenderMatchesInProcessRendererAndPointQueryIsExact) {
   vgr::Package pkg = vgr::Package::open(scene_dir());
   ssdf::GlContext ctx;
   vgr::SceneRenderer renderer(pkg, ctx);
-  vgr::RenderRequest local;
-  local.camera.position = {req.camera.position[0], req.camera.position[1], req.camera.position[2]};
-  local.camera.target = {req.camera.target[0], req.camera.target[1], req.camera.target[2]};
-  local.camera.width = local.camera.height = 64;
-  local.camera.near = req.camera.near;
-  local.camera.far = req.camera.far;
-  local.params.kernel = ssdf::KernelType::Grid;
-  local.params.samples = req.samples;
-  local.params.radius_m = req.radius_m;
+  vgr::RenderRequest local = in_process(req);
   vgr::RenderResult ref = renderer.render(local);
   EXPECT_TRUE(same_bits(remote.distance, ref.distance));
   EXPECT_EQ(remote.nearest_id, ref.nearest_id);
@@ -228,15 +236,7 @@ TEST(Ssdfd, ObjectTransformAndAnimationTimeFollowTheSession) {
   vgr::Package pkg = vgr::Package::open(scene_dir());
   ssdf::GlContext ctx;
   vgr::SceneRenderer renderer(pkg, ctx);
-  vgr::RenderRequest local;
-  local.camera.position = {req.camera.position[0], req.camera.position[1], req.camera.position[2]};
-  local.camera.target = {req.camera.target[0], req.camera.target[1], req.camera.target[2]};
-  local.camera.width = local.camera.height = 48;
-  local.camera.near = req.camera.near;
-  local.camera.far = req.camera.far;
-  local.params.kernel = ssdf::KernelType::Grid;
-  local.params.samples = req.samples;
-  local.params.radius_m = req.radius_m;
+  vgr::RenderRequest local = in_process(req);
   local.time = 1.5;
   local.object_transforms[2] = glm::mat4(1.0f);
   local.object_transforms[2][3] = glm::vec4(-0.1f, 0.0f, 0.0f, 1.0f);
