@@ -12,6 +12,8 @@
 #include <random>
 #include <tuple>
 
+#include "test_meshes.hpp"
+
 namespace {
 
 using ssdf::Camera;
@@ -22,47 +24,7 @@ using ssdf::KernelType;
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-struct Mesh {
-  std::vector<float> pos;
-  std::vector<uint32_t> idx;
-  uint32_t vertex(const glm::vec3& p) {
-    pos.insert(pos.end(), {p.x, p.y, p.z});
-    return uint32_t(pos.size() / 3 - 1);
-  }
-  // Quad corner, corner+u, corner+u+v, corner+v; CCW (front) side is u x v.
-  void quad(const glm::vec3& c, const glm::vec3& u, const glm::vec3& v) {
-    uint32_t a = vertex(c), b = vertex(c + u), d = vertex(c + u + v), e = vertex(c + v);
-    idx.insert(idx.end(), {a, b, d, a, d, e});
-  }
-  // Axis-aligned box, faces wound so the front side is outside.
-  void box(const glm::vec3& lo, const glm::vec3& hi) {
-    glm::vec3 s = hi - lo;
-    glm::vec3 X(s.x, 0, 0), Y(0, s.y, 0), Z(0, 0, s.z);
-    quad(lo, Y, X);                 // -z
-    quad(lo + Z, X, Y);             // +z
-    quad(lo, Z, Y);                 // -x
-    quad(lo + X, Y, Z);             // +x
-    quad(lo, X, Z);                 // -y
-    quad(lo + Y, Z, X);             // +y
-  }
-  void uv_sphere(const glm::vec3& c, float r, int nlat, int nlon) {
-    uint32_t base = uint32_t(pos.size() / 3);
-    for (int i = 0; i <= nlat; ++i) {
-      float th = glm::pi<float>() * float(i) / float(nlat);
-      for (int j = 0; j <= nlon; ++j) {
-        float ph = 2.0f * glm::pi<float>() * float(j) / float(nlon);
-        vertex(c + r * glm::vec3(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)));
-      }
-    }
-    auto at = [&](int i, int j) { return base + uint32_t(i * (nlon + 1) + j); };
-    for (int i = 0; i < nlat; ++i)
-      for (int j = 0; j < nlon; ++j) {
-        // Outward CCW: (i,j) -> (i,j+1) -> (i+1,j) seen from outside.
-        idx.insert(idx.end(), {at(i, j), at(i, j + 1), at(i + 1, j)});
-        idx.insert(idx.end(), {at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)});
-      }
-  }
-};
+using Mesh = ssdf_test::MeshBuilder;
 
 void add(GroundTruthScene& s, uint32_t id, const Mesh& m, const glm::mat4& model = glm::mat4(1.0f)) {
   s.add_mesh(id, m.pos, m.idx, model);

@@ -18,6 +18,7 @@
 //   * grid == exact-image bit for bit, distance, id and witness point, with
 //     the refinement on and off; the witness point is at the distance.
 #include "gl_test_context.hpp"
+#include "test_meshes.hpp"
 
 #include <ssdf/abuffer.hpp>
 #include <ssdf/camera.hpp>
@@ -41,35 +42,8 @@ using namespace ssdf;
 
 namespace {
 
-struct Mesh {
+struct Mesh : ssdf_test::MeshBuilder {
   uint32_t id = 1;
-  std::vector<float> pos;
-  std::vector<uint32_t> idx;
-  uint32_t vertex(const glm::vec3& p) {
-    pos.insert(pos.end(), {p.x, p.y, p.z});
-    return uint32_t(pos.size() / 3 - 1);
-  }
-  // Corner, corner+u, corner+u+v, corner+v; the front side is u x v.
-  void quad(const glm::vec3& c, const glm::vec3& u, const glm::vec3& v) {
-    uint32_t a = vertex(c), b = vertex(c + u), d = vertex(c + u + v), e = vertex(c + v);
-    idx.insert(idx.end(), {a, b, d, a, d, e});
-  }
-  void uv_sphere(const glm::vec3& c, float r, int nlat, int nlon) {
-    uint32_t base = uint32_t(pos.size() / 3);
-    for (int i = 0; i <= nlat; ++i) {
-      float th = glm::pi<float>() * float(i) / float(nlat);
-      for (int j = 0; j <= nlon; ++j) {
-        float ph = 2.0f * glm::pi<float>() * float(j) / float(nlon);
-        vertex(c + r * glm::vec3(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)));
-      }
-    }
-    auto at = [&](int i, int j) { return base + uint32_t(i * (nlon + 1) + j); };
-    for (int i = 0; i < nlat; ++i)
-      for (int j = 0; j < nlon; ++j) {
-        idx.insert(idx.end(), {at(i, j), at(i, j + 1), at(i + 1, j)});
-        idx.insert(idx.end(), {at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)});
-      }
-  }
 };
 
 // GL objects live in function statics created after the shared context
@@ -85,16 +59,7 @@ DistanceKernels& kernels() {
   return k;
 }
 
-Camera camera(glm::vec3 pos, glm::vec3 target, int res, float fov = 60.0f) {
-  Camera c;
-  c.position = pos;
-  c.target = target;
-  c.width = c.height = res;
-  c.fov_y_deg = fov;
-  c.near = 0.05f;
-  c.far = 100.0f;
-  return c;
-}
+using ssdf_test::camera;
 
 struct Output {
   std::vector<float> d;

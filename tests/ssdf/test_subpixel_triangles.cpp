@@ -25,6 +25,7 @@
 //     path gives the same bits on a buffer with and without references;
 //   * subpixel_source = Triangles on a buffer without references is refused.
 #include "gl_test_context.hpp"
+#include "test_meshes.hpp"
 
 #include <ssdf/abuffer.hpp>
 #include <ssdf/accuracy.hpp>
@@ -55,46 +56,9 @@ using Source = KernelParams::SubpixelSource;
 
 namespace {
 
-struct Mesh {
+struct Mesh : ssdf_test::MeshBuilder {
   uint32_t id = 1;
   glm::mat4 model{1.0f};
-  std::vector<float> pos;
-  std::vector<uint32_t> idx;
-  uint32_t vertex(const glm::vec3& p) {
-    pos.insert(pos.end(), {p.x, p.y, p.z});
-    return uint32_t(pos.size() / 3 - 1);
-  }
-  // Corner, corner+u, corner+u+v, corner+v; the front side is u x v.
-  void quad(const glm::vec3& c, const glm::vec3& u, const glm::vec3& v) {
-    uint32_t a = vertex(c), b = vertex(c + u), d = vertex(c + u + v), e = vertex(c + v);
-    idx.insert(idx.end(), {a, b, d, a, d, e});
-  }
-  // Axis-aligned box [lo, hi], faces outward.
-  void box(const glm::vec3& lo, const glm::vec3& hi) {
-    const glm::vec3 s = hi - lo, X(s.x, 0, 0), Y(0, s.y, 0), Z(0, 0, s.z);
-    quad(lo, Y, X);              // z = lo (normal -z)
-    quad(lo + Z, X, Y);          // z = hi
-    quad(lo, Z, Y);              // x = lo
-    quad(lo + X, Y, Z);          // x = hi
-    quad(lo, X, Z);              // y = lo
-    quad(lo + Y, Z, X);          // y = hi
-  }
-  void uv_sphere(const glm::vec3& c, float r, int nlat, int nlon) {
-    uint32_t base = uint32_t(pos.size() / 3);
-    for (int i = 0; i <= nlat; ++i) {
-      float th = glm::pi<float>() * float(i) / float(nlat);
-      for (int j = 0; j <= nlon; ++j) {
-        float ph = 2.0f * glm::pi<float>() * float(j) / float(nlon);
-        vertex(c + r * glm::vec3(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)));
-      }
-    }
-    auto at = [&](int i, int j) { return base + uint32_t(i * (nlon + 1) + j); };
-    for (int i = 0; i < nlat; ++i)
-      for (int j = 0; j < nlon; ++j) {
-        idx.insert(idx.end(), {at(i, j), at(i, j + 1), at(i + 1, j)});
-        idx.insert(idx.end(), {at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)});
-      }
-  }
 };
 
 // GL objects live in function statics created after the shared context.
@@ -116,16 +80,7 @@ DistanceKernels& kernels() {
   return k;
 }
 
-Camera camera(glm::vec3 pos, glm::vec3 target, int res, float fov = 60.0f) {
-  Camera c;
-  c.position = pos;
-  c.target = target;
-  c.width = c.height = res;
-  c.fov_y_deg = fov;
-  c.near = 0.05f;
-  c.far = 100.0f;
-  return c;
-}
+using ssdf_test::camera;
 
 struct Output {
   std::vector<float> d;
