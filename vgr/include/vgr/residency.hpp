@@ -51,6 +51,13 @@ class LruBudget {
     uint64_t bytes;
     uint64_t frame;
   };
+  // The two inserts differ only in which entries they may evict:
+  // evictable(entry frame) says so.
+  template <class Evictable>
+  std::vector<uint32_t> insert_evicting(uint32_t key, uint64_t bytes, uint64_t frame, bool* inserted,
+                                        Evictable evictable);
+  template <class Evictable>
+  uint64_t evictable_bytes(Evictable evictable) const;
   uint64_t budget_;
   uint64_t used_ = 0;
   std::list<Entry> entries_;  // front = least recently used
