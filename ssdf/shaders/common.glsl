@@ -19,16 +19,42 @@ layout(std430, binding = 4) readonly buffer Fragments3 { Fragment frags3[]; };
 // log2 of records per binding (FragmentBuffer::fragments_per_binding).
 uniform uint u_frag_binding_shift;
 
-// The pool may span several SSBOs (one binding is capped at
+// Reading the pool. FRAG_TEXTURES (the pool in one binding, kernels.cpp
+// picks that variant whenever it can): through texture-buffer views of the
+// same buffers, units 4 (offsets, R32UI) and 5 (fragments, RG32UI). Why:
+// llvmpipe compiles an SSBO load with per-invocation addresses into a loop
+// over the SIMD lanes with a branch and a bounds check per lane and
+// component (gallivm emit_load_mem), and an if/else over the bindings runs
+// every branch's loop; a texel fetch is one vector gather. Measured on the
+// 400^2 factory view: halton 128 took 1444 ms through the SSBOs, 528 ms
+// through the views, with bit-identical results.
+// Otherwise the pool may span several SSBOs (one binding is capped at
 // GL_MAX_SHADER_STORAGE_BLOCK_SIZE); each branch names one block, which is
 // legal for non-uniform indices, unlike an array of blocks.
+#ifdef FRAG_TEXTURES
+layout(binding = 4) uniform usamplerBuffer u_pool_offsets;
+layout(binding = 5) uniform usamplerBuffer u_pool_fragments;
+#endif
+// frag_offset(p) .. frag_offset(p + 1): the fragments of buffer pixel p.
+uint frag_offset(uint p) {
+#ifdef FRAG_TEXTURES
+  return texelFetch(u_pool_offsets, int(p)).r;
+#else
+  return frag_offsets[p];
+#endif
+}
 Fragment load_fragment(uint i) {
+#ifdef FRAG_TEXTURES
+  uvec2 t = texelFetch(u_pool_fragments, int(i)).rg;
+  return Fragment(uintBitsToFloat(t.x), t.y);
+#else
   uint b = i >> u_frag_binding_shift;
   uint k = i & ((1u << u_frag_binding_shift) - 1u);
   if (b == 0u) return frags0[k];
   if (b == 1u) return frags1[k];
   if (b == 2u) return frags2[k];
   return frags3[k];
+#endif
 }
 
 // View reconstruction (ViewParams::view_position).

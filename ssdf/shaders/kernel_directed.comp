@@ -97,8 +97,8 @@ void main() {
       continue;
     }
     float tol = 1.0 / pixels_per_metre(zq);
-    uint i0 = frag_offsets[pixel_index(qi)] + cursor;
-    uint i1 = frag_offsets[pixel_index(qi) + 1u];
+    uint i0 = frag_offset(pixel_index(qi)) + cursor;
+    uint i1 = frag_offset(pixel_index(qi) + 1u);
     hit = scan_hits(qi, i0, i1, zq, tol, v, b) || hit;
     if (i0 + 8u < i1) {
       cursor += 8u;

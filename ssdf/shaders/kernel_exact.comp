@@ -51,8 +51,8 @@ void main() {
       return;
     }
     ivec2 q = lo + ivec2(int(k % bw), int(k / bw));
-    uint i0 = frag_offsets[pixel_index(q)] + cursor;
-    uint i1 = frag_offsets[pixel_index(q) + 1u];
+    uint i0 = frag_offset(pixel_index(q)) + cursor;
+    uint i1 = frag_offset(pixel_index(q) + 1u);
     scan_chunk(q, i0, i1, v.p, v.id, b);
     if (i0 + 8u >= i1) {
       ++k;

@@ -12,8 +12,8 @@ layout(local_size_x = 8, local_size_y = 8) in;
 void main() {
   ivec2 q = ivec2(gl_GlobalInvocationID.xy);
   if (!inside_buffer(q)) return;
-  uint i0 = frag_offsets[pixel_index(q)];
-  uint i1 = frag_offsets[pixel_index(q) + 1u];
+  uint i0 = frag_offset(pixel_index(q));
+  uint i1 = frag_offset(pixel_index(q) + 1u);
   for (uint i = i0; i < i1; ++i) {
     Fragment f = load_fragment(i);
 #if defined(GRID_POINTS)

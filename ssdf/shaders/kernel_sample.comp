@@ -52,8 +52,8 @@ void main() {
       cursor = 0u;
       continue;
     }
-    uint i0 = frag_offsets[pixel_index(q)] + cursor;
-    uint i1 = frag_offsets[pixel_index(q) + 1u];
+    uint i0 = frag_offset(pixel_index(q)) + cursor;
+    uint i1 = frag_offset(pixel_index(q) + 1u);
     scan_chunk(q, i0, i1, v.p, v.id, b);
     if (i0 + 8u >= i1) {
       ++s;

@@ -148,7 +148,7 @@ vec3 closest_on_triangle(vec3 p, vec3 a, vec3 b, vec3 c) {
 // iterations against the budget (llvmpipe's loop cap: kernel_common.glsl).
 float layer_depth(ivec2 q, uint flags, float zref, float tol, inout uint it) {
   if (!inside_buffer(q)) return kInf;
-  uint i0 = frag_offsets[pixel_index(q)], i1 = frag_offsets[pixel_index(q) + 1u];
+  uint i0 = frag_offset(pixel_index(q)), i1 = frag_offset(pixel_index(q) + 1u);
   float best = kInf, best_e = tol;
   for (uint i = i0; i < i1 && it < u_budget; ++i, ++it) {
     Fragment f = load_fragment(i);
@@ -204,7 +204,7 @@ void main() {
       int kk = (k + (n_px - 1) / 2) % n_px;
       ivec2 n = qp + ivec2(kk % side - u_tri_radius, kk / side - u_tri_radius);
       if (!inside_buffer(n)) continue;
-      uint i0 = frag_offsets[pixel_index(n)], i1 = frag_offsets[pixel_index(n) + 1u];
+      uint i0 = frag_offset(pixel_index(n)), i1 = frag_offset(pixel_index(n) + 1u);
       uint i = i0;
       for (; i < i1 && it < u_budget; ++i, ++it) {
         Fragment f = load_fragment(i);
@@ -234,7 +234,7 @@ void main() {
 #endif
   uint flags = 0u;  // q's id_flags (front bit), 0 = not found
   if (inside_buffer(qp)) {
-    uint i0 = frag_offsets[pixel_index(qp)], i1 = frag_offsets[pixel_index(qp) + 1u];
+    uint i0 = frag_offset(pixel_index(qp)), i1 = frag_offset(pixel_index(qp) + 1u);
     for (uint i = i0; i < i1 && it < u_budget; ++i, ++it) {
       Fragment f = load_fragment(i);
       if ((f.id_flags & kObjectIdMask) == obj && f.depth == zq) flags = max(flags, f.id_flags);

@@ -14,8 +14,8 @@ void main() {
   if (!begin_pixel(o, v)) return;
   // Two loops over one pixel's fragments (<= 2 x 254 iterations in any
   // A-buffer mode): far below the driver's loop cap, no passes needed.
-  uint i0 = frag_offsets[pixel_index(v.pix)];
-  uint i1 = frag_offsets[pixel_index(v.pix) + 1u];
+  uint i0 = frag_offset(pixel_index(v.pix));
+  uint i1 = frag_offset(pixel_index(v.pix) + 1u);
   float zs = v.z;
 #ifdef XRAY_BACK
   float zb = kInf;

@@ -389,10 +389,40 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
 // [SECTION] programs and GL state
 // ---------------------------------------------------------------------------
 
+// A kernel that reads the fragment pool, in its two variants (common.glsl):
+// through texture-buffer views (FRAG_TEXTURES, compiled up front: every pool
+// of one binding) and through the SSBOs (compiled when a pool first needs
+// more than one binding).
+class PoolProgram {
+ public:
+  PoolProgram() = default;
+  PoolProgram(std::string name, std::vector<std::string_view> sources, std::string defines = {})
+      : name_(std::move(name)), sources_(std::move(sources)), defines_(std::move(defines)),
+        textures_(gl::Program::compute(name_, sources_, defines_ + "#define FRAG_TEXTURES\n")) {}
+  explicit operator bool() const { return bool(textures_); }
+  const gl::Program& pick(bool textures) {
+    if (textures) return textures_;
+    if (!ssbo_) ssbo_ = gl::Program::compute(name_ + "(SSBO pool)", sources_, defines_);
+    return ssbo_;
+  }
+
+ private:
+  std::string name_;
+  std::vector<std::string_view> sources_;
+  std::string defines_;
+  gl::Program textures_, ssbo_;
+};
+
 struct DistanceKernels::Impl {
-  gl::Program random, halton, exact, grid, grid_tree, grid_tree1, grid_points, grid_naive, directed, directed_cone, xray, xray_back, colormap;
-  gl::Program grid_count, grid_scatter, scan_block, scan_add;
-  gl::Program subpixel, subpixel_tri;  // fragment mesh / true triangles (SUBPIXEL_TRIANGLES)
+  PoolProgram random, halton, exact, grid, grid_points, grid_naive, directed, directed_cone, xray, xray_back;
+  PoolProgram grid_count, grid_scatter;
+  PoolProgram subpixel, subpixel_tri;  // fragment mesh / true triangles (SUBPIXEL_TRIANGLES)
+  gl::Program grid_tree, grid_tree1, colormap, scan_block, scan_add;
+  // Texture-buffer views of the current pool (units 4, 5: common.glsl) and
+  // whether this run reads through them (bind_pool).
+  gl::Texture pool_offsets_view, pool_fragments_view;
+  GLint max_texture_buffer_texels = 0;
+  bool pool_textures = false;
   gl::Texture point, witness;  // kernel_common.glsl image 4; kernel_subpixel.comp image 5
   gl::Buffer subpixel_counters;
   Sampler nearest;
@@ -430,40 +460,41 @@ struct DistanceKernels::Impl {
     namespace s = ssdf::shaders;
     if (context.limits().max_ssbo_block_bytes > 0) max_block_bytes = context.limits().max_ssbo_block_bytes;
     if (context.renderer().find("llvmpipe") != std::string::npos) budget = 4000;
+    glGetIntegerv(GL_MAX_TEXTURE_BUFFER_SIZE, &max_texture_buffer_texels);
     const std::vector<std::string_view> base = {s::common_glsl, s::kernel_common_glsl};
     auto with = [&](std::initializer_list<std::string_view> more) {
       std::vector<std::string_view> v = base;
       v.insert(v.end(), more);
       return v;
     };
-    random = gl::Program::compute("kernel_sample(random)", with({s::kernel_sample_comp}), "#define KERNEL_RANDOM\n");
-    halton = gl::Program::compute("kernel_sample(halton)", with({s::kernel_sample_comp}), "#define KERNEL_HALTON\n");
-    exact = gl::Program::compute("kernel_exact", with({s::kernel_exact_comp}));
-    grid = gl::Program::compute("kernel_grid", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}));
+    random = PoolProgram("kernel_sample(random)", with({s::kernel_sample_comp}), "#define KERNEL_RANDOM\n");
+    halton = PoolProgram("kernel_sample(halton)", with({s::kernel_sample_comp}), "#define KERNEL_HALTON\n");
+    exact = PoolProgram("kernel_exact", with({s::kernel_exact_comp}));
+    grid = PoolProgram("kernel_grid", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}));
     grid_tree = gl::Program::compute("kernel_grid_tree", with({s::kernel_grid_common_glsl, s::kernel_grid_tree_comp}));
     grid_tree1 = gl::Program::compute("kernel_grid_tree(one binding)",
                                       with({s::kernel_grid_common_glsl, s::kernel_grid_tree_comp}),
                                       "#define GRID_ONE_BINDING\n");
-    grid_points = gl::Program::compute("kernel_grid_build(points)",
+    grid_points = PoolProgram("kernel_grid_build(points)",
                                        with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
                                        "#define GRID_POINTS\n");
-    grid_naive = gl::Program::compute("kernel_grid(naive)", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}),
+    grid_naive = PoolProgram("kernel_grid(naive)", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}),
                                       "#define GRID_NAIVE\n");
-    grid_count = gl::Program::compute("kernel_grid_build(count)",
+    grid_count = PoolProgram("kernel_grid_build(count)",
                                       with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
                                       "#define GRID_COUNT\n");
-    grid_scatter = gl::Program::compute("kernel_grid_build(scatter)",
+    grid_scatter = PoolProgram("kernel_grid_build(scatter)",
                                         with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
                                         "#define GRID_SCATTER\n");
     scan_block = gl::Program::compute("kernel_scan(block)", {s::kernel_scan_comp}, "#define SCAN_BLOCK\n");
     scan_add = gl::Program::compute("kernel_scan(add)", {s::kernel_scan_comp}, "#define SCAN_ADD\n");
-    directed = gl::Program::compute("kernel_directed", with({s::kernel_directed_comp}));
-    directed_cone = gl::Program::compute("kernel_directed(cone)", with({s::kernel_directed_comp}),
+    directed = PoolProgram("kernel_directed", with({s::kernel_directed_comp}));
+    directed_cone = PoolProgram("kernel_directed(cone)", with({s::kernel_directed_comp}),
                                          "#define DIRECTED_CONE\n");
-    xray = gl::Program::compute("kernel_xray", with({s::kernel_xray_comp}));
-    xray_back = gl::Program::compute("kernel_xray(back)", with({s::kernel_xray_comp}), "#define XRAY_BACK\n");
+    xray = PoolProgram("kernel_xray", with({s::kernel_xray_comp}));
+    xray_back = PoolProgram("kernel_xray(back)", with({s::kernel_xray_comp}), "#define XRAY_BACK\n");
     colormap = gl::Program::compute("kernel_colormap", with({s::kernel_colormap_comp}));
-    subpixel = gl::Program::compute("kernel_subpixel", with({s::kernel_subpixel_comp}));
+    subpixel = PoolProgram("kernel_subpixel", with({s::kernel_subpixel_comp}));
     // subpixel_tri is compiled on first use (it needs 16 compute SSBO
     // blocks, more than the GL minimum of 8; no other kernel does).
 
@@ -613,11 +644,11 @@ struct DistanceKernels::Impl {
                                  "compute SSBO blocks (fragments, references, triangle table), the driver allows " +
                                  std::to_string(blocks) + "; use subpixel_source = FragmentMesh");
       namespace sh = ssdf::shaders;
-      subpixel_tri = gl::Program::compute("kernel_subpixel(triangles)",
+      subpixel_tri = PoolProgram("kernel_subpixel(triangles)",
                                           {sh::common_glsl, sh::kernel_common_glsl, sh::kernel_subpixel_comp},
                                           "#define SUBPIXEL_TRIANGLES\n");
     }
-    const gl::Program& prog = tris ? subpixel_tri : subpixel;
+    const gl::Program& prog = (tris ? subpixel_tri : subpixel).pick(pool_textures);
     set_common(prog, fb, view, params, false, query_words, env_words);
     if (tris) {
       glProgramUniform1ui(prog.id(), prog.uniform("u_tri_shift"),
@@ -768,16 +799,18 @@ struct DistanceKernels::Impl {
     glClearNamedBufferSubData(grid_slots.id(), GL_RGBA32UI, 0, GLsizeiptr(buckets * kGridSlots) * 16,
                               GL_RGBA_INTEGER, GL_UNSIGNED_INT, meta_init);
     bind_grid();
-    for (const gl::Program* p : {&grid_count, &grid_scatter}) {
+    const gl::Program& count = grid_count.pick(pool_textures);
+    const gl::Program& scatter = grid_scatter.pick(pool_textures);
+    for (const gl::Program* p : {&count, &scatter}) {
       set_common(*p, fb, view, params, false, query_words, env_words);
       set_grid_uniforms(*p, cell, buckets);
     }
-    grid_count.use();
+    count.use();
     dispatch_pixels(view.buffer_width(), view.buffer_height());
     glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
     scan(grid_offsets.id(), buckets * kGridSlots + 1, 0);
     bind_grid();
-    grid_scatter.use();
+    scatter.use();
     dispatch_pixels(view.buffer_width(), view.buffer_height());
     glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
     return buckets;
@@ -806,10 +839,10 @@ struct DistanceKernels::Impl {
     const uint64_t n = fb.fragment_count;
     ensure_entries(std::max<uint64_t>(n, 1));
     bind_grid_entries();
-    set_common(grid_points, fb, view, params, false, query_words, env_words);
-    glProgramUniform1ui(grid_points.id(), grid_points.uniform("u_entry_shift"),
-                        uint32_t(std::countr_zero(entries_per_binding)));
-    grid_points.use();
+    const gl::Program& points = grid_points.pick(pool_textures);
+    set_common(points, fb, view, params, false, query_words, env_words);
+    glProgramUniform1ui(points.id(), points.uniform("u_entry_shift"), uint32_t(std::countr_zero(entries_per_binding)));
+    points.use();
     dispatch_pixels(view.buffer_width(), view.buffer_height());
     glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
     tree_points.resize(n);
@@ -821,6 +854,25 @@ struct DistanceKernels::Impl {
       grid_nodes = gl::make_buffer(GLsizeiptr(grid_nodes_cap * sizeof(TreeNode)), nullptr);
     }
     glNamedBufferSubData(grid_nodes.id(), 0, GLsizeiptr(nodes.size() * sizeof(TreeNode)), nodes.data());
+  }
+
+  // The pool's texture-buffer views (common.glsl, FRAG_TEXTURES) where the
+  // pool is one binding within the driver's texel limit; else the SSBOs.
+  void bind_pool(const FragmentBuffer& fb) {
+    const uint64_t pixels = uint64_t(fb.width) * uint64_t(fb.height) + 1;
+    pool_textures = fb.fragment_bindings <= 1 && fb.fragments[0] && fb.offsets &&
+                    std::max(fb.fragment_count, pixels) <= uint64_t(max_texture_buffer_texels);
+    if (!pool_textures) return;
+    if (!pool_offsets_view) {
+      pool_offsets_view = gl::make_texture(GL_TEXTURE_BUFFER);
+      pool_fragments_view = gl::make_texture(GL_TEXTURE_BUFFER);
+    }
+    glTextureBuffer(pool_offsets_view.id(), GL_R32UI, fb.offsets.id());
+    glTextureBuffer(pool_fragments_view.id(), GL_RG32UI, fb.fragments[0].id());
+    glBindTextureUnit(4, pool_offsets_view.id());
+    glBindTextureUnit(5, pool_fragments_view.id());
+    glBindSampler(4, 0);
+    glBindSampler(5, 0);
   }
 
   void bind_grid_entries() const {
@@ -885,6 +937,7 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
   glFinish();
   auto t0 = Clock::now();
   fb.bind();
+  m.bind_pool(fb);
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, set_buf ? set_buf.id() : m.dummy.id());
   glBindTextureUnit(0, fb.visible_depth.id());
   glBindTextureUnit(1, fb.visible_id.id());
@@ -897,13 +950,13 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
   const gl::Program* prog = nullptr;
   m.stats.build_ms = 0.0;
   switch (params.kernel) {
-    case KernelType::Random: prog = &m.random; break;
-    case KernelType::Halton: prog = &m.halton; break;
-    case KernelType::ExactImage: prog = &m.exact; break;
-    case KernelType::XRay: prog = &m.xray; break;
-    case KernelType::XRayBack: prog = &m.xray_back; break;
+    case KernelType::Random: prog = &m.random.pick(m.pool_textures); break;
+    case KernelType::Halton: prog = &m.halton.pick(m.pool_textures); break;
+    case KernelType::ExactImage: prog = &m.exact.pick(m.pool_textures); break;
+    case KernelType::XRay: prog = &m.xray.pick(m.pool_textures); break;
+    case KernelType::XRayBack: prog = &m.xray_back.pick(m.pool_textures); break;
     case KernelType::Directed:
-      prog = params.directed_cone ? &m.directed_cone : &m.directed;
+      prog = &(params.directed_cone ? m.directed_cone : m.directed).pick(m.pool_textures);
       if (params.directed_cone) {
         glBindTextureUnit(3, m.dir_lut.id());
         glBindSampler(3, 0);
@@ -932,7 +985,7 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
       uint32_t buckets = m.build_grid(fb, view, params, cell, uint32_t(qw.size()), uint32_t(ew.size()));
       glFinish();
       m.stats.build_ms = ms_since(t0);
-      prog = params.grid_naive ? &m.grid_naive : &m.grid;
+      prog = &(params.grid_naive ? m.grid_naive : m.grid).pick(m.pool_textures);
       m.set_grid_uniforms(*prog, cell, buckets);
       if (!params.grid_naive) {
         if (!m.grid_order || m.grid_order_radius != params.radius_m || m.grid_order_cell != cell) {

@@ -311,12 +311,24 @@ TEST(FragmentBuffer, RoundTripAcrossBindings) {
   EXPECT_EQ(e.visible_id, d.visible_id);
   for (size_t i = 0; i < d.visible_depth.size(); ++i) EXPECT_TRUE(same_bits(e.visible_depth[i], d.visible_depth[i]));
 
-  // Kernels read through every binding: same numbers as a single binding.
+  // Kernels read through every binding (the SSBO variants) the same numbers
+  // as through the texture-buffer views of a single binding (common.glsl).
   FragmentBuffer one = upload_fragment_buffer(d);
   EXPECT_EQ(one.fragment_bindings, 1);
-  Result a = run(fb, view, params(KernelType::ExactImage, 0.8f));
-  Result b = run(one, view, params(KernelType::ExactImage, 0.8f));
-  for (size_t i = 0; i < a.d.size(); ++i) EXPECT_TRUE(same_bits(a.d[i], b.d[i])) << i;
+  for (KernelType k : {KernelType::ExactImage, KernelType::Grid, KernelType::Halton, KernelType::XRay,
+                       KernelType::Directed}) {
+    KernelParams p = params(k, 0.8f, 16);
+    if (k == KernelType::Grid) p.subpixel = true;
+    Result a = run(fb, view, p);
+    Result b = run(one, view, p);
+    int finite = 0;
+    for (size_t i = 0; i < a.d.size(); ++i) {
+      EXPECT_TRUE(same_bits(a.d[i], b.d[i])) << to_string(k) << " pixel " << i;
+      EXPECT_EQ(a.id[i], b.id[i]) << to_string(k) << " pixel " << i;
+      finite += std::isfinite(a.d[i]);
+    }
+    EXPECT_GT(finite, 20) << to_string(k);
+  }
 }
 
 TEST(FragmentBuffer, RejectsInconsistentData) {
