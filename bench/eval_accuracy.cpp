@@ -36,11 +36,13 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <regex>
 #include <sstream>
 
 namespace fs = std::filesystem;
@@ -59,10 +61,12 @@ std::string read_text(const fs::path& p) {
   return ss.str();
 }
 
+// printf into a std::string of any length (the paper section's notes are long).
 std::string fmt(const char* f, auto... args) {
-  char buf[512];
-  std::snprintf(buf, sizeof buf, f, args...);
-  return buf;
+  const int n = std::snprintf(nullptr, 0, f, args...);
+  std::string s(size_t(std::max(n, 0)), '\0');
+  std::snprintf(s.data(), s.size() + 1, f, args...);
+  return s;
 }
 
 std::string slug(std::string s) {
@@ -160,6 +164,128 @@ Row triangles_row(std::string name, ssdf::KernelType k, int r) {
 
 std::string pct(double v) { return fmt("%.2f %%", 100.0 * v); }
 
+// ---------------------------------------------------------------------------
+// [SECTION] --paper: comparison with the paper's Table 1
+// ---------------------------------------------------------------------------
+// The paper (/work/shared/paper/ssdf-paper.txt, §4) measured its "error rate"
+// "against the image space ground truth" (all fragments of the A-buffer per
+// pixel) and "All scenes are compared with a 800x800 ground truth"; it does
+// not define the metric. So this section computes several precisely named
+// metrics against three references — the image-space truth on an A-buffer of
+// twice the kernel resolution (the paper's setting for 400²), the same-
+// resolution image-space truth, and the Embree geometric truth — and prints
+// the paper's own figures beside them as quotations parsed from the paper's
+// text (line numbers given), never typed in.
+
+// One kernel-vs-reference comparison: pairs (k, t) of a kernel pixel and a
+// reference pixel that see the same object (both values not NaN).
+struct PaperMetrics {
+  uint64_t pairs = 0;        // object pixels compared
+  uint64_t finite = 0;       // of those, t < D
+  double mean_rel = 0;       // (a) mean |k' - t| / max(t, D/1000) over t < D, k' = min(k, D)
+  double mean_abs_d = 0;     // (b) mean |k' - t'| / D over pairs with t < D or k < D (t' = min(t, D))
+  double mean_rel_all = 0;   // (c) mean |k' - t'| / max(t', D/1000) over all pairs (both clear: 0)
+  double median_rel = 0;     // (d) median of (a)'s terms
+  double over_5pct = 0;      // (e) share of t < D pairs with (a)'s term > 5 %
+  double ratio_sums = 0;     // (f) sum |k' - t| / sum t over t < D
+  double mismatch = 0;       // (g) share of t < D pairs with (a)'s term > 0.1 % (not equal within half-float depth
+                             //     precision, ~1/2048, the paper's 16-bit A-buffer)
+  double false_clear = 0;    // share of t < D pairs where the kernel is clear
+};
+
+struct PaperAccumulator {
+  float D = 1.0f;
+  std::vector<double> rel;  // (a) terms
+  double sum_abs_d = 0, sum_rel_all = 0, sum_abs = 0, sum_t = 0;
+  uint64_t pairs = 0, n_abs_d = 0, clears = 0;
+  void add(float k, float t) {
+    if (std::isnan(k) || std::isnan(t)) return;
+    ++pairs;
+    const double kc = std::isfinite(k) ? std::min(double(k), double(D)) : double(D);
+    const double tc = std::isfinite(t) ? std::min(double(t), double(D)) : double(D);
+    const double floor = double(D) / 1000.0;
+    if (std::isfinite(t) && t < D) {
+      const double r = std::fabs(kc - tc) / std::max(tc, floor);
+      rel.push_back(r);
+      sum_abs += std::fabs(kc - tc);
+      sum_t += tc;
+      clears += !std::isfinite(k);
+    }
+    if (tc < D || kc < D) {
+      sum_abs_d += std::fabs(kc - tc) / double(D);
+      ++n_abs_d;
+    }
+    sum_rel_all += std::fabs(kc - tc) / std::max(tc, floor);
+  }
+  PaperMetrics result() {
+    PaperMetrics m;
+    m.pairs = pairs;
+    m.finite = rel.size();
+    if (!rel.empty()) {
+      double s = 0;
+      uint64_t o5 = 0, o01 = 0;
+      for (double r : rel) {
+        s += r;
+        o5 += r > 0.05;
+        o01 += r > 0.001;
+      }
+      m.mean_rel = s / double(rel.size());
+      m.over_5pct = double(o5) / double(rel.size());
+      m.mismatch = double(o01) / double(rel.size());
+      m.false_clear = double(clears) / double(rel.size());
+      std::vector<double> v = rel;
+      std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
+      m.median_rel = v[v.size() / 2];
+      m.ratio_sums = sum_t > 0 ? sum_abs / sum_t : 0.0;
+    }
+    m.mean_abs_d = n_abs_d ? sum_abs_d / double(n_abs_d) : 0.0;
+    m.mean_rel_all = pairs ? sum_rel_all / double(pairs) : 0.0;
+    return m;
+  }
+};
+
+// The paper's Table 1 rows "Random|Halton, N samples" with their six
+// "ms & error%" cells (Sibenik 200², 400², 800², Factory 200², 400², 800²),
+// parsed from the paper's text with the line number of each row.
+struct PaperRow {
+  std::string method;  // "random" / "halton"
+  int samples = 0;
+  int line = 0;
+  std::vector<std::pair<double, double>> cells;  // (ms, error %)
+};
+
+std::vector<PaperRow> parse_paper_table(const fs::path& text) {
+  std::vector<PaperRow> rows;
+  std::ifstream in(text);
+  if (!in) return rows;
+  const std::regex row_re(R"(^(Random|Halton), (\d+) samples (.*)$)");
+  const std::regex cell_re(R"(([0-9.]+) ms &\s*([0-9.]+)%)");
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    std::smatch m;
+    if (!std::regex_match(line, m, row_re)) continue;
+    PaperRow r;
+    r.method = m[1] == "Random" ? "random" : "halton";
+    r.samples = std::stoi(m[2]);
+    r.line = n;
+    const std::string rest = m[3];
+    for (auto it = std::sregex_iterator(rest.begin(), rest.end(), cell_re); it != std::sregex_iterator(); ++it)
+      r.cells.push_back({std::stod((*it)[1]), std::stod((*it)[2])});
+    if (r.cells.size() == 6) rows.push_back(r);
+  }
+  return rows;
+}
+
+// p-quantile (0..1) of v (copied).
+double quantile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
+  const size_t k = std::min(v.size() - 1, size_t(p * double(v.size())));
+  std::nth_element(v.begin(), v.begin() + long(k), v.end());
+  return v[k];
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -171,6 +297,9 @@ int main(int argc, char** argv) {
   uint32_t query_object = 0;
   bool quick = false, skip_naive = false, no_exact = false;
   int guard_px = 0;
+  bool paper = false, paper_only = false;
+  float paper_radius_px = 0;
+  std::string paper_text = "/work/shared/paper/ssdf-paper.txt";
   app.add_option("--scene", scene, "Scene package directory")->required();
   app.add_option("--camera", cameras, "Camera JSON (repeatable); default SCENE/cameras/default.json, else a camera "
                                       "framing the scene bounds (written to OUT/camera.json)");
@@ -192,9 +321,17 @@ int main(int argc, char** argv) {
   app.add_option("--guard-px", guard_px, "Guard band in pixels for every GL kernel (DESIGN §4: objects just outside "
                                          "the view still count)")
       ->check(CLI::Range(0, 256))->capture_default_str();
+  app.add_flag("--paper", paper, "Add the comparison with the paper's Table 1 (image-space truth at 2x the "
+                                 "resolution, several metrics, the paper's figures quoted); writes OUT/paper.csv");
+  app.add_flag("--paper-only", paper_only, "Only the --paper section (implies --paper)");
+  app.add_option("--paper-radius-px", paper_radius_px, "--paper: choose D so that the median projected radius r(x) "
+                                                       "over the surface pixels is this many pixels (else --radius)")
+      ->check(CLI::Range(0.0f, 4096.0f));
+  app.add_option("--paper-text", paper_text, "The paper's text (its Table 1 is quoted from it)")->capture_default_str();
   app.add_flag("--skip-naive", skip_naive, "Leave out the naive grid row");
   app.add_flag("--no-exact", no_exact, "Leave out exact-image (grid becomes the image-space reference)");
   CLI11_PARSE(app, argc, argv);
+  paper = paper || paper_only;
 
   try {
     const float D = radius, T = threshold_mm * 1e-3f;
@@ -245,12 +382,22 @@ int main(int argc, char** argv) {
       std::fputs(s.c_str(), stdout);
       std::fflush(stdout);
     };
-    std::ofstream csv(fs::path(out) / "accuracy.csv");
+    // --paper-only writes paper.csv (and accuracy.md) only.
+    std::ofstream csv, conv, pcsv;
+    if (!paper_only) {
+      csv.open(fs::path(out) / "accuracy.csv");
+      conv.open(fs::path(out) / "error_vs_samples.csv");
+    }
+    if (paper) {
+      pcsv.open(fs::path(out) / "paper.csv");
+      pcsv << "camera,radius_m,reference,kernel,samples,abuffer_ms,kernel_ms,pairs,pairs_truth_below_d,"
+              "a_mean_rel,b_mean_abs_over_d,c_mean_rel_all,d_median_rel,e_share_over_5pct,f_sum_abs_over_sum_t,"
+              "g_share_over_0_1pct,false_clear_share\n";
+    }
     csv << "camera,table,kernel,samples,frames,visible_ms,abuffer_ms,kernel_ms,build_ms,total_ms,mean_rel,p95_rel,"
            "share_over_5pct,max_abs_mm,compared,finite_truth,within_2fp,under_truth,false_clears,"
            "false_clears_beyond_2fp,missed_alarms,missed_alarms_beyond_2fp,false_alarms,p99_excess_fp,"
            "max_excess_fp,vs_exact_mean_rel,vs_exact_p95_rel\n";
-    std::ofstream conv(fs::path(out) / "error_vs_samples.csv");
     conv << "camera,method,samples_per_pixel,frames,ms,mean_rel_vs_truth,mean_rel_vs_exact_image\n";
 
     emit(fmt("# Accuracy vs Embree ground truth — %s\n\n", label.c_str()));
@@ -288,6 +435,185 @@ int main(int argc, char** argv) {
       const std::string cs = "cam" + std::to_string(ci);
       emit(fmt("## Camera %zu: %s — %dx%d, fov %.0f°\n\n", ci, cam_names[ci].c_str(), cam.width, cam.height,
                double(cam.fov_y_deg)));
+
+      // ---- --paper: comparison with the paper's Table 1 ---------------------
+      if (paper) {
+        // The visible depth of every pixel (primary rays, file row order):
+        // r(x) = D * pixels_per_metre(z(x)) is the projected domain radius the
+        // sampling kernels draw from (kernel_sample.comp).
+        std::vector<float> ppm(size_t(cam.width) * size_t(cam.height), std::numeric_limits<float>::quiet_NaN());
+        std::vector<double> ppm_surface;
+        for (int row = 0; row < cam.height; ++row)
+          for (int x = 0; x < cam.width; ++x) {
+            float z = 0;
+            uint32_t id = 0;
+            glm::vec3 hit, normal;
+            if (!gt.trace_visible(view, x, cam.height - 1 - row, z, id, hit, normal)) continue;
+            ppm[size_t(row) * size_t(cam.width) + size_t(x)] = view.pixels_per_metre(z);
+            ppm_surface.push_back(view.pixels_per_metre(z));
+          }
+        // D: --radius, or the D whose median r(x) over the surface pixels is
+        // --paper-radius-px (r is linear in D).
+        const float Dp = paper_radius_px > 0 && !ppm_surface.empty()
+                             ? float(paper_radius_px / quantile(ppm_surface, 0.5))
+                             : D;
+        auto prender = [&](const Row& row, bool truth, int scale) {
+          vgr::RenderRequest r = base;
+          r.camera.width = cam.width * scale;
+          r.camera.height = cam.height * scale;
+          r.guard_px = guard_px * scale;
+          r.params.radius_m = Dp;
+          r.params.threshold_m = 0;
+          r.params.kernel = row.kernel;
+          r.params.samples = row.samples;
+          r.params.subpixel = row.subpixel;
+          r.params.subpixel_source = row.source;
+          r.params.subpixel_radius_px = row.sub_radius;
+          r.groundtruth = truth;
+          return renderer.render(r);
+        };
+        const Row img_row{"grid, no sub-pixel (= exact-image)", ssdf::KernelType::Grid, 1, 1, false, false, false};
+        vgr::RenderResult geo = prender(img_row, true, 1);
+        vgr::RenderResult img2 = prender(img_row, false, 2);
+        const Timing t2 = timing_of(img2);
+        const int W = cam.width, H = cam.height, W2 = img2.width;
+        if (img2.width != 2 * W || img2.height != 2 * H)
+          throw std::runtime_error("paper: the 2x reference came out " + std::to_string(img2.width) + "x" +
+                                   std::to_string(img2.height));
+        std::vector<double> r_surf, r_near;
+        for (size_t i = 0; i < ppm.size(); ++i) {
+          if (std::isnan(ppm[i])) continue;
+          r_surf.push_back(double(Dp) * ppm[i]);
+          if (geo.visible_id[i] != 0 && std::isfinite(geo.distance[i])) r_near.push_back(double(Dp) * ppm[i]);
+        }
+        emit(fmt("### Comparison with the paper's Table 1 (`--paper`), %dx%d, D = %.4g m%s\n\n", W, H, double(Dp),
+                 paper_radius_px > 0 ? fmt(" (chosen so that the median r(x) over the surface pixels is %.0f px)",
+                                           double(paper_radius_px)).c_str()
+                                     : ""));
+        emit(fmt("Projected domain radius r(x) = D · pixels_per_metre(z(x)) at %dx%d (the disk the sampling kernels "
+                 "draw from), in pixels: over the %zu surface pixels p10 %.1f / median %.1f / p90 %.1f; over the %zu "
+                 "pixels with geometric truth < D p10 %.1f / median %.1f / p90 %.1f (at the %dx%d reference every "
+                 "radius is twice that). Disk area at the median over the t < D pixels: %.0f px, i.e. %.0f px per "
+                 "sample at 64 samples.\n\n",
+                 W, H, r_surf.size(), quantile(r_surf, 0.1), quantile(r_surf, 0.5), quantile(r_surf, 0.9),
+                 r_near.size(), quantile(r_near, 0.1), quantile(r_near, 0.5), quantile(r_near, 0.9), 2 * W, 2 * H,
+                 3.14159265 * std::pow(quantile(r_near, 0.5), 2), 3.14159265 * std::pow(quantile(r_near, 0.5), 2) / 64));
+        emit(fmt("References: **image-space %dx%d** = `grid` with the sub-pixel refinement off on an A-buffer of "
+                 "twice the resolution (the same camera at %dx%d; %.0f + %.0f ms) — the pure image-space minimum of "
+                 "DESIGN §2, equal to `exact-image` bit for bit (tests/ssdf/test_subpixel.cpp, test_kernels.cpp; "
+                 "bench_table1 checks it per run) and far faster than exact-image at that size. Each %dx%d kernel "
+                 "pixel x is compared with each of the 4 reference pixels of its 2x2 block that see the same object "
+                 "as x, each such pair counting once — i.e. the kernel image upsampled (nearest) to %dx%d and "
+                 "compared per pixel there, the paper's \"results are upsampled\" (§4) and \"compared with a "
+                 "800x800 ground truth\". Their pixel centres lie ±¼ px from x's, so the reference values differ "
+                 "from x's own image-space truth by up to ~0.35 footprints: the `grid, no sub-pixel` row shows that "
+                 "floor. **image-space %dx%d**: the same grid at the kernels' resolution (same A-buffer). "
+                 "**geometric**: the Embree truth at %dx%d (pixels where the ray and the raster see the same "
+                 "object).\n\n",
+                 2 * W, 2 * H, 2 * W, 2 * H, t2.abuffer, t2.kernel, W, H, 2 * W, 2 * H, W, H, W, H));
+        emit(fmt("Metrics, with k' = min(k, D) (a kernel \"clear\" counts as D), t' = min(t, D), floor D/1000 = %.3g "
+                 "m:\n\n"
+                 "- (a) **mean rel.** — mean |k' − t| / max(t, D/1000) over pairs with t < D (this harness' main "
+                 "metric);\n"
+                 "- (b) **mean |Δ|/D** — mean |k' − t'| / D over pairs with t < D or k < D (error relative to the "
+                 "domain radius);\n"
+                 "- (c) **mean rel. all** — mean |k' − t'| / max(t', D/1000) over *all* pairs of object pixels "
+                 "(both clear: 0);\n"
+                 "- (d) **median rel.** — median of (a)'s terms;\n"
+                 "- (e) **> 5 %%** — share of the t < D pairs with (a)'s term above 5 %%;\n"
+                 "- (f) **Σ|Δ|/Σt** — sum of |k' − t| over sum of t, t < D (aggregate relative error);\n"
+                 "- (g) **≠ (0.1 %%)** — share of the t < D pairs with (a)'s term above 0.1 %% (not equal within the "
+                 "~1/2048 relative precision of the paper's 16-bit depths);\n"
+                 "- **clear** — share of the t < D pairs where the kernel is clear (false clears).\n\n",
+                 double(Dp) / 1000.0));
+
+        std::vector<Row> prows = {img_row, {"grid (default: true triangles 3x3)", ssdf::KernelType::Grid}};
+        for (int s : quick ? std::vector<int>{64} : std::vector<int>{64, 128, 256})
+          prows.push_back({"random " + std::to_string(s), ssdf::KernelType::Random, s});
+        for (int s : quick ? std::vector<int>{64} : std::vector<int>{64, 128, 256})
+          prows.push_back({"halton " + std::to_string(s), ssdf::KernelType::Halton, s});
+        const char* ref_names[3] = {"image-space 2x", "image-space 1x", "geometric"};
+        std::vector<std::array<PaperMetrics, 3>> pm;
+        std::vector<double> pms;
+        vgr::RenderResult img1;
+        for (const Row& row : prows) {
+          vgr::RenderResult r = prender(row, false, 1);
+          const Timing t = timing_of(r);
+          if (&row == &prows[0]) img1 = r;
+          std::array<PaperAccumulator, 3> acc;
+          for (auto& a : acc) a.D = Dp;
+          for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+              const size_t i = size_t(y) * size_t(W) + size_t(x);
+              if (r.visible_id[i] == 0) continue;
+              for (int j = 0; j < 4; ++j) {
+                const size_t c = size_t(2 * y + j / 2) * size_t(W2) + size_t(2 * x + j % 2);
+                if (img2.visible_id[c] == r.visible_id[i]) acc[0].add(r.distance[i], img2.distance[c]);
+              }
+              if (img1.visible_id[i] == r.visible_id[i]) acc[1].add(r.distance[i], img1.distance[i]);
+              if (geo.visible_id[i] == r.visible_id[i]) acc[2].add(r.distance[i], geo.distance[i]);
+            }
+          std::array<PaperMetrics, 3> m = {acc[0].result(), acc[1].result(), acc[2].result()};
+          pm.push_back(m);
+          pms.push_back(t.abuffer + t.kernel);
+          for (int k = 0; k < 3; ++k)
+            pcsv << ci << "," << Dp << "," << ref_names[k] << "," << '"' << row.name << '"' << "," << row.samples
+                 << "," << t.abuffer << "," << t.kernel << "," << m[k].pairs << "," << m[k].finite << ","
+                 << m[k].mean_rel << "," << m[k].mean_abs_d << "," << m[k].mean_rel_all << "," << m[k].median_rel
+                 << "," << m[k].over_5pct << "," << m[k].ratio_sums << "," << m[k].mismatch << ","
+                 << m[k].false_clear << "\n";
+        }
+        for (int k = 0; k < 3; ++k) {
+          emit(fmt("#### vs %s%s\n\n", ref_names[k],
+                   k == 0 ? " (the paper's reference)" : k == 1 ? " (same A-buffer)" : " (Embree)"));
+          emit("| kernel | A-buffer + kernel ms | pairs / t < D | (a) mean rel. | (b) mean \\|Δ\\|/D | (c) mean rel. all | "
+               "(d) median rel. | (e) > 5 % | (f) Σ\\|Δ\\|/Σt | (g) ≠ (0.1 %) | clear |\n"
+               "|---|---|---|---|---|---|---|---|---|---|---|\n");
+          for (size_t r = 0; r < prows.size(); ++r) {
+            const PaperMetrics& m = pm[r][k];
+            emit(fmt("| %s | %.0f | %llu / %llu | %s | %s | %s | %s | %s | %s | %s | %s |\n", prows[r].name.c_str(),
+                     pms[r], (unsigned long long)m.pairs, (unsigned long long)m.finite, pct(m.mean_rel).c_str(),
+                     pct(m.mean_abs_d).c_str(), pct(m.mean_rel_all).c_str(), pct(m.median_rel).c_str(),
+                     pct(m.over_5pct).c_str(), pct(m.ratio_sums).c_str(), pct(m.mismatch).c_str(),
+                     pct(m.false_clear).c_str()));
+          }
+          emit("\n");
+        }
+        // The paper's own figures, quoted from its text.
+        const std::vector<PaperRow> quoted = parse_paper_table(paper_text);
+        const int col = W == 200 ? 0 : W == 400 ? 1 : W == 800 ? 2 : -1;
+        if (quoted.empty() || col < 0) {
+          emit(fmt("Paper figures: %s.\n\n", quoted.empty() ? ("not found in " + paper_text).c_str()
+                                                             : "the paper has no column for this resolution"));
+        } else {
+          emit(fmt("#### Beside the paper's Table 1 (%dx%d; quotations from `%s`, line of each row given)\n\n", W, H,
+                   paper_text.c_str()));
+          emit("| kernel | paper line | **paper** Sibenik (D = 2 m): ms & error | **paper** Factory (D = 3 m): ms & "
+               "error | ours vs image-space 2x: (a) mean rel. | (b) mean \\|Δ\\|/D | (c) mean rel. all | (d) median | "
+               "(e) > 5 % | (f) Σ\\|Δ\\|/Σt | (g) ≠ | ours ms (llvmpipe) |\n"
+               "|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+          for (size_t r = 0; r < prows.size(); ++r) {
+            const Row& row = prows[r];
+            if (row.kernel != ssdf::KernelType::Random && row.kernel != ssdf::KernelType::Halton) continue;
+            const std::string method = row.kernel == ssdf::KernelType::Random ? "random" : "halton";
+            const PaperRow* q = nullptr;
+            for (const PaperRow& p : quoted)
+              if (p.method == method && p.samples == row.samples) q = &p;
+            const PaperMetrics& m = pm[r][0];
+            emit(fmt("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %.0f |\n", row.name.c_str(),
+                     q ? std::to_string(q->line).c_str() : "—",
+                     q ? fmt("%g ms & %g %%", q->cells[size_t(col)].first, q->cells[size_t(col)].second).c_str() : "—",
+                     q ? fmt("%g ms & %g %%", q->cells[size_t(col) + 3].first, q->cells[size_t(col) + 3].second).c_str()
+                       : "—",
+                     pct(m.mean_rel).c_str(), pct(m.mean_abs_d).c_str(), pct(m.mean_rel_all).c_str(),
+                     pct(m.median_rel).c_str(), pct(m.over_5pct).c_str(), pct(m.ratio_sums).c_str(),
+                     pct(m.mismatch).c_str(), pms[r]));
+          }
+          emit("\nThe paper's columns are quotations (GTX 285, its own scenes and cameras); ours are this run "
+               "(llvmpipe on a shared CPU, this scene and camera).\n\n");
+        }
+        if (paper_only) continue;
+      }
 
       // Geometric truth of the distance and its geometry.
       const Row dist_row{"distance", ssdf::KernelType::Grid};
