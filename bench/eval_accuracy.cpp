@@ -22,6 +22,10 @@
 // usage: eval_accuracy --scene DIR [--camera CAM.json]... [--radius D]
 //        [--threshold-mm T] [--res N] [--out DIR] [--abuffer list|two-pass|stencil]
 //        [--query-object ID [--vdb FILE] [--vdb-log FILE]] [--label NAME] [--quick]
+//        [--paper | --paper-only [--paper-radius-px R] [--paper-text FILE]]
+//
+// --paper adds the comparison with the paper's Table 1 (section "--paper"
+// below; OUT/paper.csv), --paper-only writes only that (accuracy.md + paper.csv).
 #include <vgr/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
@@ -457,7 +461,7 @@ int main(int argc, char** argv) {
         const float Dp = paper_radius_px > 0 && !ppm_surface.empty()
                              ? float(paper_radius_px / quantile(ppm_surface, 0.5))
                              : D;
-        auto prender = [&](const Row& row, bool truth, int scale) {
+        auto prender = [&](const Row& row, bool truth, int scale, uint32_t frame = 0) {
           vgr::RenderRequest r = base;
           r.camera.width = cam.width * scale;
           r.camera.height = cam.height * scale;
@@ -469,6 +473,7 @@ int main(int argc, char** argv) {
           r.params.subpixel = row.subpixel;
           r.params.subpixel_source = row.source;
           r.params.subpixel_radius_px = row.sub_radius;
+          r.params.frame = frame;
           r.groundtruth = truth;
           return renderer.render(r);
         };
@@ -501,7 +506,7 @@ int main(int argc, char** argv) {
         emit(fmt("References: **image-space %dx%d** = `grid` with the sub-pixel refinement off on an A-buffer of "
                  "twice the resolution (the same camera at %dx%d; %.0f + %.0f ms) — the pure image-space minimum of "
                  "DESIGN §2, equal to `exact-image` bit for bit (tests/ssdf/test_subpixel.cpp, test_kernels.cpp; "
-                 "bench_table1 checks it per run) and far faster than exact-image at that size. Each %dx%d kernel "
+                 "bench_table1 counts differing pixels wherever it runs both) and far faster than exact-image at that size. Each %dx%d kernel "
                  "pixel x is compared with each of the 4 reference pixels of its 2x2 block that see the same object "
                  "as x, each such pair counting once — i.e. the kernel image upsampled (nearest) to %dx%d and "
                  "compared per pixel there, the paper's \"results are upsampled\" (§4) and \"compared with a "
@@ -536,10 +541,8 @@ int main(int argc, char** argv) {
         std::vector<std::array<PaperMetrics, 3>> pm;
         std::vector<double> pms;
         vgr::RenderResult img1;
-        for (const Row& row : prows) {
-          vgr::RenderResult r = prender(row, false, 1);
-          const Timing t = timing_of(r);
-          if (&row == &prows[0]) img1 = r;
+        // Kernel image vs the three references (pairs as described above).
+        auto compare3 = [&](const vgr::RenderResult& r) {
           std::array<PaperAccumulator, 3> acc;
           for (auto& a : acc) a.D = Dp;
           for (int y = 0; y < H; ++y)
@@ -553,7 +556,13 @@ int main(int argc, char** argv) {
               if (img1.visible_id[i] == r.visible_id[i]) acc[1].add(r.distance[i], img1.distance[i]);
               if (geo.visible_id[i] == r.visible_id[i]) acc[2].add(r.distance[i], geo.distance[i]);
             }
-          std::array<PaperMetrics, 3> m = {acc[0].result(), acc[1].result(), acc[2].result()};
+          return std::array<PaperMetrics, 3>{acc[0].result(), acc[1].result(), acc[2].result()};
+        };
+        for (const Row& row : prows) {
+          vgr::RenderResult r = prender(row, false, 1);
+          const Timing t = timing_of(r);
+          if (&row == &prows[0]) img1 = r;
+          const std::array<PaperMetrics, 3> m = compare3(r);
           pm.push_back(m);
           pms.push_back(t.abuffer + t.kernel);
           for (int k = 0; k < 3; ++k)
@@ -578,6 +587,31 @@ int main(int argc, char** argv) {
                      pct(m.false_clear).c_str()));
           }
           emit("\n");
+        }
+        // How much of a 64-sample figure is the draw: the same kernel at other
+        // frame indices (other samples of the sequence / RNG, one frame each).
+        {
+          std::string spread;
+          for (ssdf::KernelType k : {ssdf::KernelType::Random, ssdf::KernelType::Halton}) {
+            const Row row{k == ssdf::KernelType::Random ? "random 64" : "halton 64", k, 64};
+            double lo[2] = {1e9, 1e9}, hi[2] = {0, 0};
+            for (uint32_t f = 0; f < 5; ++f) {
+              const std::array<PaperMetrics, 3> m = compare3(prender(row, false, 1, f));
+              const double v[2] = {m[0].mean_rel, m[0].mean_abs_d};
+              for (int j = 0; j < 2; ++j) {
+                lo[j] = std::min(lo[j], v[j]);
+                hi[j] = std::max(hi[j], v[j]);
+              }
+              pcsv << ci << "," << Dp << "," << ref_names[0] << ",\"" << row.name << " frame " << f << "\",64,,,"
+                   << m[0].pairs << "," << m[0].finite << "," << m[0].mean_rel << "," << m[0].mean_abs_d << ","
+                   << m[0].mean_rel_all << "," << m[0].median_rel << "," << m[0].over_5pct << "," << m[0].ratio_sums
+                   << "," << m[0].mismatch << "," << m[0].false_clear << "\n";
+            }
+            spread += fmt("%s%s: (a) %.2f–%.2f %%, (b) %.2f–%.2f %%", spread.empty() ? "" : "; ", row.name.c_str(),
+                          100 * lo[0], 100 * hi[0], 100 * lo[1], 100 * hi[1]);
+          }
+          emit("Spread over the draw: the same kernels at frame indices 0–4 (other Halton indices / RNG seeds, one "
+               "frame each), vs image-space 2x — " + spread + ".\n\n");
         }
         // The paper's own figures, quoted from its text.
         const std::vector<PaperRow> quoted = parse_paper_table(paper_text);

@@ -8,13 +8,20 @@
 # VDB column, error maps, error-vs-samples) and writes OUT/<scene>/:
 # accuracy.md, accuracy.csv, error_vs_samples.csv, *.png, bake-vdb.log.
 #
-# usage: scripts/run-eval.sh [BUILD_DIR]     (default: build)
+# usage: scripts/run-eval.sh [BUILD_DIR] [all|paper]     (default: build all)
+#   paper: only the comparison with the paper's Table 1 (eval_accuracy
+#   --paper-only; docs/eval/README.md "Comparison with the paper's Table 1"):
+#   OUT/paper-factory (D = 0.5 m), OUT/paper-factory-d3 (D = 3 m, the paper's
+#   Factory D taken literally), OUT/paper-engine (D = 40), OUT/paper-engine-r45
+#   (D chosen so that the median projected radius is 45 px); no VDB bake.
 # env:   SSDF_SCENES (default scenes/), SSDF_EVAL_OUT (default docs/eval/),
 #        SSDF_EVAL_RES (default 400), SSDF_EVAL_QUICK=1 (fewer rows: smoke run)
 # Needs the targets ssdf-data and eval_accuracy in BUILD_DIR/bin.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=${1:-$root/build}
+mode=${2:-all}
+case $mode in all|paper) ;; *) echo "run-eval.sh: mode must be all or paper, not '$mode'" >&2; exit 2 ;; esac
 bin=$build/bin
 scenes=${SSDF_SCENES:-$root/scenes}
 out=${SSDF_EVAL_OUT:-$root/docs/eval}
@@ -46,11 +53,36 @@ bake() {
   mv "$dir/bake-vdb.log.tmp" "$dir/bake-vdb.log"
 }
 
-# --- the default factory scene: D = 0.5 m, T = 50 mm, query object car_body_02
 factory=$scenes/factory-default
 if [ ! -f "$factory/scene.json" ]; then
   "$bin/ssdf-data" generate-factory --out "$factory" --triangles 200000 --seed 1
 fi
+engine=$scenes/2CylinderEngine
+if [ ! -f "$engine/scene.json" ]; then
+  "$bin/ssdf-data" import "$engine_src" --out "$engine"
+fi
+
+if [ "$mode" = paper ]; then
+  # paper NAME SCENE LABEL ARGS...: one --paper-only run into OUT/NAME.
+  paper() {
+    local name=$1 dir=$2 lab=$3
+    shift 3
+    echo "== $name"
+    mkdir -p "$out/$name"
+    # stdout is accuracy.md again; stderr kept only if the run fails
+    "$bin/eval_accuracy" --scene "$dir" --label "$lab" --res "$res" --paper-only --out "$out/$name" "$@" "${quick[@]}" \
+      > /dev/null 2> "$out/$name/stderr.log" || { cat "$out/$name/stderr.log" >&2; exit 1; }
+    [ -s "$out/$name/stderr.log" ] || rm -f "$out/$name/stderr.log"
+  }
+  paper paper-factory "$factory" "factory-default (200k triangles, seed 1)" --radius 0.5
+  paper paper-factory-d3 "$factory" "factory-default (200k triangles, seed 1)" --radius 3
+  paper paper-engine "$engine" "2CylinderEngine (assimp-testmodels, 67 parts)" --radius 40
+  paper paper-engine-r45 "$engine" "2CylinderEngine (assimp-testmodels, 67 parts)" --paper-radius-px 45
+  echo "== results: $out/paper-*/accuracy.md"
+  exit 0
+fi
+
+# --- the default factory scene: D = 0.5 m, T = 50 mm, query object car_body_02
 car=$("$bin/ssdf-data" info "$factory" --json | python3 -c \
   'import json,sys; print(next(o["id"] for o in json.load(sys.stdin)["objects"] if o["name"] == "car_body_02"))')
 bake "$factory" 0.5 50 "$car"
@@ -69,10 +101,6 @@ grep -v '^\[' "$factory/bake-vdb.log" > "$out/factory/bake-vdb.log"   # drop pro
 # and the importer keeps them as metres (data_tools/import.hpp): the engine is
 # ~743 "m" long. D = 40 (5 % of its length), T = 10, query object body_2 (a
 # cylinder block), camera framing its bounds (written to OUT/engine/camera.json).
-engine=$scenes/2CylinderEngine
-if [ ! -f "$engine/scene.json" ]; then
-  "$bin/ssdf-data" import "$engine_src" --out "$engine"
-fi
 block=$("$bin/ssdf-data" info "$engine" --json | python3 -c \
   'import json,sys; print(next(o["id"] for o in json.load(sys.stdin)["objects"] if o["name"] == "body_2"))')
 bake "$engine" 40 2000 "$block"
