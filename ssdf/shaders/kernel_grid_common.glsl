@@ -31,14 +31,6 @@ uniform uint u_hash_mask;   // buckets - 1 (power of two)
 uniform uint u_entry_shift; // log2 entries per binding
 
 vec4 load_entry(uint i) {
-#ifdef GRID_ONE_BINDING
-  // Every entry in binding 10 (kernels.cpp picks this variant then): one
-  // load instead of the four below — gallivm emits if/else as masked
-  // straight-line code (lp_exec_mask_cond_push), so each branch's load runs
-  // for the whole SIMD batch. Measured on the 400^2 factory view under a
-  // noisy shared load: 1.4-2.9 s against 2.0-4.0 s in alternating runs.
-  return entries0[i];
-#endif
   uint b = i >> u_entry_shift;
   uint k = i & ((1u << u_entry_shift) - 1u);
   if (b == 0u) return entries0[k];

@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <unordered_set>
 #include <chrono>
 #include <array>
 #include <cmath>
@@ -159,16 +160,22 @@ constexpr float kSubpixelSlope = 4.0f;
 constexpr float kSubpixelKink = 0.5f;
 
 // ---- the grid's octree (kernel_grid_tree.comp), built on the CPU ----------
-// std430 twin of struct Node in kernel_grid_tree.comp.
+// The builder's node (pack_tree turns the nodes into the query's texels).
 struct TreeNode {
   float lo[4];      // box min, w = parent index (uint bits)
   float hi[4];      // box max, w = first child / first entry (uint bits)
-  uint32_t info[4]; // count | kTreeLeaf, min id, max id, id_bit mask
+  uint32_t info[4]; // count | kTreeLeaf, min id, max id, -
 };
-static_assert(sizeof(TreeNode) == 48);
 constexpr uint32_t kTreeLeaf = 0x80000000u;
-// Points per leaf: one unrolled scan step of the query (8 entries).
-constexpr uint32_t kTreeLeafSize = 8;
+// Points per leaf: what one query step reads (16 texels = 16 entries or 8
+// child records). Measured on the 400^2 factory view (kernel ms, min of 5,
+// alternating): leaves of 16 vs 8 — see build_tree.
+constexpr uint32_t kTreeLeafSize = 16;
+// The query's meta word (kernel_grid_tree.comp): count | leaf | sole id << 9.
+constexpr uint32_t kTreeMetaLeaf = 0x100u;
+constexpr uint32_t kTreeSoleIdLimit = 1u << 23;
+// The build's key (build_octree): a Morton code of 21 bits per axis.
+constexpr int kTreeMortonBits = 21;
 
 uint64_t spread_bits3(uint32_t v) {  // 21 bits -> every third bit of 63
   uint64_t x = v & 0x1fffff;
@@ -262,20 +269,24 @@ std::vector<TreeNode> collapse_octree(const std::vector<TreeNode>& in) {
   return out;
 }
 
-// Sparse octree over the valid points (id != 0) of `points` (vec4: xyz, id
-// bits). Points are ordered by the Morton code of their position in the
-// bounding cube (21 bits per axis), so every node is a contiguous range;
-// nodes are allocated breadth first, so children are contiguous and follow
-// their parent; a level where all points fall in one octant makes no node.
-// Leaves hold <= kTreeLeafSize points (more only when 21 levels cannot
-// separate them: equal points). Writes the points in leaf order to `sorted`.
+// Sparse octree over the valid points of `points` (vec4: xyz, id bits; id 0
+// = no point) for which `keep(id)` holds. Points are ordered by the Morton
+// code of their position in the bounding cube (kTreeMortonBits per axis), so every
+// node is a contiguous range; nodes are allocated breadth first, so
+// children are contiguous and follow their parent; a level where all points
+// fall in one octant makes no node. Leaves hold <= kTreeLeafSize points; a
+// range that 21 levels cannot separate (equal codes) is cut into <= 8
+// consecutive parts until they are that small. Writes the points in leaf
+// order to `sorted`.
+template <class Keep>
 std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& points,
-                                   std::vector<std::array<float, 4>>& sorted) {
+                                   std::vector<std::array<float, 4>>& sorted, Keep keep) {
   float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
   std::vector<uint32_t> valid;
   valid.reserve(points.size());
   for (uint32_t i = 0; i < points.size(); ++i) {
-    if (std::bit_cast<uint32_t>(points[i][3]) == 0u) continue;
+    uint32_t id = std::bit_cast<uint32_t>(points[i][3]);
+    if (id == 0u || !keep(id)) continue;
     valid.push_back(i);
     for (int a = 0; a < 3; ++a) {
       lo[a] = std::min(lo[a], points[i][a]);
@@ -285,28 +296,32 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
   std::vector<std::pair<uint64_t, uint32_t>> keyed(valid.size());
   double edge = 0.0;
   for (int a = 0; a < 3; ++a) edge = std::max(edge, double(hi[a]) - double(lo[a]));
-  const double scale = edge > 0.0 ? double(1u << 21) / (edge * (1.0 + 1e-6)) : 0.0;
-  for (size_t k = 0; k < valid.size(); ++k) {
-    const auto& p = points[valid[k]];
+  const double scale = edge > 0.0 ? double(1u << kTreeMortonBits) / (edge * (1.0 + 1e-6)) : 0.0;
+  auto morton = [&](const float* p) {
     uint64_t code = 0;
     for (int a = 0; a < 3; ++a) {
       double q = std::floor((double(p[a]) - lo[a]) * scale);
-      code |= spread_bits3(uint32_t(std::clamp(q, 0.0, double((1u << 21) - 1)))) << a;
+      code |= spread_bits3(uint32_t(std::clamp(q, 0.0, double((1u << kTreeMortonBits) - 1)))) << a;
     }
-    keyed[k] = {code, valid[k]};
-  }
+    return code;
+  };
+  // Tried: object first (the object's rank, by the Morton code of its
+  // centroid, above the point's code, so every subtree under the rank digits
+  // holds one object): 69 instead of 52 query steps per pixel on the 400^2
+  // factory view (more, smaller leaves where objects touch), 1.3x slower.
+  for (size_t k = 0; k < valid.size(); ++k) keyed[k] = {morton(points[valid[k]].data()), valid[k]};
   radix_sort(keyed);
   sorted.resize(keyed.size());
   for (size_t k = 0; k < keyed.size(); ++k) sorted[k] = points[keyed[k].second];
 
   std::vector<TreeNode> nodes(1);
-  nodes.reserve(keyed.size() / 2 + 1);
+  nodes.reserve(keyed.size() / 4 + 1);
   struct Task {
     uint32_t node, begin, end;
     int shift;  // bit of the next octant digit (60, 57, ..., 0; < 0: none left)
   };
   std::vector<Task> tasks = {{0u, 0u, uint32_t(keyed.size()), 60}};
-  tasks.reserve(keyed.size() / 2 + 1);
+  tasks.reserve(keyed.size() / 4 + 1);
   auto set_u = [](float& f, uint32_t u) { f = std::bit_cast<float>(u); };
   for (size_t t = 0; t < tasks.size(); ++t) {
     Task task = tasks[t];
@@ -319,20 +334,26 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
         int top = diff ? 63 - std::countl_zero(diff) : -1;
         task.shift = std::min(task.shift, top < 0 ? -1 : top - top % 3);
       }
-      if (task.end - task.begin <= kTreeLeafSize || task.shift < 0) {
+      if (task.end - task.begin <= kTreeLeafSize) {
         TreeNode& nd = nodes[task.node];
         set_u(nd.hi[3], task.begin);
         nd.info[0] = (task.end - task.begin) | kTreeLeaf;
         break;
       }
-      // Octant boundaries (the codes share every bit above `shift + 2`).
       uint32_t bound[9];
       bound[0] = task.begin;
       bound[8] = task.end;
-      for (uint64_t digit = 1; digit < 8; ++digit)
-        bound[digit] = uint32_t(std::partition_point(keyed.begin() + bound[digit - 1], keyed.begin() + task.end,
-                                                     [&](const auto& e) { return ((e.first >> task.shift) & 7u) < digit; }) -
-                                keyed.begin());
+      if (task.shift < 0) {
+        // Equal codes: 8 consecutive parts (each then splits again if needed).
+        const uint64_t len = task.end - task.begin;
+        for (uint64_t d = 1; d < 8; ++d) bound[d] = task.begin + uint32_t(len * d / 8);
+      } else {
+        // Octant boundaries (the codes share every bit above `shift + 2`).
+        for (uint64_t digit = 1; digit < 8; ++digit)
+          bound[digit] = uint32_t(std::partition_point(keyed.begin() + bound[digit - 1], keyed.begin() + task.end,
+                                                       [&](const auto& e) { return ((e.first >> task.shift) & 7u) < digit; }) -
+                                  keyed.begin());
+      }
       int children = 0;
       for (int d = 0; d < 8; ++d) children += bound[d + 1] > bound[d];
       if (children == 1) {
@@ -345,7 +366,7 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
         TreeNode c{};
         set_u(c.lo[3], task.node);
         nodes.push_back(c);
-        tasks.push_back({uint32_t(nodes.size() - 1), bound[d], bound[d + 1], task.shift - 3});
+        tasks.push_back({uint32_t(nodes.size() - 1), bound[d], bound[d + 1], std::max(task.shift - 3, -1)});
       }
       TreeNode& nd = nodes[task.node];
       set_u(nd.hi[3], first);
@@ -353,11 +374,11 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
       break;
     }
   }
-  // Boxes and id summaries bottom-up (children have larger indices).
+  // Boxes and id ranges bottom-up (children have larger indices).
   for (size_t k = nodes.size(); k-- > 0;) {
     TreeNode& nd = nodes[k];
     float b0[3] = {INFINITY, INFINITY, INFINITY}, b1[3] = {-INFINITY, -INFINITY, -INFINITY};
-    uint32_t mn = 0xffffffffu, mx = 0u, mask = 0u;
+    uint32_t mn = 0xffffffffu, mx = 0u;
     uint32_t first = std::bit_cast<uint32_t>(nd.hi[3]), count = nd.info[0] & ~kTreeLeaf;
     for (uint32_t i = first; i < first + count; ++i) {
       if (nd.info[0] & kTreeLeaf) {
@@ -366,21 +387,41 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
         for (int a = 0; a < 3; ++a) b0[a] = std::min(b0[a], p[a]), b1[a] = std::max(b1[a], p[a]);
         mn = std::min(mn, id);
         mx = std::max(mx, id);
-        mask |= id_bit(id);
       } else {
         const TreeNode& c = nodes[i];
         for (int a = 0; a < 3; ++a) b0[a] = std::min(b0[a], c.lo[a]), b1[a] = std::max(b1[a], c.hi[a]);
         mn = std::min(mn, c.info[1]);
         mx = std::max(mx, c.info[2]);
-        mask |= c.info[3];
       }
     }
     for (int a = 0; a < 3; ++a) nd.lo[a] = b0[a], nd.hi[a] = b1[a];
     nd.info[1] = mn;
     nd.info[2] = mx;
-    nd.info[3] = mask;
   }
   return collapse_octree(nodes);
+}
+
+// The query's texels (kernel_grid_tree.comp): records, links, entries.
+std::vector<std::array<uint32_t, 4>> pack_tree(const std::vector<TreeNode>& nodes,
+                                               const std::vector<std::array<float, 4>>& sorted) {
+  const size_t n = nodes.size();
+  std::vector<std::array<uint32_t, 4>> tex(3 * n + sorted.size());
+  for (size_t k = 0; k < n; ++k) {
+    const TreeNode& nd = nodes[k];
+    const uint32_t first = std::bit_cast<uint32_t>(nd.hi[3]), count = nd.info[0] & ~kTreeLeaf;
+    const bool single = nd.info[1] == nd.info[2] && nd.info[1] < kTreeSoleIdLimit;
+    const uint32_t meta = count | ((nd.info[0] & kTreeLeaf) ? kTreeMetaLeaf : 0u) | ((single ? nd.info[1] : 0u) << 9);
+    auto bits = [](float f) { return std::bit_cast<uint32_t>(f); };
+    tex[2 * k] = {bits(nd.lo[0]), bits(nd.lo[1]), bits(nd.lo[2]), first};
+    tex[2 * k + 1] = {bits(nd.hi[0]), bits(nd.hi[1]), bits(nd.hi[2]), meta};
+    tex[2 * n + k] = {bits(nd.lo[3]), first, meta, 0u};
+  }
+  for (size_t i = 0; i < sorted.size(); ++i) {
+    const auto& p = sorted[i];
+    tex[3 * n + i] = {std::bit_cast<uint32_t>(p[0]), std::bit_cast<uint32_t>(p[1]), std::bit_cast<uint32_t>(p[2]),
+                      std::bit_cast<uint32_t>(p[3])};
+  }
+  return tex;
 }
 
 }  // namespace
@@ -417,7 +458,7 @@ struct DistanceKernels::Impl {
   PoolProgram random, halton, exact, grid, grid_points, grid_naive, directed, directed_cone, xray, xray_back;
   PoolProgram grid_count, grid_scatter;
   PoolProgram subpixel, subpixel_tri;  // fragment mesh / true triangles (SUBPIXEL_TRIANGLES)
-  gl::Program grid_tree, grid_tree1, colormap, scan_block, scan_add;
+  gl::Program grid_tree, colormap, scan_block, scan_add;
   // Texture-buffer views of the current pool (units 4, 5: common.glsl) and
   // whether this run reads through them (bind_pool).
   gl::Texture pool_offsets_view, pool_fragments_view;
@@ -444,8 +485,12 @@ struct DistanceKernels::Impl {
   long long max_block_bytes = 1ll << 27;
 
   // Grid storage, grown on demand (immutable buffers are re-created).
-  gl::Buffer grid_offsets, grid_meta_buf, grid_slots, grid_entries[4], grid_order, grid_nodes, dummy;
-  size_t grid_nodes_cap = 0;
+  gl::Buffer grid_offsets, grid_meta_buf, grid_slots, grid_entries[4], grid_order, dummy;
+  // The octree's texels (kernel_grid_tree.comp) and their texture view (unit 6).
+  gl::Buffer tree_buf;
+  gl::Texture tree_view;
+  size_t tree_buf_bytes = 0;
+  uint32_t tree_nodes = 0;
   std::vector<std::array<float, 4>> tree_points, tree_sorted;  // CPU side of build_tree, kept to reuse memory
   uint32_t grid_order_count = 0;
   float grid_order_radius = 0.0f, grid_order_cell = 0.0f;
@@ -471,10 +516,7 @@ struct DistanceKernels::Impl {
     halton = PoolProgram("kernel_sample(halton)", with({s::kernel_sample_comp}), "#define KERNEL_HALTON\n");
     exact = PoolProgram("kernel_exact", with({s::kernel_exact_comp}));
     grid = PoolProgram("kernel_grid", with({s::kernel_grid_common_glsl, s::kernel_grid_comp}));
-    grid_tree = gl::Program::compute("kernel_grid_tree", with({s::kernel_grid_common_glsl, s::kernel_grid_tree_comp}));
-    grid_tree1 = gl::Program::compute("kernel_grid_tree(one binding)",
-                                      with({s::kernel_grid_common_glsl, s::kernel_grid_tree_comp}),
-                                      "#define GRID_ONE_BINDING\n");
+    grid_tree = gl::Program::compute("kernel_grid_tree", with({s::kernel_grid_tree_comp}));
     grid_points = PoolProgram("kernel_grid_build(points)",
                                        with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
                                        "#define GRID_POINTS\n");
@@ -847,13 +889,29 @@ struct DistanceKernels::Impl {
     glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
     tree_points.resize(n);
     transfer_entries(tree_points, n, false);
-    std::vector<TreeNode> nodes = build_octree(tree_points, tree_sorted);
-    transfer_entries(tree_sorted, tree_sorted.size(), true);
-    if (nodes.size() > grid_nodes_cap || !grid_nodes) {
-      grid_nodes_cap = nodes.size() + nodes.size() / 8;
-      grid_nodes = gl::make_buffer(GLsizeiptr(grid_nodes_cap * sizeof(TreeNode)), nullptr);
+    // With an environment set only its objects' points go into the tree.
+    std::vector<TreeNode> nodes;
+    if (params.environment_set.empty()) {
+      nodes = build_octree(tree_points, tree_sorted, [](uint32_t) { return true; });
+    } else {
+      std::unordered_set<uint32_t> env(params.environment_set.begin(), params.environment_set.end());
+      nodes = build_octree(tree_points, tree_sorted, [&](uint32_t id) { return env.count(id) > 0; });
     }
-    glNamedBufferSubData(grid_nodes.id(), 0, GLsizeiptr(nodes.size() * sizeof(TreeNode)), nodes.data());
+    std::vector<std::array<uint32_t, 4>> texels = pack_tree(nodes, tree_sorted);
+    if (texels.size() > uint64_t(max_texture_buffer_texels))
+      throw std::runtime_error("grid: the octree needs " + std::to_string(texels.size()) +
+                               " texels, more than the driver's texture-buffer limit of " +
+                               std::to_string(max_texture_buffer_texels) +
+                               "; use the hashed grid (grid_cell_fraction > 0) for this buffer");
+    const size_t bytes = texels.size() * 16;
+    if (bytes > tree_buf_bytes || !tree_buf) {
+      tree_buf_bytes = bytes + bytes / 8;
+      tree_buf = gl::make_buffer(GLsizeiptr(tree_buf_bytes), nullptr, GL_DYNAMIC_STORAGE_BIT);
+      if (!tree_view) tree_view = gl::make_texture(GL_TEXTURE_BUFFER);
+      glTextureBuffer(tree_view.id(), GL_RGBA32UI, tree_buf.id());
+    }
+    glNamedBufferSubData(tree_buf.id(), 0, GLsizeiptr(bytes), texels.data());
+    tree_nodes = uint32_t(nodes.size());
   }
 
   // The pool's texture-buffer views (common.glsl, FRAG_TEXTURES) where the
@@ -970,12 +1028,11 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
         m.build_tree(fb, view, params, uint32_t(qw.size()), uint32_t(ew.size()));
         glFinish();
         m.stats.build_ms = ms_since(t0);
-        prog = m.entry_bindings == 1 ? &m.grid_tree1 : &m.grid_tree;
-        glProgramUniform1ui(prog->id(), prog->uniform("u_entry_shift"),
-                            uint32_t(std::countr_zero(m.entries_per_binding)));
-        glProgramUniform1ui(prog->id(), prog->uniform("u_env_mask"), env_mask);
-        m.bind_grid_entries();
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 14, m.grid_nodes.id());
+        prog = &m.grid_tree;
+        glProgramUniform1ui(prog->id(), prog->uniform("u_tree_links"), 2u * m.tree_nodes);
+        glProgramUniform1ui(prog->id(), prog->uniform("u_tree_entries"), 3u * m.tree_nodes);
+        glBindTextureUnit(6, m.tree_view.id());
+        glBindSampler(6, 0);
         break;
       }
       float fraction = params.grid_naive ? 1.0f
