@@ -59,13 +59,13 @@ float box_distance(uvec4 lo, uvec4 hi, vec3 p) {
   return length(d);
 }
 
-// Entry K of a leaf (16 at most, all in this step's texels).
-#define KT_ENTRY(K)                                                         \
-  if (uint(K) < cnt) {                                                      \
-    uint id = t##K.w;                                                       \
-    vec3 P = uintBitsToFloat(t##K.xyz);                                     \
-    if (id != v.id) consider(b, point_distance(v.p, P), id, P);             \
-  }
+// Entry K of a leaf (16 at most, all in this step's texels): its distance
+// if it counts (another object), else +inf.
+#define KT_ENTRY(K)                                                                 \
+  float e##K = (uint(K) < cnt && t##K.w != v.id) ? point_distance(v.p, uintBitsToFloat(t##K.xyz)) : kInf;
+#define KT_MIN2(A, B) min(e##A, e##B)
+// Bit K set if entry K is at the leaf's minimum m.
+#define KT_ARG(K) (e##K == m ? (1u << uint(K)) : 0u)
 // Child K of an internal node (texels 2K, 2K + 1): its box distance, and as
 // a candidate (within the best distance, holds some other object) that
 // distance, else +inf.
@@ -121,6 +121,7 @@ void main() {
   float cd0 = kInf, cd1 = kInf, cd2 = kInf, cd3 = kInf, cd4 = kInf, cd5 = kInf, cd6 = kInf, cd7 = kInf;
   uint cf0 = 0u, cf1 = 0u, cf2 = 0u, cf3 = 0u, cf4 = 0u, cf5 = 0u, cf6 = 0u, cf7 = 0u;
   uint cm0 = 0u, cm1 = 0u, cm2 = 0u, cm3 = 0u, cm4 = 0u, cm5 = 0u, cm6 = 0u, cm7 = 0u;
+  uint pending = 0u;  // entries of the current leaf still to consider (bit mask)
   uint it = 0u;
   while (true) {
     if (it++ >= u_budget) {
@@ -140,6 +141,23 @@ void main() {
     if (leaf) {
       KT_ENTRY(0) KT_ENTRY(1) KT_ENTRY(2) KT_ENTRY(3) KT_ENTRY(4) KT_ENTRY(5) KT_ENTRY(6) KT_ENTRY(7)
       KT_ENTRY(8) KT_ENTRY(9) KT_ENTRY(10) KT_ENTRY(11) KT_ENTRY(12) KT_ENTRY(13) KT_ENTRY(14) KT_ENTRY(15)
+      float m = min(min(min(KT_MIN2(0, 1), KT_MIN2(2, 3)), min(KT_MIN2(4, 5), KT_MIN2(6, 7))),
+                    min(min(KT_MIN2(8, 9), KT_MIN2(10, 11)), min(KT_MIN2(12, 13), KT_MIN2(14, 15))));
+      uint at = KT_ARG(0) | KT_ARG(1) | KT_ARG(2) | KT_ARG(3) | KT_ARG(4) | KT_ARG(5) | KT_ARG(6) | KT_ARG(7) |
+                KT_ARG(8) | KT_ARG(9) | KT_ARG(10) | KT_ARG(11) | KT_ARG(12) | KT_ARG(13) | KT_ARG(14) | KT_ARG(15);
+      // Only entries at the leaf's minimum m can change the best; usually
+      // one. Several (ties on the distance) go through the total order one
+      // per step, the leaf staying current: a loop or an if around 16
+      // consider() calls would cost every step (llvmpipe runs an if's body
+      // for the whole SIMD batch, and a loop costs ~25 % here, measured).
+      if (pending == 0u && m <= b.d) pending = at;
+      if (pending != 0u) {
+        uvec4 w = texelFetch(u_tree, base + findLSB(pending));
+        pending &= pending - 1u;
+        vec3 P = uintBitsToFloat(w.xyz);
+        consider(b, point_distance(v.p, P), w.w, P);
+        if (pending != 0u) continue;
+      }
     } else {
       bool have_last = from != 0u;
       uint li = have_last ? from - 1u - first : 0u;

@@ -476,6 +476,52 @@ TEST(Kernels, GridEqualsExactImageOnRandomScenes) {
   }
 }
 
+// Exact ties: every fragment of the odd objects doubled at the same pixel
+// and depth under another id (id + 1000, stored before it), and only the even
+// objects queried. Wherever an odd object is nearest, its copy is exactly as
+// near, and the smaller id must win in both exact-image and grid (the
+// octree's leaves hold both copies: they have the same point) — bit for
+// bit, ids and witness points included.
+TEST(Kernels, GridBreaksExactTiesLikeExactImage) {
+  ViewParams view = make_test_view(48, 40);
+  FragmentBufferData d = build_scene(view, random_scene(5, 30));
+  FragmentBufferData twin = d;
+  twin.fragments.clear();
+  for (size_t p = 0; p + 1 < d.offsets.size(); ++p) {
+    twin.offsets[p] = uint32_t(twin.fragments.size());
+    for (uint32_t i = d.offsets[p]; i < d.offsets[p + 1]; ++i) {
+      // The copy first: a search that kept the first of equals would pick it.
+      const Fragment f = d.fragments[i];
+      if ((f.id_flags & kObjectIdMask) % 2 == 1)
+        twin.fragments.push_back({f.depth, (f.id_flags & kFrontFacingBit) | ((f.id_flags & kObjectIdMask) + 1000u)});
+      twin.fragments.push_back(f);
+    }
+  }
+  twin.offsets.back() = uint32_t(twin.fragments.size());
+  derive_visible_surface(twin);
+  FragmentBuffer fb = upload_fragment_buffer(twin);
+  KernelParams p = params(KernelType::ExactImage, 0.8f);
+  for (uint32_t id = 2; id <= 30; id += 2) p.query_set.push_back(id);
+  Result ex = run(fb, view, p);
+  std::vector<glm::vec3> ex_q = kernels().read_nearest_point();
+  p.kernel = KernelType::Grid;
+  Result gr = run(fb, view, p);
+  std::vector<glm::vec3> gr_q = kernels().read_nearest_point();
+  int finite = 0, tied = 0;
+  for (size_t i = 0; i < ex.d.size(); ++i) {
+    EXPECT_TRUE(same_bits(ex.d[i], gr.d[i])) << i;
+    EXPECT_EQ(ex.id[i], gr.id[i]) << i;
+    if (!std::isfinite(ex.d[i])) continue;
+    ++finite;
+    tied += gr.id[i] % 2 == 1;
+    EXPECT_LT(gr.id[i], 1000u) << "pixel " << i << ": the tie went to the copy";
+    EXPECT_TRUE(same_bits(ex_q[i].x, gr_q[i].x) && same_bits(ex_q[i].y, gr_q[i].y) && same_bits(ex_q[i].z, gr_q[i].z))
+        << i;
+  }
+  EXPECT_GT(finite, 200);
+  EXPECT_GT(tied, 50);  // pixels whose nearest object is a doubled one
+}
+
 // Sampling kernels are upper bounds of exact-image on every pixel.
 TEST(Kernels, SamplingIsUpperBound) {
   ViewParams view = make_test_view(64, 64);
