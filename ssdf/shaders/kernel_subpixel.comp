@@ -97,6 +97,19 @@ layout(std430, binding = 15) readonly buffer Triangles3 { float tris3[]; };
 uniform uint u_tri_shift;
 uniform int u_tri_radius;   // r: (2r+1)^2 pixels
 
+#ifdef FRAG_TEXTURES
+// Texture-buffer views of the references and the table (both in one binding:
+// kernels.cpp picks this variant then; why: common.glsl, FRAG_TEXTURES).
+layout(binding = 6) uniform usamplerBuffer u_tri_refs_view;  // R32UI
+layout(binding = 7) uniform samplerBuffer u_tris_view;       // RGB32F, 3 texels per triangle
+uint load_triangle_ref(uint i) { return texelFetch(u_tri_refs_view, int(i)).r; }
+void load_triangle(uint e, out vec3 a, out vec3 b, out vec3 c) {
+  int t = int(e) * 3;
+  a = texelFetch(u_tris_view, t).xyz;
+  b = texelFetch(u_tris_view, t + 1).xyz;
+  c = texelFetch(u_tris_view, t + 2).xyz;
+}
+#else
 uint load_triangle_ref(uint i) {
   uint b = i >> u_frag_binding_shift;
   uint k = i & ((1u << u_frag_binding_shift) - 1u);
@@ -118,6 +131,7 @@ void load_triangle(uint e, out vec3 a, out vec3 b, out vec3 c) {
   b = vec3(tri_float(bind, k + 3u), tri_float(bind, k + 4u), tri_float(bind, k + 5u));
   c = vec3(tri_float(bind, k + 6u), tri_float(bind, k + 7u), tri_float(bind, k + 8u));
 }
+#endif
 #endif
 
 // Closest point on triangle (a, b, c) to p: Ericson, Real-Time Collision

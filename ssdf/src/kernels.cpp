@@ -461,7 +461,7 @@ struct DistanceKernels::Impl {
   gl::Program grid_tree, colormap, scan_block, scan_add;
   // Texture-buffer views of the current pool (units 4, 5: common.glsl) and
   // whether this run reads through them (bind_pool).
-  gl::Texture pool_offsets_view, pool_fragments_view;
+  gl::Texture pool_offsets_view, pool_fragments_view, tri_refs_view, tris_view;
   GLint max_texture_buffer_texels = 0;
   bool pool_textures = false;
   gl::Texture point, witness;  // kernel_common.glsl image 4; kernel_subpixel.comp image 5
@@ -690,7 +690,24 @@ struct DistanceKernels::Impl {
                                           {sh::common_glsl, sh::kernel_common_glsl, sh::kernel_subpixel_comp},
                                           "#define SUBPIXEL_TRIANGLES\n");
     }
-    const gl::Program& prog = (tris ? subpixel_tri : subpixel).pick(pool_textures);
+    // Texture views of the references and the table too where each is one
+    // binding (kernel_subpixel.comp), else the SSBO variant throughout.
+    const bool views = pool_textures && (!tris || (fb.triangle_ref_bindings <= 1 && fb.triangle_bindings <= 1 &&
+                                                   std::max(fb.fragment_count, 3 * fb.triangle_count) <=
+                                                       uint64_t(max_texture_buffer_texels)));
+    const gl::Program& prog = (tris ? subpixel_tri : subpixel).pick(views);
+    if (tris && views) {
+      if (!tri_refs_view) {
+        tri_refs_view = gl::make_texture(GL_TEXTURE_BUFFER);
+        tris_view = gl::make_texture(GL_TEXTURE_BUFFER);
+      }
+      glTextureBuffer(tri_refs_view.id(), GL_R32UI, fb.triangle_refs[0].id());
+      glTextureBuffer(tris_view.id(), GL_RGB32F, fb.triangles[0].id());
+      glBindTextureUnit(6, tri_refs_view.id());
+      glBindTextureUnit(7, tris_view.id());
+      glBindSampler(6, 0);
+      glBindSampler(7, 0);
+    }
     set_common(prog, fb, view, params, false, query_words, env_words);
     if (tris) {
       glProgramUniform1ui(prog.id(), prog.uniform("u_tri_shift"),

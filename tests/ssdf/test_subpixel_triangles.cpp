@@ -42,6 +42,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -561,4 +562,34 @@ TEST(SubpixelTriangles, SphereOverPlane) {
     EXPECT_GE(c.referenced, int(0.2 * c.finite));
     EXPECT_LT(c.err_tri, 0.8 * c.err_mesh);
   }
+}
+
+// The refinement reads the references and the triangle table through
+// texture-buffer views where each fits one binding, through the SSBOs
+// otherwise (kernel_subpixel.comp): both give the same bits. The split
+// capture's bindings hold about a third of the fragments, so the fragments
+// and their references span several (the SSBO variant throughout).
+TEST(SubpixelTriangles, SplitBindingsGiveTheSameRefinement) {
+  Scene s = boxes_scene(40);
+  const FragmentBuffer& one = s.capture(true);
+  ASSERT_EQ(one.fragment_bindings, 1);
+  Output views = s.run(one, KernelType::Grid, true, Source::Triangles);
+  ABufferOptions o;
+  o.mode = s.mode;
+  o.triangle_refs = true;
+  o.max_binding_bytes = (long long)std::bit_ceil(one.fragment_count * sizeof(Fragment) / 3 + 1);
+  ABuffer split_ab(ssdf_test::gl_context(), o);
+  const FragmentBuffer& split = split_ab.capture(s.view, s.draws);
+  ASSERT_GT(split.fragment_bindings, 1);
+  ASSERT_GT(split.triangle_ref_bindings, 1);
+  Output ssbo = s.run(split, KernelType::Grid, true, Source::Triangles);
+  EXPECT_TRUE(ssbo.stats.subpixel_triangles);
+  EXPECT_GT(ssbo.stats.subpixel_refined, 0u);
+  int finite = 0;
+  for (size_t i = 0; i < views.d.size(); ++i) {
+    EXPECT_EQ(std::bit_cast<uint32_t>(views.d[i]), std::bit_cast<uint32_t>(ssbo.d[i])) << i;
+    EXPECT_EQ(views.id[i], ssbo.id[i]) << i;
+    finite += std::isfinite(views.d[i]);
+  }
+  EXPECT_GT(finite, 80);
 }
