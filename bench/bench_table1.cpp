@@ -21,10 +21,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -99,6 +101,7 @@ int main(int argc, char** argv) {
   std::vector<int> resolutions = {200, 400, 800};
   int exact_max_res = 200;
   bool ratio_only = false;
+  int reps = 3;
   std::optional<ssdf::ABufferMode> mode;  // none: ssdf::preferred_abuffer_mode (the renderer's default)
   for (int i = 1; i < argc; ++i) {
     auto next = [&]() -> const char* {
@@ -115,10 +118,13 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--abuffer")) mode = ssdf::abuffer_mode_from_string(next());
     else if (!std::strcmp(argv[i], "--exact-max-res")) exact_max_res = std::stoi(next());
     else if (!std::strcmp(argv[i], "--ratio-only")) ratio_only = true;
+    else if (!std::strcmp(argv[i], "--reps")) reps = std::max(1, std::stoi(next()));
     else {
       std::fprintf(stderr,
                    "usage: bench_table1 [--scene DIR [--camera CAM.json] [--radius D]]... [--res 200,400,800] "
-                   "[--exact-max-res 200] [--abuffer list|two-pass|stencil] [--ratio-only]\n");
+                   "[--exact-max-res 200] [--abuffer list|two-pass|stencil] [--ratio-only] [--reps 3]\n"
+                   "Every kernel cell is the median of --reps timed runs after one untimed run (llvmpipe compiles\n"
+                   "a shader at its first dispatch); with --ratio-only grid and halton 128 alternate run by run.\n");
       return 2;
     }
   }
@@ -146,32 +152,69 @@ int main(int argc, char** argv) {
       ssdf::Camera cam = base;
       cam.width = cam.height = res;
       double build_ms = 0, subpixel_ms = 0;
+      // One untimed render (the first dispatch of a program compiles it),
+      // then the median of `reps` timed ones; the grid's build and sub-pixel
+      // times are those of the median run.
+      struct Rep {
+        double kernel, abuffer, build, subpixel;
+      };
+      std::map<std::pair<int, int>, std::vector<Rep>> history;  // (kernel, samples) -> timed runs so far
       auto run = [&](ssdf::KernelType k, int samples, std::vector<float>* dist, double* abuf_ms, int* passes,
-                     uint64_t* frags) {
+                     uint64_t* frags, int timed = -1) {
+        if (timed < 0) timed = reps;
         vgr::RenderRequest req;
         req.camera = cam;
         req.params.kernel = k;
         req.params.samples = samples;
         req.params.radius_m = sa.radius;
         req.abuffer = mode;
-        vgr::RenderResult r = renderer.render(req);
-        nlohmann::json st = nlohmann::json::parse(r.stats_json);
-        if (dist) *dist = std::move(r.distance);
-        if (abuf_ms) *abuf_ms = st["timings_ms"]["abuffer"].get<double>();
-        if (passes) *passes = st["abuffer"]["passes"].get<int>();
-        if (frags) *frags = st["abuffer"]["fragments"].get<uint64_t>();
-        if (k == ssdf::KernelType::Grid) {
-          build_ms = st["timings_ms"]["build"].get<double>();
-          const auto& sp = st["subpixel"];
-          subpixel_ms = sp.is_object() && sp.value("enabled", false) ? sp["ms"].get<double>() : 0.0;
+        std::vector<Rep>& times = history[{int(k), samples}];
+        if (times.empty() || (timed == 0 && (dist || passes || frags))) {
+          vgr::RenderResult res = renderer.render(req);  // untimed: compiles on first use; the image
+          nlohmann::json st = nlohmann::json::parse(res.stats_json);
+          if (dist) *dist = std::move(res.distance);
+          if (passes) *passes = st["abuffer"]["passes"].get<int>();
+          if (frags) *frags = st["abuffer"]["fragments"].get<uint64_t>();
         }
-        return st["timings_ms"]["kernel"].get<double>();
+        for (int r = 0; r < timed; ++r) {
+          vgr::RenderResult res = renderer.render(req);
+          nlohmann::json st = nlohmann::json::parse(res.stats_json);
+          Rep t{st["timings_ms"]["kernel"].get<double>(), st["timings_ms"]["abuffer"].get<double>(), 0.0, 0.0};
+          if (k == ssdf::KernelType::Grid) {
+            t.build = st["timings_ms"]["build"].get<double>();
+            const auto& sp = st["subpixel"];
+            t.subpixel = sp.is_object() && sp.value("enabled", false) ? sp["ms"].get<double>() : 0.0;
+          }
+          times.push_back(t);
+        }
+        if (times.empty()) return 0.0;
+        std::vector<Rep> sorted = times;
+        std::sort(sorted.begin(), sorted.end(), [](const Rep& a, const Rep& b) { return a.kernel < b.kernel; });
+        const Rep& med = sorted[sorted.size() / 2];
+        if (abuf_ms) *abuf_ms = med.abuffer;
+        if (k == ssdf::KernelType::Grid) {
+          build_ms = med.build;
+          subpixel_ms = med.subpixel;
+        }
+        return med.kernel;
       };
       std::vector<float> exact, grid, tmp;
       double abuf_ms = 0;
       int passes = 0;
       uint64_t frags = 0;
-      double grid_ms = run(ssdf::KernelType::Grid, 1, &grid, &abuf_ms, &passes, &frags);
+      double grid_ms = 0;
+      if (ratio_only) {
+        // Alternating single timed runs, so both kernels share the machine's
+        // load over the same stretch of time; the medians are taken below.
+        run(ssdf::KernelType::Grid, 1, &grid, &abuf_ms, &passes, &frags, 0);
+        run(ssdf::KernelType::Halton, 128, nullptr, nullptr, nullptr, nullptr, 0);
+        for (int r = 0; r < reps; ++r) {
+          grid_ms = run(ssdf::KernelType::Grid, 1, nullptr, &abuf_ms, nullptr, nullptr, 1);
+          run(ssdf::KernelType::Halton, 128, nullptr, nullptr, nullptr, nullptr, 1);
+        }
+      } else {
+        grid_ms = run(ssdf::KernelType::Grid, 1, &grid, &abuf_ms, &passes, &frags);
+      }
       std::string exact_cell = "not run (> --exact-max-res)", grid_note;
       if (res <= exact_max_res) {
         double exact_ms = run(ssdf::KernelType::ExactImage, 1, &exact, nullptr, nullptr, nullptr);
@@ -194,7 +237,9 @@ int main(int argc, char** argv) {
             std::printf(" - |");
             continue;
           }
-          double ms = run(k, s, &tmp, nullptr, nullptr, nullptr);
+          // --ratio-only: the alternating runs above are timed; this one only
+          // reads the image (and reports their median).
+          double ms = run(k, s, &tmp, nullptr, nullptr, nullptr, ratio_only ? 0 : reps);
           if (k == ssdf::KernelType::Halton && s == 128) halton128 = ms;
           std::printf(" %.1f ms & %.1f%% |", ms, 100.0 * mean_rel_error(tmp, exact, sa.radius));
         }
