@@ -54,31 +54,49 @@ uint meta_count(uint m) { return m & 0xffu; }
 bool meta_leaf(uint m) { return (m & kLeaf) != 0u; }
 uint meta_sole(uint m) { return m >> 9u; }
 
-float box_distance(uvec4 lo, uvec4 hi, vec3 p) {
+// Squared distances steer the search (no square root per entry or box):
+// they order and prune exactly as the distances would, and the entries that
+// may decide the result go through point_distance()/consider() as in
+// exact-image, which alone fixes (distance, id, point).
+float box_distance2(uvec4 lo, uvec4 hi, vec3 p) {
   vec3 d = max(max(uintBitsToFloat(lo.xyz) - p, p - uintBitsToFloat(hi.xyz)), vec3(0.0));
-  return length(d);
+  return dot(d, d);
 }
+// Squared reach of the search: the best distance plus the slack.
+float reach2(Best b, float slack) {
+  float r = b.d + slack;
+  return r * r;
+}
+// Relative margin on squared distances for "might equal the minimum": two
+// distances that round to the same float have squares within ~2^-23 of each
+// other, and the squares here are rounded differently from
+// point_distance()'s; 2^-20 covers both.
+const float kTieMargin = 1.0 + 1.0 / 1048576.0;
 
-// Entry K of a leaf (16 at most, all in this step's texels): its distance
-// if it counts (another object), else +inf.
-#define KT_ENTRY(K)                                                                 \
-  float e##K = (uint(K) < cnt && t##K.w != v.id) ? point_distance(v.p, uintBitsToFloat(t##K.xyz)) : kInf;
+// Entry K of a leaf (16 at most, all in this step's texels): its squared
+// distance if it counts (another object), else +inf.
+#define KT_ENTRY(K)                                                \
+  float e##K = kInf;                                               \
+  if (uint(K) < cnt && t##K.w != v.id) {                           \
+    vec3 dd = uintBitsToFloat(t##K.xyz) - v.p;                     \
+    e##K = dot(dd, dd);                                            \
+  }
 #define KT_MIN2(A, B) min(e##A, e##B)
-// Bit K set if entry K is at the leaf's minimum m.
-#define KT_ARG(K) (e##K == m ? (1u << uint(K)) : 0u)
-// Child K of an internal node (texels 2K, 2K + 1): its box distance, and as
-// a candidate (within the best distance, holds some other object) that
-// distance, else +inf.
+// Bit K set if entry K might be at the leaf's minimum distance.
+#define KT_ARG(K) (e##K <= tie2 ? (1u << uint(K)) : 0u)
+// Child K of an internal node (texels 2K, 2K + 1): its squared box
+// distance, and as a candidate (within reach, holds some other object) that
+// value, else +inf.
 #define KT_CHILD(K, A, B)                                                  \
   if (uint(K) < cnt) {                                                     \
-    float d = box_distance(t##A, t##B, v.p);                               \
+    float d = box_distance2(t##A, t##B, v.p);                              \
     if (have_last && uint(K) == li) dl = d;                                \
-    nd##K = (d - slack <= b.d && meta_sole(t##B.w) != v.id) ? d : kInf;    \
+    nd##K = (d <= r2 && meta_sole(t##B.w) != v.id) ? d : kInf;             \
   }
-// The smallest (distance, index) after the last child (ties: lower index)
-// among candidates X##K still within the best distance.
+// The smallest (squared distance, index) after the last child (ties: lower
+// index) among candidates X##K still within reach.
 #define KT_PICK(X, K)                                                                               \
-  if (X##K < pd && X##K - slack <= b.d && (!have_last || X##K > dl || (X##K == dl && uint(K) > li))) { \
+  if (X##K < pd && X##K <= r2 && (!have_last || X##K > dl || (X##K == dl && uint(K) > li))) { \
     pd = X##K;                                                                                      \
     pick = uint(K);                                                                                 \
   }
@@ -143,6 +161,7 @@ void main() {
       KT_ENTRY(8) KT_ENTRY(9) KT_ENTRY(10) KT_ENTRY(11) KT_ENTRY(12) KT_ENTRY(13) KT_ENTRY(14) KT_ENTRY(15)
       float m = min(min(min(KT_MIN2(0, 1), KT_MIN2(2, 3)), min(KT_MIN2(4, 5), KT_MIN2(6, 7))),
                     min(min(KT_MIN2(8, 9), KT_MIN2(10, 11)), min(KT_MIN2(12, 13), KT_MIN2(14, 15))));
+      float tie2 = m * kTieMargin;
       uint at = KT_ARG(0) | KT_ARG(1) | KT_ARG(2) | KT_ARG(3) | KT_ARG(4) | KT_ARG(5) | KT_ARG(6) | KT_ARG(7) |
                 KT_ARG(8) | KT_ARG(9) | KT_ARG(10) | KT_ARG(11) | KT_ARG(12) | KT_ARG(13) | KT_ARG(14) | KT_ARG(15);
       // Only entries at the leaf's minimum m can change the best; usually
@@ -150,7 +169,7 @@ void main() {
       // per step, the leaf staying current: a loop or an if around 16
       // consider() calls would cost every step (llvmpipe runs an if's body
       // for the whole SIMD batch, and a loop costs ~25 % here, measured).
-      if (pending == 0u && m <= b.d) pending = at;
+      if (pending == 0u && m <= b.d * b.d * kTieMargin) pending = at;
       if (pending != 0u) {
         uvec4 w = texelFetch(u_tree, base + findLSB(pending));
         pending &= pending - 1u;
@@ -161,7 +180,7 @@ void main() {
     } else {
       bool have_last = from != 0u;
       uint li = have_last ? from - 1u - first : 0u;
-      float dl = 0.0, pd = kInf;
+      float dl = 0.0, pd = kInf, r2 = reach2(b, slack);
       float nd0 = kInf, nd1 = kInf, nd2 = kInf, nd3 = kInf, nd4 = kInf, nd5 = kInf, nd6 = kInf, nd7 = kInf;
       KT_CHILD(0, 0, 1) KT_CHILD(1, 2, 3) KT_CHILD(2, 4, 5) KT_CHILD(3, 6, 7)
       KT_CHILD(4, 8, 9) KT_CHILD(5, 10, 11) KT_CHILD(6, 12, 13) KT_CHILD(7, 14, 15)
@@ -187,7 +206,7 @@ void main() {
       // Its next sibling from the cache, in this step.
       bool have_last = true;
       uint li = n - cache_first;
-      float dl = 0.0, pd = kInf;
+      float dl = 0.0, pd = kInf, r2 = reach2(b, slack);
       KT_LAST(0) KT_LAST(1) KT_LAST(2) KT_LAST(3) KT_LAST(4) KT_LAST(5) KT_LAST(6) KT_LAST(7)
       uint pick = 8u;
       KT_PICK_ALL(cd)
