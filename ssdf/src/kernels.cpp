@@ -174,8 +174,10 @@ constexpr uint32_t kTreeLeafSize = 16;
 // The query's meta word (kernel_grid_tree.comp): count | leaf | sole id << 9.
 constexpr uint32_t kTreeMetaLeaf = 0x100u;
 constexpr uint32_t kTreeSoleIdLimit = 1u << 23;
-// The build's key (build_octree): a Morton code of 21 bits per axis.
-constexpr int kTreeMortonBits = 21;
+// The build's key (build_octree): a Morton code of 16 bits per axis (cells
+// of 1/65536 of the scene's extent; points that share one are split by
+// count), so the radix sort takes four 12-bit passes.
+constexpr int kTreeMortonBits = 16;
 
 uint64_t spread_bits3(uint32_t v) {  // 21 bits -> every third bit of 63
   uint64_t x = v & 0x1fffff;
@@ -187,17 +189,18 @@ uint64_t spread_bits3(uint32_t v) {  // 21 bits -> every third bit of 63
   return x;
 }
 
-// LSD radix sort by key (11-bit digits; a digit all keys share is skipped:
-// the high bits of a bounded scene mostly are). Stable, so equal keys keep
-// their fragment order: the build is deterministic. Measured on the 400^2
-// factory view (0.5 M keys, under a shared load): the whole CPU build took
-// 146 ms with std::sort, 92 ms with this.
-void radix_sort(std::vector<std::pair<uint64_t, uint32_t>>& v) {
+// LSD radix sort by the low `key_bits` of the key (12-bit digits; a digit
+// all keys share is skipped). Stable, so equal keys keep their fragment
+// order: the build is deterministic. Measured on the 400^2 factory view
+// (0.5 M keys): 146 ms for the whole CPU build with std::sort, 92 ms with
+// 11-bit digits over 63-bit keys (shared load); 13-15 ms for the sort alone
+// with those; 48-bit keys (four passes) now.
+void radix_sort(std::vector<std::pair<uint64_t, uint32_t>>& v, int key_bits) {
   std::vector<std::pair<uint64_t, uint32_t>> tmp(v.size());
-  constexpr int kBits = 11;
+  constexpr int kBits = 12;
   constexpr size_t kBuckets = size_t(1) << kBits;
   std::vector<uint32_t> count(kBuckets);
-  for (int shift = 0; shift < 64; shift += kBits) {
+  for (int shift = 0; shift < key_bits; shift += kBits) {
     std::fill(count.begin(), count.end(), 0u);
     for (const auto& e : v) ++count[(e.first >> shift) & (kBuckets - 1)];
     if (!v.empty() && count[(v[0].first >> shift) & (kBuckets - 1)] == v.size()) continue;
@@ -296,12 +299,13 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
   std::vector<std::pair<uint64_t, uint32_t>> keyed(valid.size());
   double edge = 0.0;
   for (int a = 0; a < 3; ++a) edge = std::max(edge, double(hi[a]) - double(lo[a]));
-  const double scale = edge > 0.0 ? double(1u << kTreeMortonBits) / (edge * (1.0 + 1e-6)) : 0.0;
+  const float scale = edge > 0.0 ? float(double(1u << kTreeMortonBits) / (edge * (1.0 + 1e-6))) : 0.0f;
+  const float top_cell = float((1u << kTreeMortonBits) - 1);
   auto morton = [&](const float* p) {
     uint64_t code = 0;
     for (int a = 0; a < 3; ++a) {
-      double q = std::floor((double(p[a]) - lo[a]) * scale);
-      code |= spread_bits3(uint32_t(std::clamp(q, 0.0, double((1u << kTreeMortonBits) - 1)))) << a;
+      float q = std::clamp((p[a] - lo[a]) * scale, 0.0f, top_cell);
+      code |= spread_bits3(uint32_t(q)) << a;
     }
     return code;
   };
@@ -310,7 +314,7 @@ std::vector<TreeNode> build_octree(const std::vector<std::array<float, 4>>& poin
   // holds one object): 69 instead of 52 query steps per pixel on the 400^2
   // factory view (more, smaller leaves where objects touch), 1.3x slower.
   for (size_t k = 0; k < valid.size(); ++k) keyed[k] = {morton(points[valid[k]].data()), valid[k]};
-  radix_sort(keyed);
+  radix_sort(keyed, 3 * kTreeMortonBits);
   sorted.resize(keyed.size());
   for (size_t k = 0; k < keyed.size(); ++k) sorted[k] = points[keyed[k].second];
 
