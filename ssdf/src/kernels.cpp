@@ -278,7 +278,7 @@ std::vector<TreeNode> collapse_octree(const std::vector<TreeNode>& in) {
 // node is a contiguous range; nodes are allocated breadth first, so
 // children are contiguous and follow their parent; a level where all points
 // fall in one octant makes no node. Leaves hold <= kTreeLeafSize points; a
-// range that 21 levels cannot separate (equal codes) is cut into <= 8
+// range the Morton levels cannot separate (equal codes) is cut into <= 8
 // consecutive parts until they are that small. Writes the points in leaf
 // order to `sorted`.
 template <class Keep>
