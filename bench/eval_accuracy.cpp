@@ -159,6 +159,17 @@ struct Row {
   bool triangles() const { return subpixel && source == ssdf::KernelParams::SubpixelSource::Triangles; }
 };
 
+// The row's kernel and its options on a request.
+void apply_row(vgr::RenderRequest& r, const Row& row) {
+  r.params.kernel = row.kernel;
+  r.params.samples = row.samples;
+  r.params.grid_naive = row.naive;
+  r.params.directed_cone = row.cone;
+  r.params.subpixel = row.subpixel;
+  r.params.subpixel_source = row.source;
+  r.params.subpixel_radius_px = row.sub_radius;
+}
+
 Row triangles_row(std::string name, ssdf::KernelType k, int r) {
   Row row{std::move(name), k};
   row.source = ssdf::KernelParams::SubpixelSource::Triangles;
@@ -423,13 +434,7 @@ int main(int argc, char** argv) {
       auto render = [&](const Row& row, bool truth, const std::vector<uint32_t>& query = {},
                         const std::vector<uint32_t>& env = {}) {
         vgr::RenderRequest r = base;
-        r.params.kernel = row.kernel;
-        r.params.samples = row.samples;
-        r.params.grid_naive = row.naive;
-        r.params.directed_cone = row.cone;
-        r.params.subpixel = row.subpixel;
-        r.params.subpixel_source = row.source;
-        r.params.subpixel_radius_px = row.sub_radius;
+        apply_row(r, row);
         r.params.query_set = query;
         r.params.environment_set = env;
         r.frames = truth ? 1 : row.frames;
@@ -468,11 +473,7 @@ int main(int argc, char** argv) {
           r.guard_px = guard_px * scale;
           r.params.radius_m = Dp;
           r.params.threshold_m = 0;
-          r.params.kernel = row.kernel;
-          r.params.samples = row.samples;
-          r.params.subpixel = row.subpixel;
-          r.params.subpixel_source = row.source;
-          r.params.subpixel_radius_px = row.sub_radius;
+          apply_row(r, row);
           r.params.frame = frame;
           r.groundtruth = truth;
           return renderer.render(r);

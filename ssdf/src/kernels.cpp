@@ -897,7 +897,9 @@ struct DistanceKernels::Impl {
   // bit), the CPU sorts them into an octree (build_octree) and uploads nodes
   // and leaf-ordered points. Why the CPU: a GPU radix sort is several passes
   // of scans on llvmpipe; the CPU sort of 0.5 M keys takes tens of ms here.
-  void build_tree(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, uint32_t query_words,
+  // False if the tree would not fit the driver's texture-buffer limit (the
+  // caller then uses the hashed grid, exact too).
+  bool build_tree(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, uint32_t query_words,
                   uint32_t env_words) {
     const uint64_t n = fb.fragment_count;
     ensure_entries(std::max<uint64_t>(n, 1));
@@ -919,11 +921,7 @@ struct DistanceKernels::Impl {
       nodes = build_octree(tree_points, tree_sorted, [&](uint32_t id) { return env.count(id) > 0; });
     }
     std::vector<std::array<uint32_t, 4>> texels = pack_tree(nodes, tree_sorted);
-    if (texels.size() > uint64_t(max_texture_buffer_texels))
-      throw std::runtime_error("grid: the octree needs " + std::to_string(texels.size()) +
-                               " texels, more than the driver's texture-buffer limit of " +
-                               std::to_string(max_texture_buffer_texels) +
-                               "; use the hashed grid (grid_cell_fraction > 0) for this buffer");
+    if (texels.size() > uint64_t(max_texture_buffer_texels)) return false;
     const size_t bytes = texels.size() * 16;
     if (bytes > tree_buf_bytes || !tree_buf) {
       tree_buf_bytes = bytes + bytes / 8;
@@ -933,6 +931,7 @@ struct DistanceKernels::Impl {
     }
     glNamedBufferSubData(tree_buf.id(), 0, GLsizeiptr(bytes), texels.data());
     tree_nodes = uint32_t(nodes.size());
+    return true;
   }
 
   // The pool's texture-buffer views (common.glsl, FRAG_TEXTURES) where the
@@ -1028,6 +1027,8 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
 
   const gl::Program* prog = nullptr;
   m.stats.build_ms = 0.0;
+  m.stats.grid_octree = false;
+  m.stats.pool_textures = m.pool_textures;
   switch (params.kernel) {
     case KernelType::Random: prog = &m.random.pick(m.pool_textures); break;
     case KernelType::Halton: prog = &m.halton.pick(m.pool_textures); break;
@@ -1044,11 +1045,13 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
       }
       break;
     case KernelType::Grid: {
-      if (!params.grid_naive && params.grid_cell_fraction == 0.0f) {
-        // Default: the octree (kernel_grid_tree.comp).
-        m.build_tree(fb, view, params, uint32_t(qw.size()), uint32_t(ew.size()));
+      // Default: the octree (kernel_grid_tree.comp); the hashed grid where
+      // asked for, or where the tree exceeds the driver's texel limit.
+      if (!params.grid_naive && params.grid_cell_fraction == 0.0f &&
+          m.build_tree(fb, view, params, uint32_t(qw.size()), uint32_t(ew.size()))) {
         glFinish();
         m.stats.build_ms = ms_since(t0);
+        m.stats.grid_octree = true;
         prog = &m.grid_tree;
         glProgramUniform1ui(prog->id(), prog->uniform("u_tree_links"), 2u * m.tree_nodes);
         glProgramUniform1ui(prog->id(), prog->uniform("u_tree_entries"), 3u * m.tree_nodes);
@@ -1122,6 +1125,11 @@ const gl::Texture& DistanceKernels::color() const { return impl_->color; }
 const gl::Texture& DistanceKernels::nearest_point() const { return impl_->witness; }
 const KernelStats& DistanceKernels::stats() const { return impl_->stats; }
 uint32_t DistanceKernels::iteration_budget() const { return impl_->budget; }
+void DistanceKernels::set_texture_buffer_limit(uint64_t texels) {
+  GLint driver = 0;
+  glGetIntegerv(GL_MAX_TEXTURE_BUFFER_SIZE, &driver);
+  impl_->max_texture_buffer_texels = GLint(std::min<uint64_t>(texels, uint64_t(driver)));
+}
 void DistanceKernels::set_iteration_budget(uint32_t iterations) {
   if (iterations < 1 || iterations > 60000)
     throw std::invalid_argument("DistanceKernels::set_iteration_budget: must be 1..60000");

@@ -476,6 +476,45 @@ TEST(Kernels, GridEqualsExactImageOnRandomScenes) {
   }
 }
 
+// Past the texture-buffer limit the kernels fall back to the pool's SSBOs
+// and the grid to the hashed cells: the same bits either way.
+TEST(Kernels, TextureBufferLimitFallsBackWithTheSameResults) {
+  ViewParams view = make_test_view(48, 40);
+  FragmentBufferData d = build_scene(view, random_scene(13, 30));
+  FragmentBuffer fb = upload_fragment_buffer(d);
+  const float radius = 0.7f;
+  std::vector<Result> views, fallback;
+  const KernelType kinds[] = {KernelType::Grid, KernelType::ExactImage, KernelType::Halton};
+  for (KernelType k : kinds) {
+    views.push_back(run(fb, view, params(k, radius, 16)));
+    EXPECT_TRUE(kernels().stats().pool_textures);
+    if (k == KernelType::Grid) {
+      EXPECT_TRUE(kernels().stats().grid_octree);
+    }
+  }
+  // Below the fragment count (pool through SSBOs) and below the octree's
+  // texels (hashed grid).
+  kernels().set_texture_buffer_limit(d.fragments.size() / 2);
+  for (KernelType k : kinds) {
+    fallback.push_back(run(fb, view, params(k, radius, 16)));
+    EXPECT_FALSE(kernels().stats().pool_textures);
+    EXPECT_FALSE(kernels().stats().grid_octree);
+  }
+  kernels().set_texture_buffer_limit(~uint64_t(0));
+  for (size_t n = 0; n < views.size(); ++n) {
+    int finite = 0;
+    for (size_t i = 0; i < views[n].d.size(); ++i) {
+      EXPECT_TRUE(same_bits(views[n].d[i], fallback[n].d[i])) << to_string(kinds[n]) << " pixel " << i;
+      EXPECT_EQ(views[n].id[i], fallback[n].id[i]) << to_string(kinds[n]) << " pixel " << i;
+      finite += std::isfinite(views[n].d[i]);
+    }
+    EXPECT_GT(finite, 100) << to_string(kinds[n]);
+  }
+  // Back at the driver's limit: the octree again.
+  run(fb, view, params(KernelType::Grid, radius));
+  EXPECT_TRUE(kernels().stats().grid_octree);
+}
+
 // Exact ties: every fragment of the odd objects doubled at the same pixel
 // and depth under another id (id + 1000, stored before it), and only the even
 // objects queried. Wherever an odd object is nearest, its copy is exactly as

@@ -83,6 +83,8 @@ bool triangle_subpixel_supported(const GlContext& context);
 struct KernelStats {
   double ms = 0.0;                      // GPU time of the kernel (glFinish-bounded), grid build included
   double build_ms = 0.0;                // grid: binning (part of ms)
+  bool grid_octree = false;             // grid: searched the octree (else the hashed cells)
+  bool pool_textures = false;           // the fragment pool was read through texture-buffer views
   uint64_t accumulated_samples = 0;     // with refinement, samples per pixel so far
                                         // (deterministic kernels count 1 per frame)
   int frames_accumulated = 0;
@@ -123,6 +125,11 @@ class DistanceKernels {
   // do not depend on it (tests set it tiny to exercise resumption).
   void set_iteration_budget(uint32_t iterations);
   uint32_t iteration_budget() const;
+  // The most texels the kernels read through one texture-buffer view
+  // (default and maximum: the driver's GL_MAX_TEXTURE_BUFFER_SIZE). Past it
+  // the fragment pool is read through its SSBOs and the grid uses the hashed
+  // cells instead of the octree; results do not change (tests lower it).
+  void set_texture_buffer_limit(uint64_t texels);
 
   // Read-backs in GL row order (row 0 = bottom), width*height values.
   std::vector<float> read_distance() const;
