@@ -168,8 +168,7 @@ struct TreeNode {
 };
 constexpr uint32_t kTreeLeaf = 0x80000000u;
 // Points per leaf: what one query step reads (16 texels = 16 entries or 8
-// child records). Measured on the 400^2 factory view (kernel ms, min of 5,
-// alternating): leaves of 16 vs 8 — see build_tree.
+// child records of 2 texels), so a leaf is one step.
 constexpr uint32_t kTreeLeafSize = 16;
 // The query's meta word (kernel_grid_tree.comp): count | leaf | sole id << 9.
 constexpr uint32_t kTreeMetaLeaf = 0x100u;
