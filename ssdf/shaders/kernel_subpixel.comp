@@ -220,12 +220,24 @@ void main() {
       if (!inside_buffer(n)) continue;
       uint i0 = frag_offset(pixel_index(n)), i1 = frag_offset(pixel_index(n) + 1u);
       uint i = i0;
-      for (; i < i1 && it < u_budget; ++i, ++it) {
-        Fragment f = load_fragment(i);
-        if ((f.id_flags & kObjectIdMask) != obj) continue;
-        if (k == 0 && f.depth == zq) found = true;
-        uint t = load_triangle_ref(i);
-        if (t == last) continue;  // runs of fragments on one large triangle
+      while (i < i1 && it < u_budget) {
+        // Cheap steps up to the next fragment of the object on a new
+        // triangle; the triangle test once per such fragment. (llvmpipe runs
+        // a loop body for the whole SIMD batch: with the test in the same
+        // body, every fragment of every object paid for it.)
+        uint t = 0xffffffffu;
+        for (; i < i1 && it < u_budget; ++i, ++it) {
+          Fragment f = load_fragment(i);
+          if ((f.id_flags & kObjectIdMask) != obj) continue;
+          if (k == 0 && f.depth == zq) found = true;
+          uint r = load_triangle_ref(i);
+          if (r == last) continue;  // runs of fragments on one large triangle
+          t = r;
+          ++i;
+          ++it;
+          break;
+        }
+        if (t == 0xffffffffu) break;
         last = t;
         vec3 A, B, C;
         load_triangle(t, A, B, C);
