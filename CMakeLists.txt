@@ -1,7 +1,7 @@
 cmake_minimum_required(VERSION 3.25)
 project(ssdf_server VERSION 0.1.0 LANGUAGES C CXX)
 
-# SSDF server: out-of-core screen-space distance fields (see ../shared/DESIGN.md).
+# SSDF server: out-of-core screen-space distance fields (see docs/architecture.md).
 # One library target per top-level folder; executables land in build/bin/.
 
 set(CMAKE_CXX_STANDARD 20)
@@ -35,7 +35,7 @@ include(Embed)
 include(SsdfDependencies)
 
 # Dependencies shared by several folders; the folder-specific ones are found
-# where they are used (STYLE §12).
+# where they are used (CONTRIBUTING.md).
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)

@@ -1,4 +1,4 @@
-# Benchmarks: print tables, never assert on time (STYLE §10).
+# Benchmarks: print tables, never assert on time (CONTRIBUTING.md).
 file(GLOB SSDF_BENCHES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
 foreach(src IN LISTS SSDF_BENCHES)
   get_filename_component(name ${src} NAME_WE)

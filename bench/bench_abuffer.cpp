@@ -1,4 +1,4 @@
-// bench_abuffer — A-buffer capture cost per mode (DESIGN §3, §8).
+// bench_abuffer — A-buffer capture cost per mode (docs/architecture.md §3, §8).
 //
 // Scenes: ~20k random triangles (depth complexity ~ 15 at the centre) and 16
 // stacked full-view quads; buffers 200², 400², 800². Per cell: one warm-up

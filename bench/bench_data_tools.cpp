@@ -3,7 +3,7 @@
 //
 //   bench_data_tools [TRIANGLES=15000000] [--out DIR] [--keep] [--seed S]
 //
-// Prints a Markdown table (STYLE §10: figures, never assertions). Decode and
+// Prints a Markdown table (CONTRIBUTING.md: figures, never assertions). Decode and
 // encode run on one core over bytes already in memory, so the disk is not
 // measured; generation is measured end to end (it fsyncs every chunk, see
 // PackageWriter), with its CPU time reported beside the wall time.

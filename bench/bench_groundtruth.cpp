@@ -6,7 +6,7 @@
 // builds the Embree scene, then renders one view per ground-truth mode and
 // runs world-space point queries; if the package has a distance grid, samples
 // it at the same points and reports the grid-vs-exact error. Prints a table;
-// asserts nothing (STYLE §10). Without a camera file: 400x400 from above one
+// asserts nothing (CONTRIBUTING.md). Without a camera file: 400x400 from above one
 // corner of the package bounds, looking at its centre.
 #include <ssdf/distance_grid.hpp>
 #include <ssdf/groundtruth.hpp>

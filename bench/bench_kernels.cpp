@@ -8,7 +8,7 @@
 //
 // Prints Markdown. Also checks, per resolution, that grid equals naive grid
 // bit for bit and (where exact-image runs) exact-image; --cell-sweep times
-// the grid for several cell sizes. Never asserts on time (STYLE §10).
+// the grid for several cell sizes. Never asserts on time (CONTRIBUTING.md).
 //
 // Usage: bench_kernels [--res 200,400,800] [--samples 64,128,256] [--radius M]
 //                      [--objects N] [--reps R] [--cell-sweep] [--cells 1,0.5,0.25] [--exact-budget-s S]

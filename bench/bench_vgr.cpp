@@ -1,4 +1,4 @@
-// bench_vgr — the visibility-guided renderer at scale (issue 5, DESIGN §5).
+// bench_vgr — the visibility-guided renderer at scale (issue 5, docs/architecture.md §5).
 //
 //   bench_vgr [--generate] [--scene DIR]... [--size W H] [--all-frames N]
 //     Generated factories of 1 M, 4 M, 16 M triangles (--generate makes them
@@ -32,7 +32,7 @@
 // Kernel xray by default (--kernel K: the kernel's cost does not depend on
 // the scene size, only on the view; a cheap one keeps the renderer's share
 // visible), D = 0.5 m, A-buffer two-pass (the fastest mode on llvmpipe,
-// bench_abuffer). Prints tables; asserts nothing (STYLE §10).
+// bench_abuffer). Prints tables; asserts nothing (CONTRIBUTING.md).
 #include <data_tools/factory.hpp>
 #include <data_tools/package_writer.hpp>
 #include <vgr/package.hpp>

@@ -333,7 +333,7 @@ int main(int argc, char** argv) {
   app.add_option("--error-scale", error_scale, "Relative error at the top of the error-map colour scale")
       ->capture_default_str();
   app.add_flag("--quick", quick, "Fewer rows and curve points (smoke runs)");
-  app.add_option("--guard-px", guard_px, "Guard band in pixels for every GL kernel (DESIGN §4: objects just outside "
+  app.add_option("--guard-px", guard_px, "Guard band in pixels for every GL kernel (docs/architecture.md §4: objects just outside "
                                          "the view still count)")
       ->check(CLI::Range(0, 256))->capture_default_str();
   app.add_flag("--paper", paper, "Add the comparison with the paper's Table 1 (image-space truth at 2x the "
@@ -506,7 +506,7 @@ int main(int argc, char** argv) {
                  3.14159265 * std::pow(quantile(r_near, 0.5), 2), 3.14159265 * std::pow(quantile(r_near, 0.5), 2) / 64));
         emit(fmt("References: **image-space %dx%d** = `grid` with the sub-pixel refinement off on an A-buffer of "
                  "twice the resolution (the same camera at %dx%d; %.0f + %.0f ms) — the pure image-space minimum of "
-                 "DESIGN §2, equal to `exact-image` bit for bit (tests/ssdf/test_subpixel.cpp, test_kernels.cpp; "
+                 "docs/architecture.md §2, equal to `exact-image` bit for bit (tests/ssdf/test_subpixel.cpp, test_kernels.cpp; "
                  "bench_table1 counts differing pixels wherever it runs both) and far faster than exact-image at that size. Each %dx%d kernel "
                  "pixel x is compared with each of the 4 reference pixels of its 2x2 block that see the same object "
                  "as x, each such pair counting once — i.e. the kernel image upsampled (nearest) to %dx%d and "
@@ -704,7 +704,7 @@ int main(int argc, char** argv) {
       copt.threshold_m = T;
 
       // ---- Table 1: the distance kernels -----------------------------------
-      // rows[0], rows[1]: the pure image-space minimum (DESIGN §2), the
+      // rows[0], rows[1]: the pure image-space minimum (docs/architecture.md §2), the
       // reference; then the same kernels with the sub-pixel refinement.
       std::vector<Row> rows = {{"exact-image, no sub-pixel", ssdf::KernelType::ExactImage, 1, 1, false, false, false},
                                {"grid, no sub-pixel", ssdf::KernelType::Grid, 1, 1, false, false, false},
@@ -721,7 +721,7 @@ int main(int argc, char** argv) {
 
       // The image-space reference: exact-image, or — where it cannot run
       // (--no-exact, or the driver's loop cap stops it) — grid, which is
-      // exact over the same A-buffer by construction (DESIGN §4).
+      // exact over the same A-buffer by construction (docs/architecture.md §4).
       vgr::RenderResult exact;
       std::string reference = rows[0].name, exact_failure = no_exact ? "left out (--no-exact)" : "";
       if (!no_exact) {

@@ -1,4 +1,4 @@
-# client: client library, ssdf-client CLI, GLFW viewer (DESIGN §1, §9).
+# client: client library, ssdf-client CLI, GLFW viewer (docs/architecture.md §1, §9).
 # Speaks protocol only: never links vgr, ssdf or server.
 find_package(CLI11 CONFIG REQUIRED)
 

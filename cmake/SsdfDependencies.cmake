@@ -1,6 +1,6 @@
 # Finders for the two Debian packages whose CMake files need care
-# (DESIGN §8). Macros, so the variables and imported targets land in the
-# calling folder's scope (STYLE §12: find in the folder that needs it).
+# (docs/architecture.md §8). Macros, so the variables and imported targets land in the
+# calling folder's scope (CONTRIBUTING.md: find in the folder that needs it).
 
 # Debian's OpenSubdivConfig.cmake names static libraries it does not ship:
 # find the CPU library and headers directly. Sets OSD_INCLUDE_DIR, OSD_CPU_LIBRARY.

@@ -1,5 +1,5 @@
 # data_tools: importers, factory generator, package writer, check, VDB bake
-# (DESIGN §6, §9). ssdf-data is a thin main over this library.
+# (docs/architecture.md §6, §9). ssdf-data is a thin main over this library.
 
 # OpenSubdiv (factory cages) and OpenVDB (bake-vdb; only src/vdb_bake.cpp
 # includes it): cmake/SsdfDependencies.cmake has the Debian pitfalls.

@@ -1,4 +1,4 @@
-# protocol: wire framing, FlatBuffers messages, validation (DESIGN §7).
+# protocol: wire framing, FlatBuffers messages, validation (docs/architecture.md §7).
 # Depends on nothing of ours (client/ links it without vgr or ssdf).
 find_package(FlatBuffers REQUIRED CONFIG)
 find_program(SSDF_FLATC flatc REQUIRED)

@@ -9,7 +9,7 @@ packages=(
   build-essential cmake ninja-build pkg-config git ca-certificates
   # libFuzzer targets (scripts/run-fuzz.sh): clang + its fuzzer runtime
   clang-14 libclang-rt-14-dev libfuzzer-14-dev
-  # geometry / rendering stack (DESIGN §8)
+  # geometry / rendering stack (docs/architecture.md §8)
   libosd-dev libopenvdb-dev libboost-iostreams-dev libtbb-dev
   libembree-dev libglfw3-dev libglm-dev
   libegl-dev libegl1-mesa-dev libgl1-mesa-dri libepoxy-dev

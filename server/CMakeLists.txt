@@ -1,4 +1,4 @@
-# server: ssdfd's sessions, auth, limits, render queue, metrics (DESIGN §7).
+# server: ssdfd's sessions, auth, limits, render queue, metrics (docs/architecture.md §7).
 # Wires vgr + ssdf (the scene backend) to protocol; the session logic talks to
 # the renderer only through server/backend.hpp.
 find_path(ASIO_INCLUDE_DIR asio.hpp REQUIRED)   # Debian libasio-dev: standalone, header-only

@@ -1,5 +1,5 @@
 # ssdf: headless EGL context, GL wrappers, A-buffer, SSDF kernels, colour
-# maps, Embree ground truth (DESIGN §2-4). Must not include server/ or protocol/.
+# maps, Embree ground truth (docs/architecture.md §2-4). Must not include server/ or protocol/.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
 find_package(embree 3 REQUIRED)
@@ -21,7 +21,7 @@ if(SSDF_SHADERS)
   ssdf_embed_files(TARGET ssdf NAMESPACE ssdf::shaders FILES ${SSDF_SHADERS})
 endif()
 
-# Offline renderer (DESIGN §9): thin main over ssdf + vgr.
+# Offline renderer (docs/architecture.md §9): thin main over ssdf + vgr.
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/ssdf_render_main.cpp)
   add_executable(ssdf-render tools/ssdf_render_main.cpp)
   target_link_libraries(ssdf-render PRIVATE ssdf vgr::vgr nlohmann_json::nlohmann_json)

@@ -1,9 +1,9 @@
-# One test executable per library (STYLE §10), registered with CTest and
+# One test executable per library (CONTRIBUTING.md), registered with CTest and
 # labelled: gl (needs EGL/llvmpipe), slow, integration.
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# Real third-party data (DESIGN §8): Debian's assimp-testmodels.
+# Real third-party data (docs/architecture.md §8): Debian's assimp-testmodels.
 set(SSDF_TESTMODELS_DIR "/usr/share/assimp/models" CACHE PATH "assimp-testmodels models folder")
 
 function(ssdf_add_test name)
@@ -78,7 +78,7 @@ elseif(SSDF_FUZZ)
   message(WARNING "SSDF_FUZZ needs clang (libFuzzer); ${CMAKE_CXX_COMPILER_ID} found, fuzz targets not built")
 endif()
 
-# Command-line contracts of the tools (DESIGN §9), run as real processes.
+# Command-line contracts of the tools (docs/architecture.md §9), run as real processes.
 ssdf_add_test(test_tools SOURCES tools/test_render_cli.cpp LIBS protocol::protocol nlohmann_json::nlohmann_json LABELS "gl;integration")
 add_dependencies(test_tools ssdf-data ssdf-render)
 

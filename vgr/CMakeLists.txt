@@ -1,11 +1,11 @@
 # vgr: scene package reader, chunk hierarchy, culling, streaming, dynamic and
-# deformable objects (DESIGN §5-6).
+# deformable objects (docs/architecture.md §5-6).
 find_package(draco REQUIRED)
 # OpenSubdiv for deformables (cmake/SsdfDependencies.cmake: Debian pitfall).
 ssdf_find_opensubdiv()
 
 # Every src/*.cpp (package, codec, dynamics, culling, residency, streaming,
-# render path) and the GL seam in src/gl/ (STYLE §3).
+# render path) and the GL seam in src/gl/ (CONTRIBUTING.md).
 file(GLOB VGR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/gl/*.cpp)
 add_library(vgr ${VGR_SOURCES})
 add_library(vgr::vgr ALIAS vgr)

@@ -1,5 +1,5 @@
 // The GLFW viewer (see viewer.hpp). OpenGL through libepoxy; GLFW is included
-// after epoxy with GLFW_INCLUDE_NONE (DESIGN §8 pitfall). The image is shown
+// after epoxy with GLFW_INCLUDE_NONE (docs/architecture.md §8 pitfall). The image is shown
 // with a blit from a texture-backed framebuffer (no shaders needed): 1:1
 // pixels, rows flipped (images are row 0 = top, GL row 0 = bottom).
 #include <client/viewer.hpp>

@@ -1,4 +1,4 @@
-// ssdf-client: the command-line client of ssdfd (DESIGN §9).
+// ssdf-client: the command-line client of ssdfd (docs/architecture.md §9).
 //   ssdf-client [--server HOST:PORT|unix:PATH] [--token-file F] info|render|point|flythrough ...
 // Exit codes: 0 success, 2 bad usage, 1 failed job with a one-line reason on
 // stderr naming what failed ("cannot connect to 127.0.0.1:7450: connection
@@ -53,7 +53,7 @@ struct RenderOptions {
 void add_render_options(CLI::App* app, RenderOptions& o, bool with_camera) {
   if (with_camera)
     app->add_option("--camera", o.camera_path,
-                    "Camera JSON (DESIGN §2); default: SCENE/cameras/default.json of the server's scene when that "
+                    "Camera JSON (docs/architecture.md §2); default: SCENE/cameras/default.json of the server's scene when that "
                     "folder is readable here (the protocol carries no default camera)");
   app->add_option("--kernel", o.kernel,
                   "random | halton | exact-image | grid | directed | xray | xray-back | groundtruth (Embree)")

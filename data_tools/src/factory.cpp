@@ -1,4 +1,4 @@
-// `ssdf-data generate-factory` (DESIGN §6, §9): a deterministic factory plant.
+// `ssdf-data generate-factory` (docs/architecture.md §6, §9): a deterministic factory plant.
 //
 // [SECTION] Sinks     — where generated objects go: the package writer, or a
 //                        counter for the planning dry runs
@@ -134,7 +134,7 @@ constexpr float kFenceOffset = 3.5f;  // fence lines at kLineZ +- this
 constexpr float kStorageLength = 12.0f;
 constexpr float kEaves = 8.35f, kRidge = 9.85f, kBottomChord = 8.0f;
 
-// Bigger factories are more of the same (DESIGN §6: scale by the triangle
+// Bigger factories are more of the same (docs/architecture.md §6: scale by the triangle
 // target): longer lines (up to kMaxStationsPerLine stations), more lines side
 // by side in a wider hall (one kLineBay per line), then more halls — at the
 // same per-object detail, as a real plant grows.
@@ -818,7 +818,7 @@ FactoryReport generate_factory(const std::filesystem::path& out, const FactoryOp
   // east end, clear of the lines' outfeed).
   top_up(c, target, hall_length(layout.back().front()));
 
-  // Cameras (DESIGN §2 JSON, 400 x 400). default: inside the first station's
+  // Cameras (docs/architecture.md §2 JSON, 400 x 400). default: inside the first station's
   // cell on the +z side, looking at the car body with the +z robot in the
   // foreground and the far fence behind; overview: a high corner of hall 1.
   const glm::vec3 car = c.focus_car;

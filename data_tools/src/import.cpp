@@ -1,5 +1,5 @@
 // `ssdf-data import`: dispatch by format, hand every parsed object to the
-// package writer, report (DESIGN §6, §9). The parsers live in
+// package writer, report (docs/architecture.md §6, §9). The parsers live in
 // import_{gltf,obj,ply,stl}.cpp; tinygltf's implementation in import_tinygltf.cpp.
 #include "import_internal.hpp"
 

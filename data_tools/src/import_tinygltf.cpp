@@ -1,5 +1,5 @@
 // tinygltf's implementation, alone in this translation unit because it takes
-// ~20 s to compile (DESIGN §8); import_gltf.cpp uses its declarations.
+// ~20 s to compile (docs/architecture.md §8); import_gltf.cpp uses its declarations.
 //
 // Built without TINYGLTF_ENABLE_DRACO on purpose: tinygltf 2.7's Draco path
 // (ParseDracoExtension) indexes bufferViews/accessors from the file without

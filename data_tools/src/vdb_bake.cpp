@@ -1,5 +1,5 @@
 // `ssdf-data bake-vdb` (see data_tools/vdb_bake.hpp). The only translation
-// unit of data_tools that includes OpenVDB (~20 s to compile, DESIGN §8).
+// unit of data_tools that includes OpenVDB (~20 s to compile, docs/architecture.md §8).
 #include <data_tools/vdb_bake.hpp>
 
 #include <vgr/package.hpp>

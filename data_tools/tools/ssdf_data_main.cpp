@@ -1,5 +1,5 @@
 // ssdf-data: import models, generate factory scenes, check and describe
-// packages (DESIGN §9). Exit codes: 0 success, 2 bad usage, 1 failed job
+// packages (docs/architecture.md §9). Exit codes: 0 success, 2 bad usage, 1 failed job
 // with a one-line reason on stderr.
 #include <data_tools/check.hpp>
 #include <data_tools/factory.hpp>
@@ -79,7 +79,7 @@ int main(int argc, char** argv) {
   bool as_json = false;
   auto* info_cmd = app.add_subcommand("info", "Describe a package");
   info_cmd->add_option("dir", pkg_dir, "Package directory")->required();
-  info_cmd->add_flag("--json", as_json, "Print the JSON document (DESIGN §9)");
+  info_cmd->add_flag("--json", as_json, "Print the JSON document (docs/architecture.md §9)");
 
   // bake-vdb
   double voxel_mm = 50.0;

@@ -1,6 +1,6 @@
 // Messages <-> FlatBuffers frames. Every decode verifies first
 // (flatbuffers::Verifier), then validates values; nothing here asserts on
-// peer bytes (STYLE §7).
+// peer bytes (CONTRIBUTING.md).
 #include <protocol/messages.hpp>
 
 #include "ssdf_generated.h"

@@ -75,7 +75,7 @@ class SceneBackend final : public RenderBackend {
     req.camera.width = r.camera.width;
     req.camera.height = r.camera.height;
     try {
-      // "groundtruth" = Embree geometric exact of the distance (DESIGN §9).
+      // "groundtruth" = Embree geometric exact of the distance (docs/architecture.md §9).
       req.groundtruth = r.kernel == "groundtruth";
       req.params.kernel = req.groundtruth ? ssdf::KernelType::Grid : ssdf::kernel_from_string(r.kernel);
       if (!r.abuffer.empty()) req.abuffer = ssdf::abuffer_mode_from_string(r.abuffer);

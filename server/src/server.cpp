@@ -195,7 +195,7 @@ struct RefineState {
 };
 
 // Canonical bytes of everything that makes two renders "the same view"
-// (DESIGN §4 refinement): camera, kernel parameters, A-buffer mode, guard
+// (docs/architecture.md §4 refinement): camera, kernel parameters, A-buffer mode, guard
 // band, scene state (time and every transform the session set).
 // Not: refine/progressive/deadline/outputs/frames.
 std::string refine_key(const protocol::RenderRequest& r, const SessionScene& scene) {
@@ -775,7 +775,7 @@ struct Server::Impl {
     const bool refined = r.refine && st.valid && st.key == key;
     const uint32_t seed = refined ? uint32_t(st.frames) : 0u;
     // What is left of the deadline bounds the renderer's wait for chunks
-    // (DESIGN §5 completeness: at the bound the frame is drawn with what is
+    // (docs/architecture.md §5 completeness: at the bound the frame is drawn with what is
     // resident and flagged incomplete, never silently).
     double wait_ms = 0.0;
     if (job.deadline != Clock::time_point::max()) wait_ms = std::max(1.0, ms_between(t0, job.deadline));
@@ -788,7 +788,7 @@ struct Server::Impl {
         img.color_rgba.size() != size_t(img.width) * size_t(img.color_height) * 4)
       throw std::runtime_error("backend returned an image of the wrong size");
     if (refined) {
-      // Min-combine (DESIGN §4). The colour map is a pointwise function of
+      // Min-combine (docs/architecture.md §4). The colour map is a pointwise function of
       // the distance, so taking the colour of the frame that won each pixel
       // is exactly the colour of the combined distance.
       BackendImage& acc = st.image;

@@ -1,4 +1,4 @@
-// ssdfd — the SSDF server (DESIGN §7, §9). Thin main over server::Server
+// ssdfd — the SSDF server (docs/architecture.md §7, §9). Thin main over server::Server
 // with the scene backend. Exit codes: 0 success (including a graceful
 // SIGTERM/SIGINT shutdown), 2 bad usage, 1 failed start (scene, bind, GL).
 #include <server/scene_backend.hpp>

@@ -3,7 +3,7 @@
 // VERIFY (stencil mode): compare length and checksum with the exact count
 // pass (abuffer_capture.frag CAPTURE_COUNT_HASH) and count the pixels that
 // differ — stencil routing on a driver that cannot force full coverage
-// mis-routes partially covered pixels (DESIGN §8): reported, never silent.
+// mis-routes partially covered pixels (docs/architecture.md §8): reported, never silent.
 // After abuffer_common.glsl with ABUF_POOL, ABUF_STATUS.
 layout(local_size_x = 8, local_size_y = 8) in;
 

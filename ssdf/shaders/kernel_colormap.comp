@@ -1,4 +1,4 @@
-// kernel_colormap.comp — the colour map of DESIGN §4 on the GPU; the CPU
+// kernel_colormap.comp — the colour map of docs/architecture.md §4 on the GPU; the CPU
 // twin is ssdf::distance_color() in ssdf/src/colormap.cpp (keep them equal).
 // red (0) -> blue (D) through the hue circle (0 -> 240 degrees, HSV with
 // S = V = 1), grey where there is no surface, dark grey where the visible

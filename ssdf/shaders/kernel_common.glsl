@@ -1,5 +1,5 @@
 // kernel_common.glsl — shared by every distance kernel (listed after
-// common.glsl). Definitions: DESIGN §2. C++ side: ssdf/src/kernels.cpp.
+// common.glsl). Definitions: docs/architecture.md §2. C++ side: ssdf/src/kernels.cpp.
 //
 // Bindings used here (fragment pool: 0..4, common.glsl):
 //   SSBO 5   id sets: query bitset words [0, u_query_words), environment

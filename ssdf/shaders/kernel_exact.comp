@@ -1,4 +1,4 @@
-// kernel_exact.comp — exact-image (DESIGN §2): every fragment of every pixel
+// kernel_exact.comp — exact-image (docs/architecture.md §2): every fragment of every pixel
 // inside a conservative screen-space bound of the ball B(p, D).
 // Sources: common.glsl, kernel_common.glsl, this file.
 //

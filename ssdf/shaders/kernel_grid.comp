@@ -1,6 +1,6 @@
 // kernel_grid.comp — the hashed-cell variant of the grid kernel's query
 // (KernelParams::grid_cell_fraction > 0, and GRID_NAIVE; the default is the
-// octree, kernel_grid_tree.comp) (DESIGN §4, beyond the paper):
+// octree, kernel_grid_tree.comp) (docs/architecture.md §4, beyond the paper):
 // exact with respect to the A-buffer, i.e. the same (distance, id) as
 // exact-image, bit for bit (shared frag_point/point_distance/consider).
 //

@@ -1,5 +1,5 @@
 // kernel_grid_common.glsl — the hashed view-space grid of the `grid` kernel
-// (DESIGN §4; counting-sort binning after Green 2010 / Hoetzlein 2014).
+// (docs/architecture.md §4; counting-sort binning after Green 2010 / Hoetzlein 2014).
 // Listed after common.glsl and kernel_common.glsl.
 //
 // Cells are cubes of edge u_cell in view space, cell c = floor(P / u_cell).
@@ -8,7 +8,7 @@
 // Inside a bucket the entries are sorted by an id slot (kSlots per bucket,
 // the counting sort's key is bucket * kSlots + slot), so a query skips the
 // slot of its own object without reading it when that slot holds nothing
-// else: most fragments near p are p's own surface (DESIGN §4, density).
+// else: most fragments near p are p's own surface (docs/architecture.md §4, density).
 //   SSBO 7   grid_slot[M * kSlots]: (min id, max id, scatter cursor, -)
 //   SSBO 8   grid_offsets[M * kSlots + 1]: counts, then (after the scan)
 //            exclusive offsets: slot k holds [offsets[k], offsets[k + 1]),

@@ -1,4 +1,4 @@
-// kernel_grid_tree.comp — the grid kernel's default query (DESIGN §4, beyond
+// kernel_grid_tree.comp — the grid kernel's default query (docs/architecture.md §4, beyond
 // the paper): a sparse octree over the fragments' view-space points, each
 // node with its tight box and whether it holds one object only, searched
 // nearest-first with the own-object and box pruning. Exact with respect to

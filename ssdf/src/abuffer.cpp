@@ -1,4 +1,4 @@
-// ssdf::ABuffer (ssdf/abuffer.hpp): the three capture modes of DESIGN §3.
+// ssdf::ABuffer (ssdf/abuffer.hpp): the three capture modes of docs/architecture.md §3.
 //
 // [SECTION] index
 //   helpers           timers, programs with cached uniforms, fixed GL state
@@ -108,7 +108,7 @@ struct GeometryProgram {
     glProgramUniform1f(id, program.uniform("u_cam_aspect"), v.aspect);
   }
   // Replays the draw list in order (identical every pass: stencil routing
-  // relies on the order, DESIGN §3).
+  // relies on the order, docs/architecture.md §3).
   // Vertex pulling (visible.vert): no attributes, the mesh buffers as SSBOs.
   // With triangle references, u_tri_base = the draw's first entry of the
   // triangle table: the running triangle count in draw order, exactly as
@@ -728,7 +728,7 @@ void ABuffer::Impl::capture_stencil(const ViewParams& view, DrawList draws) {
 
     // Capture. Myers & Bavoil disable GL_MULTISAMPLE so every fragment covers
     // all samples; llvmpipe then applies sample 0's stencil result to every
-    // sample (DESIGN §8), so the self-test picks what this driver needs.
+    // sample (docs/architecture.md §8), so the self-test picks what this driver needs.
     glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
     glStencilFunc(GL_EQUAL, 2, 0xff);
     glStencilOp(GL_DECR, GL_DECR, GL_DECR);
@@ -788,7 +788,7 @@ void ABuffer::Impl::capture_stencil(const ViewParams& view, DrawList draws) {
 // Start-up self-test: a few full-screen triangles (every sample of every
 // pixel covered) and a few random triangles (edge pixels), each compared per
 // pixel against the exact count + checksum, with GL_MULTISAMPLE off (the
-// paper's recipe) and on (what llvmpipe needs, DESIGN §8).
+// paper's recipe) and on (what llvmpipe needs, docs/architecture.md §8).
 void ABuffer::Impl::self_test_stencil() {
   Camera cam;
   cam.position = {0, 0, 3};

@@ -1,5 +1,5 @@
 // OpenVDB distance grid, query side (see ssdf/distance_grid.hpp). The only
-// translation unit of ssdf that includes OpenVDB (~20 s to compile, DESIGN §8).
+// translation unit of ssdf that includes OpenVDB (~20 s to compile, docs/architecture.md §8).
 #include <ssdf/distance_grid.hpp>
 
 #include <openvdb/io/File.h>

@@ -30,7 +30,7 @@ namespace {
 constexpr float kInf = std::numeric_limits<float>::infinity();
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
-// Move-only owner of an Embree handle (STYLE §4): copy deleted, move clears
+// Move-only owner of an Embree handle (CONTRIBUTING.md): copy deleted, move clears
 // the source, released with the Embree call for its type.
 template <class Handle, void (*Release)(Handle)>
 class EmbreeHandle {

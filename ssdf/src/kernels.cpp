@@ -1,4 +1,4 @@
-// kernels.cpp — ssdf::DistanceKernels (DESIGN §2, §4; paper §3.2).
+// kernels.cpp — ssdf::DistanceKernels (docs/architecture.md §2, §4; paper §3.2).
 //
 // [SECTION] names and parameters
 // [SECTION] programs and GL state

@@ -1,5 +1,5 @@
 // ssdf-render: one distance image of a package, in-process, no server
-// (DESIGN §9). Exit codes: 0 success, 2 bad usage, 1 failed job with a
+// (docs/architecture.md §9). Exit codes: 0 success, 2 bad usage, 1 failed job with a
 // one-line reason on stderr.
 #include <vgr/package.hpp>
 #include <vgr/render_outputs.hpp>
@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
   std::vector<uint32_t> query, environment;
   bool quiet = false;
   app.add_option("--scene", scene, "Scene package directory")->required();
-  app.add_option("--camera", camera_path, "Camera JSON (DESIGN §2); default: SCENE/cameras/default.json");
+  app.add_option("--camera", camera_path, "Camera JSON (docs/architecture.md §2); default: SCENE/cameras/default.json");
   std::string truth_of = "distance";
   app.add_option("--kernel", kernel,
                  "random | halton | exact-image | grid | directed | xray | xray-back | groundtruth (Embree, "
@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0f, 89.0f));
   app.add_option("--width", width, "Override the camera's width")->check(CLI::Range(1, 8192));
   app.add_option("--height", height, "Override the camera's height")->check(CLI::Range(1, 8192));
-  // Streaming and scene state (DESIGN §9, issue 5).
+  // Streaming and scene state (docs/architecture.md §9, issue 5).
   double gpu_budget_mb = 2048.0, cache_budget_mb = 1024.0, time_s = 0.0, deadline_ms = 0.0;
   bool no_culling = false, progressive = false;
   app.add_option("--gpu-budget-mb", gpu_budget_mb, "GPU memory budget for uploaded chunks (MiB)")

@@ -658,7 +658,7 @@ TEST(ClientCli, AnimateRendersTheSceneOverTime) {
                " --out " + (work_dir() / "animate_bad").string()).code, 2);
 }
 
-// The viewer under Xvfb (DESIGN §8): start, show frames, screenshot, quit.
+// The viewer under Xvfb (docs/architecture.md §8): start, show frames, screenshot, quit.
 // The screenshot must be the server's colour image (legend included) pixel
 // for pixel: the blit is 1:1 with rows flipped exactly once.
 TEST(Viewer, ScriptedFramesUnderXvfbShowTheImageAndLegend) {

@@ -1,4 +1,4 @@
-// Importers of `ssdf-data import` (DESIGN §6, §9; issue 2): real third-party
+// Importers of `ssdf-data import` (docs/architecture.md §6, §9; issue 2): real third-party
 // files from Debian's assimp-testmodels, synthetic files for what that
 // package lacks (big-endian PLY, TRS hierarchies, instancing, Draco written
 // by our own encoder), hostile input, the CLI contract, and a mutation loop.

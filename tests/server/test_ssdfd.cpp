@@ -178,7 +178,7 @@ TEST(Ssdfd, RenderMatchesInProcessRendererAndPointQueryIsExact) {
   for (float v : remote.distance) finite += std::isfinite(v) ? 1 : 0;
   EXPECT_GT(finite, 0u);
 
-  // And the same inputs through the offline ssdf-render CLI (DESIGN §9).
+  // And the same inputs through the offline ssdf-render CLI (docs/architecture.md §9).
   if (fs::exists(std::string(SSDF_BIN_DIR) + "/ssdf-render")) {
     const fs::path out = fs::temp_directory_path() / ("ssdfd_rt_" + std::to_string(::getpid()));
     fs::create_directories(out);

@@ -1,4 +1,4 @@
-// A-buffer tests (ssdf/abuffer.hpp, DESIGN §3): completeness per mode,
+// A-buffer tests (ssdf/abuffer.hpp, docs/architecture.md §3): completeness per mode,
 // agreement between modes (per-pixel fragment multisets, bit for bit), pool
 // growth, multi-binding splits, the visible surface, guard band, facing.
 // Run on llvmpipe through EGL surfaceless (label gl). Small buffers keep the

@@ -1,4 +1,4 @@
-// test_kernels.cpp — SSDF distance kernels (DESIGN §2, §4) on llvmpipe.
+// test_kernels.cpp — SSDF distance kernels (docs/architecture.md §2, §4) on llvmpipe.
 //
 // Scenes are built analytically on the CPU: a ray per buffer pixel through
 // quads, spheres and boxes in view space (the camera sits at the origin and
@@ -189,7 +189,7 @@ Result run(const FragmentBuffer& fb, const ViewParams& view, KernelParams p, boo
   return {kernels().read_distance(), kernels().read_nearest_id()};
 }
 
-// The references here are the image-space minimum of DESIGN §2, so the
+// The references here are the image-space minimum of docs/architecture.md §2, so the
 // sub-pixel refinement (on by default for exact-image/grid) is off;
 // tests/ssdf/test_subpixel.cpp checks it.
 KernelParams params(KernelType k, float radius, int samples = 64) {
@@ -205,7 +205,7 @@ bool in_set(const std::vector<uint32_t>& set, uint32_t id) {
   return set.empty() || std::find(set.begin(), set.end(), id) != set.end();
 }
 
-// Brute force over every fragment of the buffer, in double (DESIGN §2).
+// Brute force over every fragment of the buffer, in double (docs/architecture.md §2).
 Result reference(const FragmentBufferData& d, const ViewParams& view, float radius,
                  const std::vector<uint32_t>& query = {}, const std::vector<uint32_t>& env = {}) {
   Result r;
@@ -973,7 +973,7 @@ TEST(Kernels, ThroughTheABuffer) {
       ASSERT_TRUE(same_bits(ex.d[i], gr.d[i])) << to_string(mode) << " pixel " << i;
       ASSERT_EQ(ex.id[i], gr.id[i]);
     }
-    if (mode == ABufferMode::StencilRouted) continue;  // edge pixels may mis-route on llvmpipe (DESIGN §8)
+    if (mode == ABufferMode::StencilRouted) continue;  // edge pixels may mis-route on llvmpipe (docs/architecture.md §8)
     expect_matches_reference(ex, reference(d, view, radius), to_string(mode));
     int checked = 0;
     for (int y = 0; y < view.height; ++y)

@@ -415,7 +415,7 @@ TEST(SubpixelTriangles, CaptureCarriesTrueTriangleInEveryMode) {
         const glm::dvec3 a = s.corner(t, 0), b = s.corner(t, 1), c = s.corner(t, 2);
         const glm::dvec3 nrm = glm::normalize(glm::cross(b - a, c - a));
         // Single-sample raster: the pixel centre lies in the triangle. The
-        // stencil mode rasterises multisampled on llvmpipe (DESIGN §8): an
+        // stencil mode rasterises multisampled on llvmpipe (docs/architecture.md §8): an
         // edge fragment's centre may lie up to a pixel outside (and its
         // depth then reach the clamp to the triangle's depth range).
         const double fp = pixel_footprint(s.view, z);

@@ -1,4 +1,4 @@
-// The command-line contract of ssdf-render (DESIGN §9) end to end: a real
+// The command-line contract of ssdf-render (docs/architecture.md §9) end to end: a real
 // generated package, the real binaries, the files they write.
 #include <protocol/npy.hpp>
 

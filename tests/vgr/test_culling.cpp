@@ -123,7 +123,7 @@ TEST(LruBudget, EvictsLeastRecentlyUsedNeverThisFramesAndNeverExceeds) {
   EXPECT_FALSE(lru.contains(1));
 }
 
-// The prefetch policy (DESIGN §5: visible > relevant > prefetch): a
+// The prefetch policy (docs/architecture.md §5: visible > relevant > prefetch): a
 // low-priority insert evicts only entries last used before protect_from,
 // never more than the budget, and is refused rather than evict one in use.
 TEST(LruBudget, UnprotectedInsertNeverEvictsRecentlyUsedEntries) {

@@ -1,4 +1,4 @@
-// The visibility-guided renderer (DESIGN §5, issue 5) on llvmpipe:
+// The visibility-guided renderer (docs/architecture.md §5, issue 5) on llvmpipe:
 // conservativeness of culling + relevance (bit-identical to drawing every
 // chunk), budgets over a fly-through, completeness with a slow loader,
 // dynamic objects against a closed form and Embree, the CPU scene state.
@@ -240,7 +240,7 @@ TEST_F(VgrFactory, XRayAndStencilModeAlsoMatch) {
     vgr::RenderResult x = culled.render(req);
     req.culling = false;
     vgr::RenderResult y = all.render(req);
-    // llvmpipe's stencil routing mis-routes partially covered pixels (DESIGN
+    // llvmpipe's stencil routing mis-routes partially covered pixels (docs/architecture.md
     // §8) and which ones depends on the fragments present: compare only
     // captures that verified exact.
     auto exact = [](const vgr::RenderResult& r) {
@@ -292,7 +292,7 @@ TEST(VgrBudget, FlyThroughStaysWithinBudgetsAndCompletes) {
   EXPECT_GE(total, 4 * opt.gpu_budget_bytes);
 }
 
-// Prefetch along the camera motion (DESIGN §5): walking along a row of
+// Prefetch along the camera motion (docs/architecture.md §5): walking along a row of
 // pillars, the renderer requests what the extrapolated camera will need; those
 // chunks arrive in the CPU cache and later frames find them there (CPU hits,
 // which a forward walk without prefetch never has); under budgets a few

@@ -1,7 +1,7 @@
 // vgr/src/json_fields.hpp — the error convention of every package file
 // reader (scene.json, motion and deformable files): each failure names the
 // file and the JSON path ("scene.json: chunks[3].bounds: min > max") and
-// throws PackageError; nothing asserts on file bytes (STYLE §7). Internal.
+// throws PackageError; nothing asserts on file bytes (CONTRIBUTING.md). Internal.
 #pragma once
 
 #include <vgr/package.hpp>

@@ -1,4 +1,4 @@
-// The visibility-guided renderer (DESIGN §5, issue 5); see scene_renderer.hpp.
+// The visibility-guided renderer (docs/architecture.md §5, issue 5); see scene_renderer.hpp.
 //
 // [SECTION] index
 //   units          chunks and deformable objects behind one index
@@ -198,7 +198,7 @@ struct SceneRenderer::Impl {
       if (gpu_meshes.count(c)) continue;
       if (!need[c] && l.priority == ChunkPriority::Prefetch) {
         // A prefetch only takes CPU room nothing used in this or the last
-        // frame holds (DESIGN §5: visible > relevant > prefetch); never the GPU.
+        // frame holds (docs/architecture.md §5: visible > relevant > prefetch); never the GPU.
         if (cpu_cache.count(c)) continue;
         bool ok = false;
         for (uint32_t e : cpu.insert_unprotected(c, mesh_bytes(l.mesh), epoch, prev_frame_first_epoch, &ok))
@@ -571,7 +571,7 @@ struct SceneRenderer::Impl {
     return relevant;
   }
 
-  // Prefetch along the camera motion (DESIGN §5, lowest priority): the
+  // Prefetch along the camera motion (docs/architecture.md §5, lowest priority): the
   // camera is extrapolated from the last frames (constant velocity of the
   // eye and of the target, averaged over up to kHistory - 1 steps, so one
   // jittery frame does not swing the prediction), one and two frames ahead;
@@ -927,7 +927,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   r.color = ssdf::add_legend(ssdf::colorize(r.distance, req.params.radius_m, req.params.threshold_m), r.width,
                              r.height, req.params.radius_m, req.params.threshold_m, r.color_height);
 
-  // [SECTION] stats — summary over the image (DESIGN §9 stats.json).
+  // [SECTION] stats — summary over the image (docs/architecture.md §9 stats.json).
   float min_d = std::numeric_limits<float>::infinity();
   int min_x = -1, min_y = -1;
   uint64_t surface = 0, clear = 0, under = 0;

@@ -1,5 +1,5 @@
-// client/camera.hpp — the camera of DESIGN §2 on the client side: its JSON
-// form, the ray of a pixel, and camera paths for fly-throughs (DESIGN §9).
+// client/camera.hpp — the camera of docs/architecture.md §2 on the client side: its JSON
+// form, the ray of a pixel, and camera paths for fly-throughs (docs/architecture.md §9).
 //
 // Conventions match ssdf/camera.hpp (which client cannot link): OpenGL view
 // space, camera looks down -Z; pixel (x, y) of an output image has row 0 at
@@ -42,7 +42,7 @@ struct PathFrame {
   std::map<uint32_t, std::array<float, 16>> objects;
 };
 
-// A path file (DESIGN §9) is either an explicit list
+// A path file (docs/architecture.md §9) is either an explicit list
 //   {"frames":[{"camera":{...},"time":0.0}, ...]}
 // or keyframes
 //   {"fps":30,"keyframes":[{"t":0.0,"camera":{...}}, ...]}

@@ -1,4 +1,4 @@
-// client/client.hpp — the SSDF client library (DESIGN §7, §9): connect over
+// client/client.hpp — the SSDF client library (docs/architecture.md §7, §9): connect over
 // TCP ("HOST:PORT") or a Unix socket ("unix:PATH"), Hello/Welcome handshake
 // with the auth token, synchronous requests with deadlines and cancellation,
 // a small asynchronous interface (submit / poll / cancel) for the viewer, and
@@ -6,7 +6,7 @@
 //
 // Built on protocol::SyncClient (framing, encode/decode, verification): this
 // library adds request bookkeeping, never a second socket layer. It speaks
-// protocol only; it does not link vgr, ssdf or server (DESIGN §1).
+// protocol only; it does not link vgr, ssdf or server (docs/architecture.md §1).
 //
 // Thread affinity: one thread at a time per Client (a CancelToken may be set
 // from any thread). Move-only.
@@ -55,7 +55,7 @@ struct ConnectOptions {
   int timeout_ms = 5000;                   // connect + handshake
 };
 
-// An H x W image, row 0 = top (DESIGN §9).
+// An H x W image, row 0 = top (docs/architecture.md §9).
 template <class T>
 struct Image {
   int width = 0, height = 0;
@@ -75,7 +75,7 @@ struct RenderOutput {
   DistanceImage distance;                  // if requested (protocol::kOutDistance)
   IdImage nearest_id;                      // if requested (kOutNearestId)
   PngImage color;                          // if requested (kOutColor)
-  std::string stats_json;                  // the server's stats.json (DESIGN §9)
+  std::string stats_json;                  // the server's stats.json (docs/architecture.md §9)
   bool complete = true;                    // every relevant chunk was drawn
   bool refined = false;                    // accumulated onto the session's previous frames
   int frames_accumulated = 0;

@@ -1,4 +1,4 @@
-// client/outputs.hpp — what a render leaves on disk (DESIGN §9, the same
+// client/outputs.hpp — what a render leaves on disk (docs/architecture.md §9, the same
 // files as ssdf-render) and the clearance report.
 #pragma once
 

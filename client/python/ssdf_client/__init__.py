@@ -1,4 +1,4 @@
-"""ssdf_client — Python client of the SSDF server (ssdfd), DESIGN §7.
+"""ssdf_client — Python client of the SSDF server (ssdfd), docs/architecture.md §7.
 
 Speaks the same wire protocol as the C++ client: 40-byte little-endian frame
 header (protocol/frame.hpp), a FlatBuffers payload (protocol/schema/ssdf.fbs;
@@ -325,7 +325,7 @@ class Client:
         self._call(T_SET_OBJECT_TRANSFORM, b.Output(), T_ACK)
 
     def flythrough(self, path, out_dir: Optional[str] = None, **render_kw) -> Iterator[RenderResultData]:
-        """Renders every frame of a path (dict, or a path-file name; DESIGN §9 format), setting each frame's
+        """Renders every frame of a path (dict, or a path-file name; docs/architecture.md §9 format), setting each frame's
         animation time and object poses first (objects a frame does not list go back to their own pose).
         Yields each result; with out_dir, also writes out_dir/frame_NNNNN/ like ssdf-client flythrough."""
         posed, posed_time = {}, None
@@ -420,7 +420,7 @@ def _poses(frame, allow_matrix: bool) -> dict:
 
 def path_frames(path) -> list:
     """A path (dict or file name) -> [{"camera": {...}, "time": t, "has_time": bool, "objects": {id: 4x4}}, ...]
-    (DESIGN §9): explicit frames as given, keyframes sampled at fps with Hermite/Catmull-Rom positions and slerp
+    (docs/architecture.md §9): explicit frames as given, keyframes sampled at fps with Hermite/Catmull-Rom positions and slerp
     orientations; object poses interpolated linearly (translation) and by slerp (rotation)."""
     if isinstance(path, (str, os.PathLike)):
         with open(path) as f:

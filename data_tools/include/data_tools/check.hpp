@@ -1,4 +1,4 @@
-// data_tools/check.hpp — `ssdf-data check` and `info` (DESIGN §9).
+// data_tools/check.hpp — `ssdf-data check` and `info` (docs/architecture.md §9).
 #pragma once
 
 #include <vgr/package.hpp>

@@ -1,4 +1,4 @@
-// data_tools/factory.hpp — `ssdf-data generate-factory` (DESIGN §6, §9).
+// data_tools/factory.hpp — `ssdf-data generate-factory` (docs/architecture.md §6, §9).
 //
 // A deterministic factory hall (same seed and triangle target => byte-
 // identical package): hall shell, columns, an assembly line with conveyors,

@@ -1,4 +1,4 @@
-// data_tools/import.hpp — `ssdf-data import` (DESIGN §6, §9).
+// data_tools/import.hpp — `ssdf-data import` (docs/architecture.md §6, §9).
 //
 // Formats by extension: .gltf/.glb (glTF 2.0, KHR_draco_mesh_compression,
 // node transforms and hierarchy applied), .obj, .ply, .stl. Objects: one per

@@ -1,4 +1,4 @@
-// data_tools/package_writer.hpp — writes scene packages (format v1, DESIGN §6).
+// data_tools/package_writer.hpp — writes scene packages (format v1, docs/architecture.md §6).
 //
 // Usage: construct with the destination, add objects and their meshes (any
 // size: meshes are split into spatially coherent chunks and encoded at once,

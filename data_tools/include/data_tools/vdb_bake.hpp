@@ -1,4 +1,4 @@
-// data_tools/vdb_bake.hpp — `ssdf-data bake-vdb` (DESIGN §6, §9; issue 4):
+// data_tools/vdb_bake.hpp — `ssdf-data bake-vdb` (docs/architecture.md §6, §9; issue 4):
 // an OpenVDB unsigned distance grid of a package's static geometry, stored
 // in the package as distance.vdb and named in scene.json (distance_grid).
 //

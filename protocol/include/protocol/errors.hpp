@@ -1,4 +1,4 @@
-// protocol/errors.hpp — error codes carried by Error frames (DESIGN §7) and
+// protocol/errors.hpp — error codes carried by Error frames (docs/architecture.md §7) and
 // returned by the decoders. Values are part of the wire format: append only.
 #pragma once
 

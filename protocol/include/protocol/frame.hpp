@@ -1,4 +1,4 @@
-// protocol/frame.hpp — framing of the SSDF wire protocol (DESIGN §7).
+// protocol/frame.hpp — framing of the SSDF wire protocol (docs/architecture.md §7).
 //
 // A frame on a stream socket (TCP or Unix) is
 //   [ 40-byte header ][ payload: one FlatBuffers table ][ blob 0 ][ blob 1 ][ blob 2 ]

@@ -1,4 +1,4 @@
-// protocol/messages.hpp — the messages of DESIGN §7 as plain C++ structs, and
+// protocol/messages.hpp — the messages of docs/architecture.md §7 as plain C++ structs, and
 // their encoding to / decoding from frames.
 //
 // encode_*() builds a complete frame (header + FlatBuffers payload + blobs).
@@ -72,7 +72,7 @@ struct SceneInfo {
   std::string scene_dir;
 };
 
-struct CameraMsg {                  // DESIGN §2 camera
+struct CameraMsg {                  // docs/architecture.md §2 camera
   Vec3 position{0, 0, 5}, target{0, 0, 0}, up{0, 1, 0};
   float fov_y_deg = 60.0f;
   float near = 0.05f, far = 1000.0f;

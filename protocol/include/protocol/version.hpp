@@ -1,4 +1,4 @@
-// protocol/version.hpp — wire protocol version (DESIGN §7). The framing and
+// protocol/version.hpp — wire protocol version (docs/architecture.md §7). The framing and
 // messages arrive with the protocol issue; the version constant is fixed here
 // so that every component reports the same one.
 #pragma once

@@ -38,7 +38,7 @@ struct BackendImage {
   std::vector<uint32_t> nearest_id; // row 0 = top; 0 = none
   std::vector<uint8_t> color_rgba;  // RGBA8 row 0 = top, width x color_height (legend rows below)
   int color_height = 0;
-  std::string stats_json;           // DESIGN §9 stats.json
+  std::string stats_json;           // docs/architecture.md §9 stats.json
   bool complete = true;             // every relevant chunk was drawn
   uint64_t cpu_resident_bytes = 0;  // renderer caches after the frame (0 if unknown)
   uint64_t gpu_resident_bytes = 0;

@@ -1,5 +1,5 @@
 // server/server.hpp — ssdfd's core: connections, sessions, auth, limits,
-// the bounded render queue and the render thread (DESIGN §7, issue 6).
+// the bounded render queue and the render thread (docs/architecture.md §7, issue 6).
 //
 // Threads:
 //   * one Asio event-loop thread owns every socket and all session state
@@ -33,7 +33,7 @@
 //     arrived;
 //   * refine = true with the same camera/parameters/scene state as the
 //     session's previous render min-combines the new frame(s) with the
-//     accumulated image (DESIGN §4 refinement);
+//     accumulated image (docs/architecture.md §4 refinement);
 //   * back-pressure: while a session's unsent answers exceed
 //     max_write_queue_bytes the server stops reading that socket; other
 //     sessions are unaffected. A session idle (no bytes in or out, nothing

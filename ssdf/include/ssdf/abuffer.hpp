@@ -1,4 +1,4 @@
-// ssdf/abuffer.hpp — capture of every fragment per pixel (DESIGN §3).
+// ssdf/abuffer.hpp — capture of every fragment per pixel (docs/architecture.md §3).
 //
 // Three interchangeable modes behind one interface; each leaves the same
 // per-pixel fragment sets in a FragmentBuffer (ssdf/fragment_buffer.hpp):
@@ -9,7 +9,7 @@
 //                  also runs one exact count pass (count + checksum per
 //                  pixel) and reports the pixels where routing went wrong
 //                  (stats.misrouted_pixels): drivers that cannot force full
-//                  sample coverage (llvmpipe, DESIGN §8) mis-route partially
+//                  sample coverage (llvmpipe, docs/architecture.md §8) mis-route partially
 //                  covered pixels. A start-up self-test sets stencil_exact.
 //   LinkedList     Yang et al. 2010: head pointers + node pool + atomic
 //                  counter; pool grown and pass re-drawn on overflow.
@@ -43,7 +43,7 @@ ABufferMode abuffer_mode_from_string(const std::string& name);  // "stencil" | "
 // append serialises on one atomic counter; bench_abuffer, 400^2: two-pass
 // 145 vs list 240 ms on 20k random triangles, 131-141 vs 220-303 ms on the
 // default factory view), linked lists elsewhere (one geometry pass suits
-// out-of-core streaming, DESIGN §3).
+// out-of-core streaming, docs/architecture.md §3).
 ABufferMode preferred_abuffer_mode(const GlContext& context);
 
 struct ABufferStats {

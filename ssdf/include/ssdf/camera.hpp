@@ -1,4 +1,4 @@
-// ssdf/camera.hpp — the camera of DESIGN §2 and the view it induces.
+// ssdf/camera.hpp — the camera of docs/architecture.md §2 and the view it induces.
 //
 // OpenGL view space: the camera looks down -Z, +Y up, right-handed; linear
 // view depth z = -view.z (metres, > 0 in front). Pixels: (x, y) with x to the
@@ -26,13 +26,13 @@ struct Camera {
   glm::mat4 view() const;
 };
 
-// Parses the JSON form of DESIGN §2. Throws std::invalid_argument naming the
+// Parses the JSON form of docs/architecture.md §2. Throws std::invalid_argument naming the
 // field ("camera.fov_y_deg: must be in (0, 180)").
 Camera camera_from_json(const std::string& text);
 std::string camera_to_json(const Camera& camera);
 
 // The rasterised view: the camera's pixel grid grown by `guard_px` on every
-// side (DESIGN §4 guard band). Buffer pixel (i, j) has its centre at
+// side (docs/architecture.md §4 guard band). Buffer pixel (i, j) has its centre at
 // ndc = ((i + 0.5 - guard) / width * 2 - 1, (j + 0.5 - guard) / height * 2 - 1)
 // in the camera's own NDC, so |ndc| > 1 inside the guard band.
 struct ViewParams {

@@ -1,4 +1,4 @@
-// ssdf/colormap.hpp — the distance colour map (DESIGN §4) on the CPU, and
+// ssdf/colormap.hpp — the distance colour map (docs/architecture.md §4) on the CPU, and
 // the legend strip added to colour images before they are written.
 //
 // The map (GPU twin: shaders/kernel_colormap.comp, keep them equal):

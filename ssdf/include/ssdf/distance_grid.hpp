@@ -1,5 +1,5 @@
 // ssdf/distance_grid.hpp — the package's OpenVDB unsigned distance grid,
-// query side (DESIGN §6 `distance.vdb`, issue 4). Baked by `ssdf-data
+// query side (docs/architecture.md §6 `distance.vdb`, issue 4). Baked by `ssdf-data
 // bake-vdb` (data_tools/vdb_bake.hpp): the distance from every voxel centre
 // of a narrow band around the static geometry (optionally without some
 // objects) to the nearest triangle.

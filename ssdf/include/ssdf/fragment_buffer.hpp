@@ -1,5 +1,5 @@
 // ssdf/fragment_buffer.hpp — what every A-buffer mode produces and every
-// kernel reads (DESIGN §3-4): one contiguous layout, whatever the capture mode.
+// kernel reads (docs/architecture.md §3-4): one contiguous layout, whatever the capture mode.
 //
 // For a buffer of W x H pixels (the guarded size, ViewParams::buffer_*):
 //  * offsets: SSBO of W*H + 1 uint32; the fragments of pixel p = j*W + i

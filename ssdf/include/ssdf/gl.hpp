@@ -1,7 +1,7 @@
 // ssdf/gl.hpp — move-only RAII handles for GL objects and shader programs.
 //
 // Every handle: copy deleted, move clears the source, explicit operator bool
-// (STYLE §4). Thread affinity: create, use and destroy on the thread whose
+// (CONTRIBUTING.md). Thread affinity: create, use and destroy on the thread whose
 // GL context is current (the render thread); destroying after the context is
 // gone is undefined.
 #pragma once

@@ -1,6 +1,6 @@
 // ssdf/gl_context.hpp — headless OpenGL 4.5 core context through EGL.
 //
-// Platform choice at start-up (DESIGN §8): the EGL device platform
+// Platform choice at start-up (docs/architecture.md §8): the EGL device platform
 // (EGL_EXT_platform_device) when a non-software device is present (NVIDIA),
 // else Mesa's surfaceless platform (llvmpipe here). SSDF_EGL_PLATFORM=
 // surfaceless|device forces one. No window, no display server.

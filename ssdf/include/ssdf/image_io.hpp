@@ -1,5 +1,5 @@
 // ssdf/image_io.hpp — PNG output and row-order helpers for rendered images.
-// The .npy arrays of DESIGN §9 are written by vgr::write_render_outputs with
+// The .npy arrays of docs/architecture.md §9 are written by vgr::write_render_outputs with
 // protocol/npy.hpp (shared with the client; ssdf/ never includes protocol/).
 #pragma once
 

@@ -1,4 +1,4 @@
-// ssdf/kernels.hpp — screen-space distance kernels (DESIGN §2, §4).
+// ssdf/kernels.hpp — screen-space distance kernels (docs/architecture.md §2, §4).
 //
 // Inputs: a FragmentBuffer (any A-buffer mode) and the ViewParams it was
 // captured with. Outputs, width x height camera pixels (guard band cropped),
@@ -57,7 +57,7 @@ struct KernelParams {
   // exact-image and grid: refine the result on the fragment mesh of the
   // nearest object around the winning fragment (kernel_subpixel.comp;
   // docs/eval/README.md measures it). Off: the pure image-space minimum of
-  // DESIGN §2 (what the brute-force references of the tests compute).
+  // docs/architecture.md §2 (what the brute-force references of the tests compute).
   bool subpixel = true;
   // What the refinement measures to. FragmentMesh: the small triangles
   // between neighbouring fragments of the winning sheet (above; no triangle

@@ -1,5 +1,5 @@
 // vgr/culling.hpp — view-frustum culling over the package's chunk hierarchy
-// (DESIGN §5 step 1). Pure CPU, no GL: testable on its own (STYLE §3).
+// (docs/architecture.md §5 step 1). Pure CPU, no GL: testable on its own (CONTRIBUTING.md).
 #pragma once
 
 #include <vgr/package.hpp>

@@ -1,5 +1,5 @@
 // vgr/dynamics.hpp — dynamic (rigid motion) and deformable (OpenSubdiv)
-// objects of a scene package (DESIGN §5 "Dynamic content", §6).
+// objects of a scene package (docs/architecture.md §5 "Dynamic content", §6).
 //
 // Two file formats live beside scene.json (documented in docs/package-format.md):
 //
@@ -29,7 +29,7 @@
 // returns the object -> world matrix directly.
 //
 // Errors: parse_* throw vgr::PackageError "<file>: <field>: <defect>"; they
-// never assert or crash on file bytes (STYLE §7).
+// never assert or crash on file bytes (CONTRIBUTING.md).
 #pragma once
 
 #include <vgr/package.hpp>
@@ -140,7 +140,7 @@ std::vector<glm::vec3> animate_cage(const DeformableSpec& spec, double t);
 // Far::StencilTable for the finest level once (constructor), then every
 // evaluate() animates the cage and applies the stencils — a flat weighted
 // sum per refined vertex, O(refined vertices x stencil size), no topology
-// work per frame (DESIGN §5: refined on the CPU each frame, no
+// work per frame (docs/architecture.md §5: refined on the CPU each frame, no
 // precomputation of the animation). Object space; same vertex order and
 // triangles as refine_cage(spec.cage, spec.level).
 //

@@ -1,4 +1,4 @@
-// vgr/package.hpp — the scene package, format v1 (DESIGN §6), read side.
+// vgr/package.hpp — the scene package, format v1 (docs/architecture.md §6), read side.
 //
 // A package is a directory:
 //   scene.json            manifest: format version, units, objects, chunk table,
@@ -14,7 +14,7 @@
 //
 // Errors: everything that comes from a file throws vgr::PackageError whose
 // message names the file and the field or chunk at fault. Nothing here asserts
-// on file bytes (STYLE §7).
+// on file bytes (CONTRIBUTING.md).
 #pragma once
 
 #include <glm/glm.hpp>

@@ -1,4 +1,4 @@
-// vgr/render_outputs.hpp — the four files of one render (DESIGN §9):
+// vgr/render_outputs.hpp — the four files of one render (docs/architecture.md §9):
 // DIR/distance.npy (float32 H x W, row 0 = top, metres, +inf clear, NaN no
 // surface), DIR/nearest_id.npy (uint32), DIR/color.png (with legend),
 // DIR/stats.json. The client writes the same files from the wire blobs with

@@ -1,4 +1,4 @@
-// vgr/residency.hpp — LRU residency under a byte budget (DESIGN §5
+// vgr/residency.hpp — LRU residency under a byte budget (docs/architecture.md §5
 // streaming): used for the CPU cache of decoded chunks and for the GPU set.
 // Pure bookkeeping, no GL; not thread-safe (the render thread owns it).
 #pragma once

@@ -1,7 +1,7 @@
 // vgr/scene_renderer.hpp — one distance-image render of a package: the path
 // shared by `ssdf-render` (in-process), the server and the benchmarks.
 //
-// The visibility-guided renderer of DESIGN §5 (issue 5). Nothing is loaded at
+// The visibility-guided renderer of docs/architecture.md §5 (issue 5). Nothing is loaded at
 // construction; every frame
 //   (1) frustum-culls the chunk hierarchy with boxes dilated by D (rest-pose
 //       bounds for static objects, current bounds for moved/deforming ones),
@@ -57,7 +57,7 @@ struct RenderRequest {
   bool groundtruth = false;         // Embree geometric exact (same params.kernel semantics) instead of GL
   std::optional<ssdf::ABufferMode> abuffer;  // none: ssdf::preferred_abuffer_mode(context)
   int frames = 1;                   // refinement frames (min-combined)
-  int guard_px = 0;                 // guard band (DESIGN §4)
+  int guard_px = 0;                 // guard band (docs/architecture.md §4)
   // --- scene state (issue 5) ---
   double time = 0.0;                // seconds: dynamic objects follow their motion, deformables animate
   std::map<uint32_t, glm::mat4> object_transforms;  // object id -> object->world; beats motion and rest pose
@@ -120,7 +120,7 @@ struct RenderResult {
   std::vector<uint32_t> visible_id; // row 0 = top; A(x), 0 = no surface
   std::vector<uint8_t> color;       // RGBA8, row 0 = top, width x color_height (legend below the image)
   int color_height = 0;
-  std::string stats_json;           // DESIGN §9 stats.json
+  std::string stats_json;           // docs/architecture.md §9 stats.json
   bool complete = true;             // == vgr.complete: false only for progressive/deadline/budget frames
   FrameStats vgr;
 };

@@ -1,4 +1,4 @@
-// vgr/scene_state.hpp — where every object is at a given time (DESIGN §5
+// vgr/scene_state.hpp — where every object is at a given time (docs/architecture.md §5
 // "Dynamic content"): rigid transforms (per-object override, else the
 // object's motion file at time t, else the manifest's rest transform) and
 // deformable objects evaluated at t with OpenSubdiv stencils

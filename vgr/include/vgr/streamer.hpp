@@ -1,4 +1,4 @@
-// vgr/streamer.hpp — out-of-core chunk loading (DESIGN §5 streaming): a
+// vgr/streamer.hpp — out-of-core chunk loading (docs/architecture.md §5 streaming): a
 // priority queue of chunk requests served by a pool of worker threads that
 // read and Draco-decode chunks; results are collected by the render thread.
 //

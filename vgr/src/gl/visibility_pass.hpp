@@ -1,7 +1,7 @@
 // vgr/src/gl/visibility_pass.hpp — the GL seam of the visibility-guided
-// renderer (STYLE §3: everything else in vgr is CPU logic): a depth+stencil
+// renderer (CONTRIBUTING.md: everything else in vgr is CPU logic): a depth+stencil
 // target, chunk draws with per-draw occlusion queries, and box queries for
-// the visibility and relevance tests (DESIGN §5 steps 2-3).
+// the visibility and relevance tests (docs/architecture.md §5 steps 2-3).
 //
 // Depth: reversed Z with an infinite far plane (glClipControl ZERO_TO_ONE,
 // window z = near / linear depth; Reed 2015 "Depth precision visualized",
