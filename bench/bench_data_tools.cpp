@@ -8,8 +8,8 @@
 // measured; generation is measured end to end (it fsyncs every chunk, see
 // PackageWriter), with its CPU time reported beside the wall time.
 #include <data_tools/factory.hpp>
-#include <vgr/dynamics.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/dynamics.hpp>
+#include <vgr/format/package.hpp>
 
 #include <sys/resource.h>
 

@@ -8,9 +8,9 @@
 // it at the same points and reports the grid-vs-exact error. Prints a table;
 // asserts nothing (CONTRIBUTING.md). Without a camera file: 400x400 from above one
 // corner of the package bounds, looking at its centre.
-#include <ssdf/distance_grid.hpp>
-#include <ssdf/groundtruth.hpp>
-#include <vgr/package.hpp>
+#include <ssdf/reference/distance_grid.hpp>
+#include <ssdf/reference/groundtruth.hpp>
+#include <vgr/format/package.hpp>
 
 #include <algorithm>
 #include <chrono>

@@ -10,7 +10,7 @@
 
 #ifdef SSDF_HAVE_SSDFD
 #include <data_tools/factory.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <ssdf/gl_context.hpp>

@@ -16,7 +16,7 @@
 //                     [--abuffer list|two-pass|stencil] [--ratio-only]
 // --ratio-only: just grid and halton 128 (the issue-3 target ratio), for
 // quick before/after measurements; the other cells print "-".
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <nlohmann/json.hpp>

@@ -35,12 +35,12 @@
 // bench_abuffer). Prints tables; asserts nothing (CONTRIBUTING.md).
 #include <data_tools/factory.hpp>
 #include <data_tools/package_writer.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
-#include <ssdf/groundtruth.hpp>
+#include <ssdf/reference/groundtruth.hpp>
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>

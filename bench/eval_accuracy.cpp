@@ -5,7 +5,7 @@
 // geometric truth of the same quantity on the same view and reports per
 // kernel: mean and 95th-percentile relative error, share of pixels over 5 %
 // error, max absolute error (mm), the share within the pixel-footprint bound
-// (ssdf/accuracy.hpp), false clears (truth < D, kernel clear), missed and
+// (ssdf/reference/accuracy.hpp), false clears (truth < D, kernel clear), missed and
 // false alarms at the threshold T, and ms per stage, beside the same error
 // against `exact-image` (the paper's image-space truth). Optionally a query
 // object table with the OpenVDB baseline column (the environment grid
@@ -26,14 +26,15 @@
 //
 // --paper adds the comparison with the paper's Table 1 (section "--paper"
 // below; OUT/paper.csv), --paper-only writes only that (accuracy.md + paper.csv).
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
-#include <ssdf/accuracy.hpp>
+#include <ssdf/reference/accuracy.hpp>
 #include <ssdf/colormap.hpp>
-#include <ssdf/distance_grid.hpp>
-#include <ssdf/groundtruth.hpp>
-#include <ssdf/image_io.hpp>
+#include <ssdf/reference/distance_grid.hpp>
+#include <ssdf/reference/groundtruth.hpp>
+#include <ssdf/row_order.hpp>
+#include <vgr/format/png.hpp>
 #include <ssdf/plot.hpp>
 
 #include <CLI/CLI.hpp>
@@ -655,7 +656,7 @@ int main(int argc, char** argv) {
       vgr::RenderResult truth = render(dist_row, true);
       const Timing tt = timing_of(truth);
       ssdf::TruthGeometry geom = ssdf::analyse_truth(gt, view, D);
-      ssdf::write_png(fs::path(out) / ("truth_" + cs + ".png"), truth.color, truth.width, truth.color_height);
+      vgr::write_png(fs::path(out) / ("truth_" + cs + ".png"), truth.color, truth.width, truth.color_height);
       {
         std::vector<float> fp_vis, fp_q;
         uint64_t finite = 0, out_view = 0;
@@ -841,9 +842,9 @@ int main(int argc, char** argv) {
             << m.max_excess_fp << "," << ve.mean_rel << "," << ve.p95_rel << "\n";
         int eh = 0;
         std::vector<uint8_t> png = ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh);
-        ssdf::write_png(fs::path(out) / ("error_" + cs + "_" + slug(row.name) + ".png"), png, r.width, eh);
+        vgr::write_png(fs::path(out) / ("error_" + cs + "_" + slug(row.name) + ".png"), png, r.width, eh);
         if (row.kernel == ssdf::KernelType::Grid && !row.naive && row.subpixel && !row.triangles())
-          ssdf::write_png(fs::path(out) / ("grid_" + cs + ".png"), r.color, r.width, r.color_height);
+          vgr::write_png(fs::path(out) / ("grid_" + cs + ".png"), r.color, r.width, r.color_height);
       }
       emit(fmt("| Embree ground truth | — | %.0f (BVH %.0f once) | 1 | 0 | 0 | 0 | 0 | — | — | — | — | — | — | — |\n\n",
                tt.kernel, tt.build));
@@ -947,7 +948,7 @@ int main(int argc, char** argv) {
           qline(row.name, fmt("A-buffer %.0f ms", t.abuffer), t.abuffer + t.kernel, m);
           int eh = 0;
           std::vector<uint8_t> png = ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh);
-          ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_" + slug(row.name) + ".png"), png, r.width, eh);
+          vgr::write_png(fs::path(out) / ("error_" + cs + "_query_" + slug(row.name) + ".png"), png, r.width, eh);
         }
         const fs::path grid_path = vdb_file.empty() ? fs::path(scene) / "distance.vdb" : fs::path(vdb_file);
         if (fs::exists(grid_path)) {
@@ -978,7 +979,7 @@ int main(int argc, char** argv) {
                 fmt("bake (see below), %.1f MB in memory", double(gi.memory_bytes) / 1e6), sample_ms, m);
           int eh = 0;
           std::vector<uint8_t> png = ssdf::colorize_error(rel_map, qtruth.width, qtruth.height, error_scale, eh);
-          ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_vdb.png"), png, qtruth.width, eh);
+          vgr::write_png(fs::path(out) / ("error_" + cs + "_query_vdb.png"), png, qtruth.width, eh);
           emit(fmt("\nGrid `%s`: voxel %.1f mm, band %.3g m, %llu active voxels, %.1f MB in memory, excluded objects "
                    "{%s}%s. The VDB's error bound is one voxel (distance_grid.hpp): %.1f mm, i.e. %.1f median "
                    "footprints here.\n",
@@ -1064,7 +1065,7 @@ int main(int argc, char** argv) {
       po.log_y = true;
       po.y_percent = true;
       std::vector<uint8_t> plot = ssdf::plot_curves(series, po);
-      ssdf::write_png(fs::path(out) / ("error_vs_samples_" + cs + ".png"), plot, po.width, po.height);
+      vgr::write_png(fs::path(out) / ("error_vs_samples_" + cs + ".png"), plot, po.width, po.height);
       emit(fmt("\nPlot: `error_vs_samples_%s.png`; CSV: `error_vs_samples.csv`.\n\n", cs.c_str()));
     }
     std::ofstream(fs::path(out) / "accuracy.md") << md;

@@ -1,5 +1,6 @@
 # client: client library, ssdf-client CLI, GLFW viewer (docs/architecture.md §1, §9).
-# Speaks protocol only: never links vgr, ssdf or server.
+# Speaks protocol and writes output files through vgr::format: never links the
+# renderer (vgr), ssdf or server.
 find_package(CLI11 CONFIG REQUIRED)
 
 add_library(client
@@ -10,7 +11,7 @@ add_library(client::client ALIAS client)
 target_include_directories(client PUBLIC include)
 target_link_libraries(client
   PUBLIC protocol::protocol
-  PRIVATE glm::glm nlohmann_json::nlohmann_json)
+  PRIVATE vgr::format glm::glm nlohmann_json::nlohmann_json)
 
 add_executable(ssdf-client tools/ssdf_client_main.cpp)
 target_link_libraries(ssdf-client PRIVATE client CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -1,24 +1,43 @@
 # data_tools: importers, factory generator, package writer, check, VDB bake
 # (docs/architecture.md §6, §9). ssdf-data is a thin main over this library.
+# It writes packages through vgr::format only: no GL, EGL or Embree here.
 
 # OpenSubdiv (factory cages) and OpenVDB (bake-vdb; only src/vdb_bake.cpp
 # includes it): cmake/SsdfDependencies.cmake has the Debian pitfalls.
 ssdf_find_opensubdiv()
 ssdf_find_openvdb()
 
-# Importers (src/import_*.cpp): tinygltf header-only (its implementation in
-# src/import_tinygltf.cpp; Debian's libtinygltf.so is not linked) and libdraco
-# for KHR_draco_mesh_compression, which import_gltf.cpp decodes itself.
+# Importers (src/import_*.cpp) and the package writer, apart so that the
+# import fuzzer links exactly the parsers (instrumented in SSDF_FUZZ builds).
+# tinygltf is header-only (its implementation in src/import_tinygltf.cpp;
+# Debian's libtinygltf.so is not linked) and libdraco decodes
+# KHR_draco_mesh_compression in import_gltf.cpp.
 find_package(draco REQUIRED)
 find_path(TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
+add_library(data_tools_import
+  src/import.cpp
+  src/import_gltf.cpp
+  src/import_obj.cpp
+  src/import_ply.cpp
+  src/import_stl.cpp
+  src/import_tinygltf.cpp
+  src/package_writer.cpp)
+add_library(data_tools::import ALIAS data_tools_import)
+target_include_directories(data_tools_import PUBLIC include PRIVATE ${TINYGLTF_INCLUDE_DIR})
+target_link_libraries(data_tools_import
+  PUBLIC vgr::format
+  PRIVATE nlohmann_json::nlohmann_json draco::draco Threads::Threads)
+ssdf_fuzz_instrument(data_tools_import)
 
-file(GLOB DATA_TOOLS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(data_tools ${DATA_TOOLS_SOURCES})
+add_library(data_tools
+  src/check.cpp
+  src/factory.cpp
+  src/factory_mesh.cpp
+  src/vdb_bake.cpp)
 add_library(data_tools::data_tools ALIAS data_tools)
-target_include_directories(data_tools PUBLIC include PRIVATE ${OSD_INCLUDE_DIR} ${TINYGLTF_INCLUDE_DIR})
-target_link_libraries(data_tools PRIVATE draco::draco)
+target_include_directories(data_tools PUBLIC include PRIVATE ${OSD_INCLUDE_DIR})
 target_link_libraries(data_tools
-  PUBLIC vgr::vgr
+  PUBLIC data_tools::import vgr::format ssdf::distance_grid_format
   PRIVATE nlohmann_json::nlohmann_json ${OSD_CPU_LIBRARY} OpenVDB::openvdb Threads::Threads)
 
 add_executable(ssdf-data tools/ssdf_data_main.cpp)

@@ -16,6 +16,8 @@ packages=(
   libdraco-dev libtinygltf-dev libstb-dev libmeshoptimizer-dev
   # protocol / server / tools
   libflatbuffers-dev flatbuffers-compiler libasio-dev
+  # GLSL validation at build time (ssdf/shaders)
+  glslang-tools
   libcli11-dev nlohmann-json3-dev libspdlog-dev
   # tests, benchmarks, viewer CI
   libgtest-dev libbenchmark-dev xvfb xauth

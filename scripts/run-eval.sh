@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# run-eval.sh — the accuracy evaluation of issue 4 (docs/eval/README.md).
+# run-eval.sh — the accuracy evaluation (docs/eval/README.md).
 #
 # For the default factory scene and the real 2CylinderEngine model: generates
 # or imports the package if missing, bakes the OpenVDB environment grid

@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 bash scripts/build.sh
 ctest --test-dir build --output-on-failure -j2 --timeout 600
-# Hostile-input hardening (issue 6): the protocol + server tests under
+# Hostile-input hardening: the protocol + server tests under
 # ASan/UBSan, then libFuzzer on the frame decoder and the importers for a
 # bounded time (SSDF_FUZZ_SECONDS per target). SSDF_SKIP_HARDENING=1 skips
 # both for a quick local run.

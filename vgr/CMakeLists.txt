@@ -1,15 +1,19 @@
-# vgr: scene package reader, chunk hierarchy, culling, streaming, dynamic and
-# deformable objects (docs/architecture.md §5-6).
-find_package(draco REQUIRED)
-# OpenSubdiv for deformables (cmake/SsdfDependencies.cmake: Debian pitfall).
-ssdf_find_opensubdiv()
+# vgr: the visibility-guided renderer (docs/architecture.md §5): culling,
+# residency, streaming, dynamics, the visibility pass, SceneRenderer and its
+# stats, and the in-process renderer ssdf-render. The package format it reads
+# is its own target, vgr::format (format/), which needs no GL.
+add_subdirectory(format)
 
-# Every src/*.cpp (package, codec, dynamics, culling, residency, streaming,
-# render path) and the GL seam in src/gl/ (CONTRIBUTING.md).
+# Every src/*.cpp and the GL seam in src/gl/ (CONTRIBUTING.md).
 file(GLOB VGR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/gl/*.cpp)
 add_library(vgr ${VGR_SOURCES})
 add_library(vgr::vgr ALIAS vgr)
-target_include_directories(vgr PUBLIC include PRIVATE ${OSD_INCLUDE_DIR})
+target_include_directories(vgr PUBLIC include)
 target_link_libraries(vgr
-  PUBLIC glm::glm ssdf::ssdf
-  PRIVATE protocol::protocol nlohmann_json::nlohmann_json draco::draco ${OSD_CPU_LIBRARY})
+  PUBLIC glm::glm vgr::format ssdf::ssdf ssdf::reference
+  PRIVATE nlohmann_json::nlohmann_json)
+
+# Offline renderer (docs/architecture.md §9): a thin main over SceneRenderer.
+find_package(CLI11 CONFIG REQUIRED)
+add_executable(ssdf-render tools/ssdf_render_main.cpp)
+target_link_libraries(ssdf-render PRIVATE vgr nlohmann_json::nlohmann_json CLI11::CLI11)

@@ -2,7 +2,7 @@
 #include <client/camera.hpp>
 #include <client/outputs.hpp>
 
-#include <protocol/npy.hpp>
+#include <vgr/format/render_files.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -18,7 +18,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-void io_guard(const std::function<void()>& fn) {
+// The writer's failures (vgr::RenderFilesError, std::invalid_argument) become
+// the client's Io errors, which the CLI maps to exit code 1.
+template <class Fn>
+void io_guard(Fn&& fn) {
   try {
     fn();
   } catch (const Error&) {
@@ -28,49 +31,21 @@ void io_guard(const std::function<void()>& fn) {
   }
 }
 
-void write_bytes(const fs::path& path, const void* data, size_t n) {
-  std::ofstream out(path, std::ios::binary);
-  if (!out) throw Error(Error::Kind::Io, path.string() + ": cannot create");
-  out.write(static_cast<const char*>(data), std::streamsize(n));
-  if (!out) throw Error(Error::Kind::Io, path.string() + ": write failed");
-}
-
-// Writes via a temporary + rename so a killed run never leaves a torn file.
-void publish(const fs::path& path, const std::function<void(const fs::path&)>& write) {
-  const fs::path tmp = path.string() + ".part";
-  write(tmp);
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw Error(Error::Kind::Io, path.string() + ": rename failed: " + ec.message());
-}
-
 }  // namespace
 
 void write_render_files(const fs::path& dir, const RenderOutput& o) {
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) throw Error(Error::Kind::Io, dir.string() + ": cannot create directory: " + ec.message());
+  const bool by_distance = !o.distance.pixels.empty();  // either plane may be absent
   io_guard([&] {
-    publish(dir / "distance.npy",
-            [&](const fs::path& p) { protocol::npy::write(p, o.distance.pixels, o.distance.height, o.distance.width); });
-    publish(dir / "nearest_id.npy", [&](const fs::path& p) {
-      protocol::npy::write(p, o.nearest_id.pixels, o.nearest_id.height, o.nearest_id.width);
-    });
-    publish(dir / "color.png", [&](const fs::path& p) { write_bytes(p, o.color.bytes.data(), o.color.bytes.size()); });
-    // Last: its presence marks the frame as whole (render_files_complete).
-    publish(dir / "stats.json", [&](const fs::path& p) {
-      const std::string s = o.stats_json + "\n";
-      write_bytes(p, s.data(), s.size());
-    });
+    vgr::write_render_files(dir, vgr::RenderFiles{.width = by_distance ? o.distance.width : o.nearest_id.width,
+                                                  .height = by_distance ? o.distance.height : o.nearest_id.height,
+                                                  .distance = o.distance.pixels,
+                                                  .nearest_id = o.nearest_id.pixels,
+                                                  .color_png = o.color.bytes,
+                                                  .stats_json = o.stats_json});
   });
 }
 
-bool render_files_complete(const fs::path& dir) {
-  for (const char* f : {"distance.npy", "nearest_id.npy", "color.png", "stats.json"})
-    if (!fs::is_regular_file(dir / f)) return false;
-  std::ifstream in(dir / "stats.json");
-  return nlohmann::json::accept(in);
-}
+bool render_files_complete(const fs::path& dir) { return vgr::render_files_complete(dir); }
 
 ClearanceReport clearance_report(Client& client, const protocol::CameraMsg& camera, const RenderOutput& o,
                                  float threshold_m, const protocol::SceneInfo* scene, const ClearanceOptions& opt) {
@@ -220,7 +195,7 @@ void write_clearance(const fs::path& dir, const ClearanceReport& r) {
   fs::create_directories(dir, ec);
   for (const auto& [name, text] : {std::pair{"clearance.json", clearance_json(r) + "\n"},
                                    std::pair{"clearance.csv", clearance_csv(r)}})
-    publish(dir / name, [&](const fs::path& p) { write_bytes(p, text.data(), text.size()); });
+    io_guard([&] { vgr::write_file_atomic(dir / name, text); });
 }
 
 }  // namespace client

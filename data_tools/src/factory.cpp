@@ -27,7 +27,7 @@
 
 #include "factory_mesh.hpp"
 
-#include <vgr/dynamics.hpp>
+#include <vgr/format/dynamics.hpp>
 
 #include <nlohmann/json.hpp>
 

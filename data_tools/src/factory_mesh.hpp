@@ -4,8 +4,8 @@
 // hoses, hoods). Everything here is pure geometry: no package, no I/O.
 #pragma once
 
-#include <vgr/dynamics.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/dynamics.hpp>
+#include <vgr/format/package.hpp>
 
 #include <glm/glm.hpp>
 

@@ -2,7 +2,8 @@
 // unit of data_tools that includes OpenVDB (~20 s to compile, docs/architecture.md §8).
 #include <data_tools/vdb_bake.hpp>
 
-#include <vgr/package.hpp>
+#include <ssdf/reference/distance_grid_format.hpp>
+#include <vgr/format/package.hpp>
 
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
@@ -186,16 +187,16 @@ VdbBakeReport bake_vdb(const std::filesystem::path& package_dir, const VdbBakeOp
   report.active_voxels = grid->activeVoxelCount();
   report.grid_bytes = grid->memUsage();
 
-  grid->setName("distance");  // twin: ssdf::kDistanceGridName
+  grid->setName(ssdf::kDistanceGridName);
   grid->setGridClass(openvdb::GRID_UNKNOWN);  // unsigned: not a level set
-  grid->insertMeta("ssdf_band_m", openvdb::FloatMetadata(options.band_m));
-  grid->insertMeta("ssdf_voxel_m", openvdb::FloatMetadata(options.voxel_m));
+  grid->insertMeta(ssdf::kGridMetaBand, openvdb::FloatMetadata(options.band_m));
+  grid->insertMeta(ssdf::kGridMetaVoxel, openvdb::FloatMetadata(options.voxel_m));
   std::vector<uint32_t> excluded = options.exclude;
   std::sort(excluded.begin(), excluded.end());
   excluded.erase(std::unique(excluded.begin(), excluded.end()), excluded.end());
-  grid->insertMeta("ssdf_excluded_objects", openvdb::StringMetadata(join_ids(excluded)));
-  grid->insertMeta("ssdf_grid_format", openvdb::Int32Metadata(1));
-  grid->insertMeta("ssdf_triangles", openvdb::Int64Metadata(int64_t(report.triangles)));
+  grid->insertMeta(ssdf::kGridMetaExcluded, openvdb::StringMetadata(join_ids(excluded)));
+  grid->insertMeta(ssdf::kGridMetaFormat, openvdb::Int32Metadata(ssdf::kDistanceGridFormat));
+  grid->insertMeta(ssdf::kGridMetaTriangles, openvdb::Int64Metadata(int64_t(report.triangles)));
 
   // Write grid (temp + rename), then the manifest naming it.
   const auto t_write = Clock::now();

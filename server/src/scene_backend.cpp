@@ -4,11 +4,11 @@
 
 #include <server/log.hpp>
 
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <ssdf/gl_context.hpp>
-#include <ssdf/groundtruth.hpp>
+#include <ssdf/reference/groundtruth.hpp>
 
 #include <glm/gtc/type_ptr.hpp>
 

@@ -10,7 +10,7 @@
 
 #include <server/log.hpp>
 
-#include "png.hpp"
+#include <vgr/format/png.hpp>
 
 #include <asio.hpp>
 
@@ -625,7 +625,7 @@ struct Server::Impl {
                             " is not in the scene");
     if (!backend->supports_point_query())
       return send_error(s, rid, ErrorCode::Unsupported,
-                        "point_query: needs the Embree ground truth (ssdf/groundtruth.hpp), not in this build");
+                        "point_query: needs the Embree ground truth (ssdf/reference/groundtruth.hpp), not in this build");
     Job job;
     job.kind = Job::Kind::Point;
     job.session = s->id;
@@ -821,7 +821,7 @@ struct Server::Impl {
     out.outputs = r.outputs;
     if (r.outputs & protocol::kOutDistance) out.distance = a.distance;
     if (r.outputs & protocol::kOutNearestId) out.nearest_id = a.nearest_id;
-    if (r.outputs & protocol::kOutColor) out.color_png = encode_png(a.color_rgba, a.width, a.color_height);
+    if (r.outputs & protocol::kOutColor) out.color_png = vgr::encode_png(a.color_rgba, a.width, a.color_height);
     out.stats_json = a.stats_json;
     const auto t1 = Clock::now();
     out.queue_ms = ms_between(job.received, t0);

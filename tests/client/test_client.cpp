@@ -5,9 +5,9 @@
 #include <client/client.hpp>
 #include <client/outputs.hpp>
 
-#include <protocol/npy.hpp>
+#include <vgr/format/npy.hpp>
 #include <data_tools/package_writer.hpp>
-#include <vgr/dynamics.hpp>
+#include <vgr/format/dynamics.hpp>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -207,10 +207,10 @@ TEST(ClientCli, RenderWritesTheSameFilesAsSsdfRender) {
   const fs::path out = work_dir() / "render_client";
   CmdResult r = sh(cli(s) + " render --camera " + cam.string() + " --kernel grid --radius 0.5 --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.err;
-  const auto dist = protocol::npy::read(out / "distance.npy");
+  const auto dist = vgr::npy::read(out / "distance.npy");
   ASSERT_EQ(dist.width, 48);
   ASSERT_EQ(dist.height, 48);
-  const auto ids = protocol::npy::read(out / "nearest_id.npy");
+  const auto ids = vgr::npy::read(out / "nearest_id.npy");
   EXPECT_EQ(ids.dtype, "<u4");
   std::ifstream png(out / "color.png", std::ios::binary);
   char magic[8] = {};
@@ -232,8 +232,8 @@ TEST(ClientCli, RenderWritesTheSameFilesAsSsdfRender) {
   r = sh(render_bin + " --quiet --scene " + scene_dir().string() + " --camera " + cam.string() +
          " --kernel grid --radius 0.5 --out " + ref.string());
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_TRUE(same_bits(dist.as_float(), protocol::npy::read(ref / "distance.npy").as_float()));
-  EXPECT_EQ(ids.as_uint32(), protocol::npy::read(ref / "nearest_id.npy").as_uint32());
+  EXPECT_TRUE(same_bits(dist.as_float(), vgr::npy::read(ref / "distance.npy").as_float()));
+  EXPECT_EQ(ids.as_uint32(), vgr::npy::read(ref / "nearest_id.npy").as_uint32());
 }
 
 // The clearance report against what the images imply: A(x) from query-set
@@ -482,7 +482,7 @@ TEST(ClientCli, FlythroughWithResumeAfterAKilledRun) {
   const bool finished_anyway = fs::exists(out / "frames.csv");
   EXPECT_FALSE(finished_anyway) << "the first run finished before it was killed";
   const auto stamp = fs::last_write_time(out / "frame_00000" / "distance.npy");
-  const auto before = protocol::npy::read(out / "frame_00000" / "distance.npy").as_float();
+  const auto before = vgr::npy::read(out / "frame_00000" / "distance.npy").as_float();
 
   CmdResult r = sh(cmd + " --resume");
   ASSERT_EQ(r.code, 0) << r.err;
@@ -491,7 +491,7 @@ TEST(ClientCli, FlythroughWithResumeAfterAKilledRun) {
   }
   EXPECT_EQ(r.out.find(" 0 resumed"), std::string::npos) << r.out;
   EXPECT_EQ(fs::last_write_time(out / "frame_00000" / "distance.npy"), stamp);  // not redone
-  EXPECT_TRUE(same_bits(before, protocol::npy::read(out / "frame_00000" / "distance.npy").as_float()));
+  EXPECT_TRUE(same_bits(before, vgr::npy::read(out / "frame_00000" / "distance.npy").as_float()));
 
   std::ifstream csv(out / "frames.csv");
   std::string line;
@@ -544,8 +544,8 @@ TEST(ClientCli, MoveRendersTheMovedObjectInItsOwnSession) {
   r = sh(cli(s) + " move --object 2 --rotate-deg 0,0,90" + common + turned.string());
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("moved box_b (2)"), std::string::npos) << r.out;
-  const auto d_rest = protocol::npy::read(rest / "distance.npy").as_float();
-  const auto d_turned = protocol::npy::read(turned / "distance.npy").as_float();
+  const auto d_rest = vgr::npy::read(rest / "distance.npy").as_float();
+  const auto d_turned = vgr::npy::read(turned / "distance.npy").as_float();
   ASSERT_EQ(d_rest.size(), d_turned.size());
   size_t differ = 0;
   for (size_t i = 0; i < d_rest.size(); ++i) {
@@ -566,7 +566,7 @@ TEST(ClientCli, MoveRendersTheMovedObjectInItsOwnSession) {
   // The move stayed in that command's session: a plain render is the rest pose again.
   const fs::path again = work_dir() / "move_again";
   ASSERT_EQ(sh(cli(s) + " render" + common + again.string()).code, 0);
-  EXPECT_TRUE(same_bits(d_rest, protocol::npy::read(again / "distance.npy").as_float()));
+  EXPECT_TRUE(same_bits(d_rest, vgr::npy::read(again / "distance.npy").as_float()));
 
   r = sh(cli(s) + " move --object 9 --translate 1,0,0" + common + (work_dir() / "move_bad").string());
   EXPECT_EQ(r.code, 2);
@@ -595,12 +595,12 @@ TEST(ClientCli, FlythroughPosesObjectsPerFrame) {
   ASSERT_EQ(r.code, 0) << r.err;
   const fs::path camf = write_file("pose_cam.json", cam.dump());
   ASSERT_EQ(sh(cli(s) + " render --camera " + camf.string() + " --kernel grid --radius 0.5 --out " + rest.string()).code, 0);
-  const auto f0 = protocol::npy::read(out / "frame_00000" / "distance.npy").as_float();
-  const auto f1 = protocol::npy::read(out / "frame_00001" / "distance.npy").as_float();
-  const auto f2 = protocol::npy::read(out / "frame_00002" / "distance.npy").as_float();
+  const auto f0 = vgr::npy::read(out / "frame_00000" / "distance.npy").as_float();
+  const auto f1 = vgr::npy::read(out / "frame_00001" / "distance.npy").as_float();
+  const auto f2 = vgr::npy::read(out / "frame_00002" / "distance.npy").as_float();
   EXPECT_TRUE(same_bits(f0, f2));
   EXPECT_FALSE(same_bits(f0, f1));
-  EXPECT_TRUE(same_bits(f1, protocol::npy::read(rest / "distance.npy").as_float()));
+  EXPECT_TRUE(same_bits(f1, vgr::npy::read(rest / "distance.npy").as_float()));
   std::ifstream fj(out / "frame_00000" / "frame.json");
   const auto meta = nlohmann::json::parse(fj);
   ASSERT_EQ(meta["objects"].size(), 1u);

@@ -2,8 +2,8 @@
 // dynamic and deformable objects and their files, cameras.
 #include <data_tools/check.hpp>
 #include <data_tools/factory.hpp>
-#include <vgr/dynamics.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/dynamics.hpp>
+#include <vgr/format/package.hpp>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -35,16 +35,12 @@ data_tools::FactoryReport generate(const fs::path& out, uint64_t triangles, uint
   return data_tools::generate_factory(out, opt);
 }
 
-std::string read_text(const fs::path& p) {
-  std::vector<uint8_t> b = vgr::read_file_bytes(p);
-  return std::string(b.begin(), b.end());
-}
 
 // Relative path -> bytes of every file under dir.
 std::map<std::string, std::string> snapshot(const fs::path& dir) {
   std::map<std::string, std::string> out;
   for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.is_regular_file()) out[fs::relative(e.path(), dir).string()] = read_text(e.path());
+    if (e.is_regular_file()) out[fs::relative(e.path(), dir).string()] = vgr::read_text_file(e.path());
   return out;
 }
 
@@ -81,7 +77,7 @@ TEST(Factory, SameSeedGivesByteIdenticalPackage) {
     EXPECT_TRUE(bytes == it->second) << name << " differs";
   }
   generate(c.path, 20000, 8);
-  EXPECT_NE(read_text(a.path / "scene.json"), read_text(c.path / "scene.json"));
+  EXPECT_NE(vgr::read_text_file(a.path / "scene.json"), vgr::read_text_file(c.path / "scene.json"));
 }
 
 TEST(Factory, HoldsAtLeastTheTargetTriangleCount) {
@@ -133,7 +129,7 @@ TEST_F(FactoryPackage, DynamicCarMovesAlongItsPath) {
     if (o.kind != vgr::ObjectKind::Dynamic) continue;
     ++dynamic;
     ASSERT_FALSE(o.motion.empty()) << o.name;
-    vgr::Motion motion = vgr::parse_motion(read_text(dir() / o.motion), (dir() / o.motion).string());
+    vgr::Motion motion = vgr::parse_motion(vgr::read_text_file(dir() / o.motion), (dir() / o.motion).string());
     // t = 0 is the package's rest pose.
     glm::mat4 t0 = vgr::motion_transform(motion, 0.0);
     for (int i = 0; i < 4; ++i)
@@ -163,7 +159,7 @@ TEST_F(FactoryPackage, DeformableChunksAreTheRefinedCageAtRest) {
   for (const vgr::ObjectInfo& o : pkg.manifest().objects) {
     if (o.kind != vgr::ObjectKind::Deformable) continue;
     ++deformable;
-    vgr::DeformableSpec spec = vgr::parse_deformable(read_text(dir() / o.deformable), (dir() / o.deformable).string());
+    vgr::DeformableSpec spec = vgr::parse_deformable(vgr::read_text_file(dir() / o.deformable), (dir() / o.deformable).string());
     vgr::DeformableModel model(spec);
     std::vector<float> rest, later;
     model.evaluate(0.0, rest);
@@ -200,7 +196,7 @@ TEST_F(FactoryPackage, BrokenMotionAndDeformableFilesNameTheFile) {
     for (const std::string* rel : {&o.motion, &o.deformable}) {
       if (rel->empty()) continue;
       const std::string path = (dir() / *rel).string();
-      std::string text = read_text(dir() / *rel);
+      std::string text = vgr::read_text_file(dir() / *rel);
       std::string cut = text.substr(0, text.size() / 3);
       try {
         if (rel == &o.motion) vgr::parse_motion(cut, path);
@@ -217,13 +213,13 @@ TEST_F(FactoryPackage, CamerasLookAtACarBody) {
   const vgr::Package pkg = vgr::Package::open(dir());
   const vgr::Manifest& m = pkg.manifest();
   for (const char* name : {"cameras/default.json", "cameras/overview.json"}) {
-    nlohmann::json cam = nlohmann::json::parse(read_text(dir() / name));
+    nlohmann::json cam = nlohmann::json::parse(vgr::read_text_file(dir() / name));
     for (const char* field : {"position", "target", "up", "fov_y_deg", "near", "far", "width", "height"})
       EXPECT_TRUE(cam.contains(field)) << name << " lacks " << field;
     EXPECT_EQ(cam["width"], 400);
     EXPECT_EQ(cam["height"], 400);
   }
-  nlohmann::json cam = nlohmann::json::parse(read_text(dir() / "cameras/default.json"));
+  nlohmann::json cam = nlohmann::json::parse(vgr::read_text_file(dir() / "cameras/default.json"));
   glm::vec3 target(cam["target"][0], cam["target"][1], cam["target"][2]);
   glm::vec3 pos(cam["position"][0], cam["position"][1], cam["position"][2]);
   bool at_car = false;

@@ -1,4 +1,4 @@
-// Importers of `ssdf-data import` (docs/architecture.md §6, §9; issue 2): real third-party
+// Importers of `ssdf-data import` (docs/architecture.md §6, §9): real third-party
 // files from Debian's assimp-testmodels, synthetic files for what that
 // package lacks (big-endian PLY, TRS hierarchies, instancing, Draco written
 // by our own encoder), hostile input, the CLI contract, and a mutation loop.
@@ -15,7 +15,7 @@
 
 #include <data_tools/check.hpp>
 #include <data_tools/import.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <draco/attributes/attribute_quantization_transform.h>
 #include <draco/compression/decode.h>

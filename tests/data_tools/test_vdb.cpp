@@ -1,11 +1,11 @@
-// bake-vdb (data_tools/vdb_bake.hpp) and its reader (ssdf/distance_grid.hpp):
+// bake-vdb (data_tools/vdb_bake.hpp) and its reader (ssdf/reference/distance_grid.hpp):
 // baked grid vs the exact Embree distance on the same decoded geometry.
 #include <data_tools/check.hpp>
 #include <data_tools/package_writer.hpp>
 #include <data_tools/vdb_bake.hpp>
-#include <ssdf/distance_grid.hpp>
-#include <ssdf/groundtruth.hpp>
-#include <vgr/package.hpp>
+#include <ssdf/reference/distance_grid.hpp>
+#include <ssdf/reference/groundtruth.hpp>
+#include <vgr/format/package.hpp>
 
 #include <gtest/gtest.h>
 

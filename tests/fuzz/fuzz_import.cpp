@@ -7,12 +7,9 @@
 // No package is written: the writer's own inputs are exactly what the check
 // below verifies, and Draco encoding would cost most of the time.
 //
-// Not part of the default build (no clang on the project's machines). Build
-// (one command line):
-//   clang++ -std=c++20 -g -O1 -fsanitize=fuzzer,address,undefined
-//     -I data_tools/include -I vgr/include tests/fuzz/fuzz_import.cpp
-//     data_tools/src/import*.cpp data_tools/src/package_writer.cpp
-//     vgr/src/package.cpp vgr/src/chunk_codec.cpp -ldraco -o fuzz_import
+// Built by scripts/run-fuzz.sh (clang, -DSSDF_FUZZ=ON: the importers in
+// data_tools::import and the package code in vgr::format carry the fuzzer's
+// instrumentation); run by hand:
 //   ./fuzz_import -max_len=65536 corpus/
 // Seed corpus: a format byte (0..4) followed by small files from
 // /usr/share/assimp/models. With g++, -DSSDF_FUZZ_STANDALONE adds a main()

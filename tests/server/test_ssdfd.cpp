@@ -4,12 +4,12 @@
 #include <protocol/sync_client.hpp>
 
 #include <data_tools/package_writer.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
-#include <protocol/npy.hpp>
+#include <vgr/format/npy.hpp>
 
 #include <gtest/gtest.h>
 
@@ -187,11 +187,11 @@ TEST(Ssdfd, RenderMatchesInProcessRendererAndPointQueryIsExact) {
                             " --camera " + (out / "camera.json").string() + " --kernel grid --radius 0.5 --out " +
                             out.string() + " >/dev/null 2>&1";
     ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-    protocol::npy::Array npy = protocol::npy::read(out / "distance.npy");
+    vgr::npy::Array npy = vgr::npy::read(out / "distance.npy");
     ASSERT_EQ(npy.width, 64);
     ASSERT_EQ(npy.height, 64);
     EXPECT_TRUE(same_bits(remote.distance, npy.as_float()));
-    EXPECT_EQ(remote.nearest_id, protocol::npy::read(out / "nearest_id.npy").as_uint32());
+    EXPECT_EQ(remote.nearest_id, vgr::npy::read(out / "nearest_id.npy").as_uint32());
     fs::remove_all(out);
   } else {
     // A full build always has it; a targeted `ninja test_server` may not.

@@ -1,6 +1,6 @@
-// Embree ground truth (ssdf/groundtruth.hpp) against closed forms and brute
+// Embree ground truth (ssdf/reference/groundtruth.hpp) against closed forms and brute
 // force. No GL needed.
-#include <ssdf/groundtruth.hpp>
+#include <ssdf/reference/groundtruth.hpp>
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 // test_subpixel.cpp — the sub-pixel surface refinement of exact-image and
 // grid (KernelParams::subpixel, shaders/kernel_subpixel.comp) through the
 // real path: triangle meshes captured by the A-buffer (two-pass mode) on
-// llvmpipe, kernels on the GPU, the Embree truth (ssdf/groundtruth.hpp) over
+// llvmpipe, kernels on the GPU, the Embree truth (ssdf/reference/groundtruth.hpp) over
 // the same triangles. Low resolutions, so a pixel footprint is large and
 // the unrefined error is large.
 //
@@ -24,7 +24,7 @@
 #include <ssdf/camera.hpp>
 #include <ssdf/fragment_buffer.hpp>
 #include <ssdf/gpu_mesh.hpp>
-#include <ssdf/groundtruth.hpp>
+#include <ssdf/reference/groundtruth.hpp>
 #include <ssdf/kernels.hpp>
 
 #include <gtest/gtest.h>

@@ -3,7 +3,7 @@
 // triangles (KernelParams::subpixel_source = Triangles,
 // shaders/kernel_subpixel.comp SUBPIXEL_TRIANGLES), through the real path:
 // meshes captured by the A-buffer on llvmpipe, kernels on the GPU, Embree
-// truth (ssdf/groundtruth.hpp) over the same triangles.
+// truth (ssdf/reference/groundtruth.hpp) over the same triangles.
 //
 // Checked:
 //   * capture, all three modes: depth and id_flags bit-identical with the
@@ -28,11 +28,11 @@
 #include "test_meshes.hpp"
 
 #include <ssdf/abuffer.hpp>
-#include <ssdf/accuracy.hpp>
+#include <ssdf/reference/accuracy.hpp>
 #include <ssdf/camera.hpp>
 #include <ssdf/fragment_buffer.hpp>
 #include <ssdf/gpu_mesh.hpp>
-#include <ssdf/groundtruth.hpp>
+#include <ssdf/reference/groundtruth.hpp>
 #include <ssdf/kernels.hpp>
 
 #include <gtest/gtest.h>

@@ -1,6 +1,6 @@
 // The command-line contract of ssdf-render (docs/architecture.md §9) end to end: a real
 // generated package, the real binaries, the files they write.
-#include <protocol/npy.hpp>
+#include <vgr/format/npy.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -58,8 +58,8 @@ TEST_F(RenderCli, WritesTheFourFilesWithTheContractedShapes) {
   fs::path out = dir_ / "grid";
   ProcessResult r = run(render("--kernel grid --radius 0.5 --threshold 50 --out " + out.string()));
   ASSERT_EQ(r.code, 0) << r.err;
-  protocol::npy::Array d = protocol::npy::read(out / "distance.npy");
-  protocol::npy::Array n = protocol::npy::read(out / "nearest_id.npy");
+  vgr::npy::Array d = vgr::npy::read(out / "distance.npy");
+  vgr::npy::Array n = vgr::npy::read(out / "nearest_id.npy");
   EXPECT_EQ(d.dtype, "<f4");
   EXPECT_EQ(n.dtype, "<u4");
   EXPECT_EQ(d.height, 48);
@@ -113,9 +113,9 @@ TEST_F(RenderCli, GroundTruthAndGridAgreeWithinAFewPixelFootprints) {
   ASSERT_EQ(run(render("--kernel grid --radius 0.5 --out " + c.string())).code, 0);
   ProcessResult r = run(render("--kernel groundtruth --radius 0.5 --out " + b.string()));
   ASSERT_EQ(r.code, 0) << r.err;
-  std::vector<float> g = protocol::npy::read(a / "distance.npy").as_float();
-  std::vector<float> t = protocol::npy::read(b / "distance.npy").as_float();
-  std::vector<float> s = protocol::npy::read(c / "distance.npy").as_float();
+  std::vector<float> g = vgr::npy::read(a / "distance.npy").as_float();
+  std::vector<float> t = vgr::npy::read(b / "distance.npy").as_float();
+  std::vector<float> s = vgr::npy::read(c / "distance.npy").as_float();
   ASSERT_EQ(s.size(), g.size());
   // Pixel footprint at the camera's focus distance: the view-space size of
   // one pixel there, 2 z tan(fov/2) / H (H = 48 here).

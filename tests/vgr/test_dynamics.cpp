@@ -1,8 +1,8 @@
 // vgr/dynamics: motion and deformable file formats, rigid motion evaluation,
 // OpenSubdiv refinement (PrimvarRefiner vs StencilTable paths).
-#include <vgr/dynamics.hpp>
+#include <vgr/format/dynamics.hpp>
 
-#include <ssdf/groundtruth.hpp>
+#include <ssdf/reference/groundtruth.hpp>
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 // Package format v1: writer -> reader round trip, validation, atomic writes.
 #include <data_tools/check.hpp>
 #include <data_tools/package_writer.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <gtest/gtest.h>
 
@@ -44,10 +44,6 @@ void make_sphere(std::vector<float>& pos, std::vector<uint32_t>& idx, glm::vec3 
 glm::vec3 at(const std::vector<float>& p, uint32_t i) { return {p[3 * i], p[3 * i + 1], p[3 * i + 2]}; }
 
 void write_text(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
-std::string read_text(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
 
 }  // namespace
 
@@ -201,7 +197,7 @@ class BrokenPackage : public ::testing::Test {
 };
 
 TEST_F(BrokenPackage, UnknownFormatVersion) {
-  std::string s = read_text(out_ / "scene.json");
+  std::string s = vgr::read_text_file(out_ / "scene.json");
   auto p = s.find("\"format_version\": 1");
   ASSERT_NE(p, std::string::npos);
   s.replace(p, 19, "\"format_version\": 7");
@@ -212,7 +208,7 @@ TEST_F(BrokenPackage, UnknownFormatVersion) {
 
 TEST_F(BrokenPackage, CorruptedDracoChunk) {
   fs::path chunk = out_ / "chunks" / "000000.drc";
-  std::string bytes = read_text(chunk);
+  std::string bytes = vgr::read_text_file(chunk);
   ASSERT_GT(bytes.size(), 64u);
   for (size_t i = 16; i < bytes.size(); i += 3) bytes[i] = char(bytes[i] ^ 0x5a);
   write_text(chunk, bytes);
@@ -231,13 +227,13 @@ TEST_F(BrokenPackage, MissingChunk) {
 }
 
 TEST_F(BrokenPackage, TruncatedManifest) {
-  std::string s = read_text(out_ / "scene.json");
+  std::string s = vgr::read_text_file(out_ / "scene.json");
   write_text(out_ / "scene.json", s.substr(0, s.size() / 2));
   expect_error("not valid JSON");
 }
 
 TEST_F(BrokenPackage, WrongTriangleCount) {
-  std::string s = read_text(out_ / "scene.json");
+  std::string s = vgr::read_text_file(out_ / "scene.json");
   auto p = s.find("\"triangles\":", s.find("\"chunks\": ["));
   ASSERT_NE(p, std::string::npos);
   s.insert(p + 13, "1");
@@ -258,7 +254,7 @@ TEST(ManifestParser, RandomMutationsNeverCrash) {
     w.add_mesh(w.add_object("a"), pos, idx);
     w.commit();
   }
-  const std::string text = read_text(out / "scene.json");
+  const std::string text = vgr::read_text_file(out / "scene.json");
   std::mt19937 rng(7);
   int rejected = 0;
   for (int i = 0; i < 2000; ++i) {

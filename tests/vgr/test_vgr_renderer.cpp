@@ -2,11 +2,11 @@
 // conservativeness of culling + relevance (bit-identical to drawing every
 // chunk), budgets over a fly-through, completeness with a slow loader,
 // dynamic objects against a closed form and Embree, the CPU scene state.
-#include "../ssdf/gl_test_context.hpp"
+#include "ssdf/gl_test_context.hpp"
 
 #include <data_tools/factory.hpp>
 #include <data_tools/package_writer.hpp>
-#include <vgr/dynamics.hpp>
+#include <vgr/format/dynamics.hpp>
 #include <vgr/scene_renderer.hpp>
 #include <vgr/scene_state.hpp>
 

@@ -46,8 +46,8 @@
 
 #include <ssdf/colormap.hpp>
 #include <ssdf/gpu_mesh.hpp>
-#include <ssdf/groundtruth.hpp>
-#include <ssdf/image_io.hpp>
+#include <ssdf/reference/groundtruth.hpp>
+#include <ssdf/row_order.hpp>
 
 #include <nlohmann/json.hpp>
 

@@ -12,7 +12,7 @@ namespace client {
 
 // Writes DIR/distance.npy (float32 H x W), DIR/nearest_id.npy (uint32),
 // DIR/color.png (the server's PNG, legend included) and DIR/stats.json,
-// creating DIR. The .npy writer is the one ssdf-render uses (protocol/npy.hpp).
+// creating DIR. Written by the one render-folder writer (vgr/format/render_files.hpp).
 // Files are written to temporaries and renamed, stats.json last, so a
 // directory with a stats.json holds a whole frame (flythrough --resume relies
 // on it). Throws Error(Io) naming the file.
@@ -22,7 +22,7 @@ void write_render_files(const std::filesystem::path& dir, const RenderOutput& ou
 // files, stats.json parses).
 bool render_files_complete(const std::filesystem::path& dir);
 
-// Clearance report (issue 7): every pair (A, B) of objects with a pixel x
+// Clearance report of one view: every pair (A, B) of objects with a pixel x
 // whose visible object is A(x) = A, nearest other object n(x) = B and
 // d(x) < threshold, with the pair's minimum distance, the witness pixel
 // attaining it and the world point p(x) there.

@@ -1,7 +1,7 @@
 // data_tools/check.hpp — `ssdf-data check` and `info` (docs/architecture.md §9).
 #pragma once
 
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <functional>
 #include <string>

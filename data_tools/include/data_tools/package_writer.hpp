@@ -16,7 +16,7 @@
 // what is stored.
 #pragma once
 
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <cstdint>
 #include <filesystem>

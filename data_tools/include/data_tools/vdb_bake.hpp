@@ -1,4 +1,4 @@
-// data_tools/vdb_bake.hpp — `ssdf-data bake-vdb` (docs/architecture.md §6, §9; issue 4):
+// data_tools/vdb_bake.hpp — `ssdf-data bake-vdb` (docs/architecture.md §6, §9):
 // an OpenVDB unsigned distance grid of a package's static geometry, stored
 // in the package as distance.vdb and named in scene.json (distance_grid).
 //
@@ -12,15 +12,16 @@
 // voxels beyond band_m so that trilinear samples at distances < band_m never
 // touch an inactive (background) voxel.
 //
-// File contract (twin: ssdf/distance_grid.hpp, which reads it): one
-// openvdb::FloatGrid named "distance", cubic voxels of voxel_m, metres,
-// metadata ssdf_band_m (float), ssdf_voxel_m (float), ssdf_excluded_objects
-// (string "3,7"), ssdf_grid_format (int32 1), ssdf_triangles (int64).
+// File contract: ssdf/reference/distance_grid_format.hpp (one openvdb::FloatGrid,
+// cubic voxels of voxel_m, metres, the metadata named there), shared with the
+// reader ssdf::DistanceGrid.
 //
 // Atomicity: distance.vdb is written to a temporary file in the package and
 // renamed; scene.json likewise (vgr::serialize_manifest). A failed bake
 // leaves the package as it was.
 #pragma once
+
+#include <ssdf/reference/distance_grid_format.hpp>
 
 #include <cstdint>
 #include <filesystem>
@@ -34,7 +35,7 @@ struct VdbBakeOptions {
   float voxel_m = 0.05f;               // voxel edge (metres); 50 mm keeps the default factory under 0.5 GB
   float band_m = 0.25f;                // distances < band_m are valid; choose >= the D you query with
   std::vector<uint32_t> exclude;       // object ids to leave out
-  std::string file_name = "distance.vdb";
+  std::string file_name = ssdf::kDistanceGridFile;
   // Refuse bakes whose estimated voxel count (surface area x 2 band / voxel^3)
   // exceeds this (0 = no limit): a too-fine voxel on a big scene would
   // otherwise run the machine out of memory. Measured peak ~15 bytes per

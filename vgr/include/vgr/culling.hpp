@@ -2,7 +2,7 @@
 // (docs/architecture.md §5 step 1). Pure CPU, no GL: testable on its own (CONTRIBUTING.md).
 #pragma once
 
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <glm/glm.hpp>
 

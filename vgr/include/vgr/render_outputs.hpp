@@ -1,8 +1,7 @@
-// vgr/render_outputs.hpp — the four files of one render (docs/architecture.md §9):
-// DIR/distance.npy (float32 H x W, row 0 = top, metres, +inf clear, NaN no
-// surface), DIR/nearest_id.npy (uint32), DIR/color.png (with legend),
-// DIR/stats.json. The client writes the same files from the wire blobs with
-// the same .npy writer (protocol/npy.hpp).
+// vgr/render_outputs.hpp — the four files of one in-process render
+// (docs/architecture.md §9), written through the one render-folder writer of
+// vgr::format (vgr/format/render_files.hpp: atomic, stats.json last). The
+// client writes the same files from the server's blobs with the same writer.
 #pragma once
 
 #include <vgr/scene_renderer.hpp>
@@ -11,7 +10,7 @@
 
 namespace vgr {
 
-// Creates DIR if needed. Throws std::runtime_error naming the file.
+// Creates DIR if needed. Throws vgr::RenderFilesError naming the file.
 void write_render_outputs(const std::filesystem::path& dir, const RenderResult& result);
 
 }  // namespace vgr

@@ -30,13 +30,13 @@
 // decode workers are internal.
 #pragma once
 
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 #include <vgr/streamer.hpp>
 
 #include <ssdf/abuffer.hpp>
 #include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
-#include <ssdf/groundtruth.hpp>
+#include <ssdf/reference/groundtruth.hpp>
 #include <ssdf/kernels.hpp>
 
 #include <glm/glm.hpp>

@@ -14,8 +14,8 @@
 #pragma once
 
 #include <vgr/culling.hpp>
-#include <vgr/dynamics.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/dynamics.hpp>
+#include <vgr/format/package.hpp>
 
 #include <glm/glm.hpp>
 

@@ -7,7 +7,7 @@
 // loader. The destructor cancels what is queued and joins the workers.
 #pragma once
 
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <condition_variable>
 #include <cstdint>

@@ -20,7 +20,7 @@
 // Thread affinity: the GL thread; create after the context, destroy before.
 #pragma once
 
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <ssdf/camera.hpp>
 #include <ssdf/gl.hpp>

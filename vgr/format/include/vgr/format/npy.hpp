@@ -1,9 +1,9 @@
-// protocol/npy.hpp — NumPy .npy arrays: the on-disk form of the protocol's
+// vgr/format/npy.hpp — NumPy .npy arrays: the on-disk form of the protocol's
 // image blobs, as every render writes them (docs/architecture.md §9): H x W, row 0 = top,
 // little-endian, C order, dtype float32 '<f4' (distance) or uint32 '<u4'
-// (nearest id). Header-only and dependency-free, so that the client and the
-// in-process writer (vgr::write_render_outputs, used by ssdf-render) share one
-// implementation without ssdf/ including protocol/ (docs/architecture.md §1).
+// (nearest id). Header-only and dependency-free. Render folders are written
+// through vgr::write_render_files (render_files.hpp), which publishes each
+// file atomically; write() here writes in place (tests, tools' scratch files).
 //
 // Format: NPY 1.0 (numpy/lib/format.py): 6-byte magic "\x93NUMPY", version
 // 1.0, uint16 LE header length, a Python dict literal padded with spaces so
@@ -24,7 +24,7 @@
 #include <string>
 #include <vector>
 
-namespace protocol::npy {
+namespace vgr::npy {
 
 static_assert(std::endian::native == std::endian::little, "npy I/O writes host bytes as little-endian");
 
@@ -107,4 +107,4 @@ inline Array read(const std::filesystem::path& path) {
   return a;
 }
 
-}  // namespace protocol::npy
+}  // namespace vgr::npy

@@ -1,23 +1,24 @@
-// Geometric ground truth with Embree 3 (see ssdf/groundtruth.hpp).
+// Geometric ground truth with Embree 3 (see ssdf/reference/groundtruth.hpp).
 //
 // [SECTION] Embree handles (RAII)
 // [SECTION] closest point on triangle (Ericson §5.1.5)
 // [SECTION] filters: ray filter (id predicates), point-query callback
 // [SECTION] GroundTruthScene: build
 // [SECTION] GroundTruthScene: per-pixel truth and point queries
-#include <ssdf/groundtruth.hpp>
+#include <ssdf/reference/groundtruth.hpp>
 
 #include <embree3/rtcore.h>
 
 #include <glm/gtc/matrix_transform.hpp>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <mutex>
 #include <string>
-#include <thread>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 #include <utility>
 
 namespace ssdf {
@@ -69,29 +70,25 @@ const char* embree_error_name(RTCError e) {
   return "?";
 }
 
-// Runs fn(i) for i in [0, n) on `threads` std::threads (0 = all cores),
-// handing out items dynamically (rows differ a lot in cost).
+// Runs fn(i) for i in [0, n) on up to `threads` TBB workers (0 = all cores),
+// in blocks of `grain` items stolen dynamically (rows differ a lot in cost).
+// Every fn(i) writes only its own outputs, so the result does not depend on
+// the schedule.
 template <class Fn>
 void parallel_for(size_t n, int threads, size_t grain, Fn&& fn) {
-  unsigned t = threads > 0 ? unsigned(threads) : std::max(1u, std::thread::hardware_concurrency());
-  size_t blocks = (n + grain - 1) / grain;
-  t = unsigned(std::min<size_t>(t, std::max<size_t>(blocks, 1)));
-  std::atomic<size_t> next{0};
-  auto worker = [&] {
-    for (size_t b; (b = next.fetch_add(1)) < blocks;) {
-      size_t end = std::min(n, (b + 1) * grain);
-      for (size_t i = b * grain; i < end; ++i) fn(i);
-    }
+  auto run = [&] {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, std::max<size_t>(grain, 1)),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                        for (size_t i = r.begin(); i != r.end(); ++i) fn(i);
+                      });
   };
-  if (t <= 1) {
-    worker();
-    return;
+  if (threads == 1) {
+    for (size_t i = 0; i < n; ++i) fn(i);
+  } else if (threads > 1) {
+    tbb::task_arena(threads).execute(run);
+  } else {
+    run();
   }
-  std::vector<std::thread> pool;
-  pool.reserve(t - 1);
-  for (unsigned i = 1; i < t; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
 }
 
 // Halton radical inverse (base 2, 3): the directed kernel's cone directions.

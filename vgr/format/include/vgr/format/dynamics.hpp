@@ -1,4 +1,4 @@
-// vgr/dynamics.hpp — dynamic (rigid motion) and deformable (OpenSubdiv)
+// vgr/format/dynamics.hpp — dynamic (rigid motion) and deformable (OpenSubdiv)
 // objects of a scene package (docs/architecture.md §5 "Dynamic content", §6).
 //
 // Two file formats live beside scene.json (documented in docs/package-format.md):
@@ -32,7 +32,7 @@
 // never assert or crash on file bytes (CONTRIBUTING.md).
 #pragma once
 
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <glm/glm.hpp>
 #include <glm/gtc/quaternion.hpp>

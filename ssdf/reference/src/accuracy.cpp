@@ -1,5 +1,5 @@
-// accuracy.cpp — truth geometry and image comparison (ssdf/accuracy.hpp).
-#include <ssdf/accuracy.hpp>
+// accuracy.cpp — truth geometry and image comparison (ssdf/reference/accuracy.hpp).
+#include <ssdf/reference/accuracy.hpp>
 
 #include <algorithm>
 #include <chrono>

@@ -1,7 +1,7 @@
 // Dynamic and deformable objects: motion/deformable file formats, rigid
 // motion evaluation, OpenSubdiv Catmull-Clark refinement (PrimvarRefiner for
 // one-shot static parts, a factorised StencilTable for per-frame deformation).
-#include <vgr/dynamics.hpp>
+#include <vgr/format/dynamics.hpp>
 
 #include "json_fields.hpp"
 

@@ -1,6 +1,6 @@
 // Draco encode/decode of one chunk: the only translation unit that talks to
 // Draco's mesh API.
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <draco/compression/decode.h>
 #include <draco/compression/encode.h>

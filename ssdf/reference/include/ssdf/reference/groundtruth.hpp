@@ -1,5 +1,5 @@
-// ssdf/groundtruth.hpp — geometric ground truth on the CPU with Embree 3
-// (docs/architecture.md §2 "Geometric exact", §4; issue 4).
+// ssdf/reference/groundtruth.hpp — geometric ground truth on the CPU with Embree 3
+// (docs/architecture.md §2 "Geometric exact", §4).
 //
 // The same quantities the screen-space kernels approximate, computed over the
 // true triangles instead of the A-buffer's fragments:

@@ -1,9 +1,9 @@
 // test_accuracy.cpp — image-space kernels vs the Embree geometric truth on a
-// real third-party model (issue 4): Khronos' 2CylinderEngine from Debian's
+// real third-party model: Khronos' 2CylinderEngine from Debian's
 // assimp-testmodels, imported here into a temporary package (one object per
 // glTF node: 67 parts, 110k triangles).
 //
-// What is checked (the bound is derived in ssdf/accuracy.hpp and
+// What is checked (the bound is derived in ssdf/reference/accuracy.hpp and
 // docs/eval/README.md):
 //   * exact-image and grid never undershoot the truth (every fragment lies on
 //     a true surface), and overshoot it by at most 2 pixel footprints at the
@@ -18,18 +18,18 @@
 // pixel centre, so this is a handful of pixels on edges), and q* lies in the
 // view frustum (a screen-space method cannot see geometry outside it; these
 // pixels are counted and reported, not compared).
-#include "gl_test_context.hpp"
+#include "ssdf/gl_test_context.hpp"
 
 #include <data_tools/import.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <ssdf/abuffer.hpp>
-#include <ssdf/accuracy.hpp>
+#include <ssdf/reference/accuracy.hpp>
 #include <ssdf/fragment_buffer.hpp>
 #include <ssdf/gpu_mesh.hpp>
-#include <ssdf/groundtruth.hpp>
-#include <ssdf/image_io.hpp>
+#include <ssdf/reference/groundtruth.hpp>
+#include <ssdf/row_order.hpp>
 
 #include <gtest/gtest.h>
 

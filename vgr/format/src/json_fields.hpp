@@ -4,7 +4,7 @@
 // throws PackageError; nothing asserts on file bytes (CONTRIBUTING.md). Internal.
 #pragma once
 
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include <nlohmann/json.hpp>
 

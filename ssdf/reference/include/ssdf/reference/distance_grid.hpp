@@ -1,5 +1,5 @@
-// ssdf/distance_grid.hpp — the package's OpenVDB unsigned distance grid,
-// query side (docs/architecture.md §6 `distance.vdb`, issue 4). Baked by `ssdf-data
+// ssdf/reference/distance_grid.hpp — the package's OpenVDB unsigned distance grid,
+// query side (docs/architecture.md §6 `distance.vdb`). Baked by `ssdf-data
 // bake-vdb` (data_tools/vdb_bake.hpp): the distance from every voxel centre
 // of a narrow band around the static geometry (optionally without some
 // objects) to the nearest triangle.
@@ -12,7 +12,7 @@
 // <= sqrt(3)/2 voxel at a cell centre, so |sample - exact| <= one voxel inside
 // the band (tests/data_tools/test_vdb.cpp checks it against Embree).
 //
-// File contract (twin: data_tools/src/vdb_bake.cpp): one openvdb::FloatGrid
+// File contract (distance_grid_format.hpp, shared with the baker): one openvdb::FloatGrid
 // named kDistanceGridName, linear transform with cubic voxels, world units
 // metres, metadata kGridMetaBand (float, metres: the band within which values
 // are valid), kGridMetaVoxel (float), kGridMetaExcluded (string, comma-
@@ -20,6 +20,8 @@
 //
 // Threading: after open(), every const member may be called from any thread.
 #pragma once
+
+#include <ssdf/reference/distance_grid_format.hpp>
 
 #include <glm/glm.hpp>
 
@@ -32,13 +34,6 @@
 #include <vector>
 
 namespace ssdf {
-
-inline constexpr const char* kDistanceGridName = "distance";
-inline constexpr const char* kGridMetaBand = "ssdf_band_m";
-inline constexpr const char* kGridMetaVoxel = "ssdf_voxel_m";
-inline constexpr const char* kGridMetaExcluded = "ssdf_excluded_objects";
-inline constexpr const char* kGridMetaFormat = "ssdf_grid_format";
-inline constexpr int kDistanceGridFormat = 1;
 
 // A missing, unreadable or malformed grid file; the message names the file
 // and the defect.

@@ -1,6 +1,6 @@
-// ssdf/accuracy.hpp — comparing a distance image with the geometric truth
-// (issue 4): the metrics of the evaluation harness (bench/eval_accuracy.cpp)
-// and of tests/ssdf/test_accuracy.cpp, in one place so both count the same.
+// ssdf/reference/accuracy.hpp — comparing a distance image with the geometric
+// truth: the metrics of the evaluation harness (bench/eval_accuracy.cpp) and of
+// tests/vgr/test_accuracy.cpp, in one place so both count the same.
 //
 // All images here are camera pixels in *file* row order (row 0 = top), the
 // layout of vgr::RenderResult.
@@ -21,7 +21,7 @@
 #pragma once
 
 #include <ssdf/camera.hpp>
-#include <ssdf/groundtruth.hpp>
+#include <ssdf/reference/groundtruth.hpp>
 
 #include <glm/glm.hpp>
 

@@ -1,18 +1,19 @@
-// OpenVDB distance grid, query side (see ssdf/distance_grid.hpp). The only
+// OpenVDB distance grid, query side (see ssdf/reference/distance_grid.hpp). The only
 // translation unit of ssdf that includes OpenVDB (~20 s to compile, docs/architecture.md §8).
-#include <ssdf/distance_grid.hpp>
+#include <ssdf/reference/distance_grid.hpp>
 
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Interpolation.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <sstream>
 #include <system_error>
-#include <thread>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 namespace ssdf {
 
@@ -141,25 +142,20 @@ float DistanceGrid::sample(const glm::vec3& world) const {
 std::vector<float> DistanceGrid::sample(std::span<const glm::vec3> world, int threads) const {
   if (!impl_) throw DistanceGridError("DistanceGrid: not opened");
   std::vector<float> out(world.size());
-  const size_t grain = 4096;
-  const size_t blocks = (world.size() + grain - 1) / grain;
-  unsigned t = threads > 0 ? unsigned(threads) : std::max(1u, std::thread::hardware_concurrency());
-  t = unsigned(std::min<size_t>(t, std::max<size_t>(blocks, 1)));
-  std::atomic<size_t> next{0};
-  // One accessor per thread: ValueAccessor caches tree nodes and is not
+  // One accessor per task: ValueAccessor caches tree nodes and is not
   // thread-safe; the grid itself is read-only here.
-  auto worker = [&] {
+  auto sample_range = [&](const tbb::blocked_range<size_t>& r) {
     openvdb::FloatGrid::ConstAccessor acc = impl_->grid->getConstAccessor();
     Sampler sampler(acc, impl_->grid->transform());
-    for (size_t b; (b = next.fetch_add(1)) < blocks;) {
-      const size_t end = std::min(world.size(), (b + 1) * grain);
-      for (size_t i = b * grain; i < end; ++i) out[i] = sample_one(sampler, impl_->info.band_m, world[i]);
-    }
+    for (size_t i = r.begin(); i != r.end(); ++i) out[i] = sample_one(sampler, impl_->info.band_m, world[i]);
   };
-  std::vector<std::thread> pool;
-  for (unsigned i = 1; i < t; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
+  const tbb::blocked_range<size_t> all(0, world.size(), 4096);
+  if (threads == 1)
+    sample_range(tbb::blocked_range<size_t>(0, world.size()));
+  else if (threads > 1)
+    tbb::task_arena(threads).execute([&] { tbb::parallel_for(all, sample_range); });
+  else
+    tbb::parallel_for(all, sample_range);
   return out;
 }
 

@@ -1,5 +1,5 @@
 // Scene package format v1: manifest parsing/validation and chunk access.
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 
 #include "json_fields.hpp"
 
@@ -330,6 +330,11 @@ std::vector<uint8_t> read_file_bytes(const std::filesystem::path& path) {
   if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), size))
     throw PackageError(path.string() + ": read failed");
   return bytes;
+}
+
+std::string read_text_file(const std::filesystem::path& path) {
+  const std::vector<uint8_t> bytes = read_file_bytes(path);
+  return std::string(bytes.begin(), bytes.end());
 }
 
 Package Package::open(const std::filesystem::path& dir) {

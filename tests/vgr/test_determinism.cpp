@@ -17,11 +17,11 @@
 // (52.4 vs 54.9 %) while grid was byte-identical (docs/eval/README.md,
 // "Comparison with the paper's Table 1"). A different frame index must give
 // different samples (the check can fail).
-#include "gl_test_context.hpp"
+#include "ssdf/gl_test_context.hpp"
 
 #include <data_tools/factory.hpp>
 #include <ssdf/camera.hpp>
-#include <vgr/package.hpp>
+#include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// vgr/package.hpp — the scene package, format v1 (docs/architecture.md §6), read side.
+// vgr/format/package.hpp — the scene package, format v1 (docs/architecture.md §6), read side.
 //
 // A package is a directory:
 //   scene.json            manifest: format version, units, objects, chunk table,
@@ -164,5 +164,7 @@ class Package {
 
 // Reads a whole file; throws PackageError naming it.
 std::vector<uint8_t> read_file_bytes(const std::filesystem::path& path);
+// The same, as text (manifests, cameras, paths, specs).
+std::string read_text_file(const std::filesystem::path& path);
 
 }  // namespace vgr

@@ -1,0 +1,22 @@
+// vgr/format/png.hpp — PNG encoding of RGBA8 images (stb_image_write, compiled
+// once, in vgr/format/src/png.cpp). Used for the colour output of every render:
+// ssdfd's colour blob, ssdf-render's color.png, the viewer's screenshots.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <vector>
+
+namespace vgr {
+
+// RGBA8, row 0 = top, width x height pixels. Throws std::invalid_argument if
+// the buffer size does not match, std::runtime_error if encoding fails.
+// Thread-safe.
+std::vector<uint8_t> encode_png(std::span<const uint8_t> rgba, int width, int height);
+
+// encode_png, then published atomically at PATH (write_file_atomic). Throws
+// as encode_png, or vgr::RenderFilesError naming the file.
+void write_png(const std::filesystem::path& path, std::span<const uint8_t> rgba, int width, int height);
+
+}  // namespace vgr
