@@ -9,6 +9,8 @@ ssdf_find_openvdb()
 
 add_library(ssdf_reference
   src/groundtruth.cpp
+  src/groundtruth_render.cpp
+  src/closest_point.cpp
   src/distance_grid.cpp
   src/accuracy.cpp)
 add_library(ssdf::reference ALIAS ssdf_reference)
