@@ -29,3 +29,5 @@ target_include_directories(protocol PUBLIC include PRIVATE ${PROTOCOL_GEN_DIR})
 # Only FlatBuffers' headers are used (builder, verifier); the include path
 # comes with the imported target's interface.
 target_include_directories(protocol SYSTEM PRIVATE $<TARGET_PROPERTY:flatbuffers::flatbuffers,INTERFACE_INCLUDE_DIRECTORIES>)
+# Fuzz builds: the frame decoder and verifiers carry the fuzzer's coverage (fuzz_frame).
+ssdf_fuzz_instrument(protocol)
