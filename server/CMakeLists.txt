@@ -8,7 +8,12 @@ add_library(server
   src/version.cpp
   src/log.cpp
   src/png.cpp
-  src/server.cpp)
+  src/job_queue.cpp
+  src/server.cpp
+  src/sessions.cpp
+  src/request_handlers.cpp
+  src/render_thread.cpp
+  src/listeners.cpp)
 add_library(server::server ALIAS server)
 target_include_directories(server PUBLIC include)
 target_include_directories(server SYSTEM PRIVATE ${ASIO_INCLUDE_DIR})

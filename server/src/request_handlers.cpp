@@ -1,0 +1,247 @@
+// ssdfd's request handlers on the event-loop thread: one per request type
+// after the handshake, stats, and the answers of jobs coming back from the
+// render thread. See server.hpp for the semantics.
+#include "server_impl.hpp"
+
+#include <server/log.hpp>
+
+#include <fstream>
+#include <sstream>
+
+#include <unistd.h>
+
+namespace server {
+
+using protocol::ErrorCode;
+using protocol::MessageType;
+
+namespace {
+uint64_t resident_bytes() {
+  std::ifstream f("/proc/self/statm");
+  uint64_t pages_total = 0, pages_resident = 0;
+  if (!(f >> pages_total >> pages_resident)) return 0;
+  return pages_resident * uint64_t(sysconf(_SC_PAGESIZE));
+}
+}  // namespace
+
+void Server::Impl::handle_frame(const SessionPtr& s, protocol::Frame& f) {
+  const uint64_t rid = f.request_id();
+  ++s->requests;
+  ++requests_total;
+  if (!protocol::is_request(f.type())) {
+    send_error(s, rid, ErrorCode::UnknownMessage,
+               std::string("a ") + protocol::to_string(f.type()) + " frame is not a request");
+    return;
+  }
+  if (f.type() == MessageType::Hello) {
+    handle_hello(s, f);
+    return;
+  }
+  if (!s->authed) {
+    send_error(s, rid, ErrorCode::Unauthenticated,
+               std::string(protocol::to_string(f.type())) + " before a successful hello");
+    return;
+  }
+  if (shutting_down) {
+    send_error(s, rid, ErrorCode::ShuttingDown, "server is shutting down; no new requests");
+    return;
+  }
+  if (s->pending.contains(rid)) {
+    send_error(s, rid, ErrorCode::DuplicateRequestId,
+               "request id " + std::to_string(rid) + " is still pending on this session");
+    return;
+  }
+  switch (f.type()) {
+    case MessageType::SceneInfoRequest: {
+      auto d = protocol::decode_scene_info_request(f, cfg.limits);
+      if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
+      send(s, protocol::encode(rid, backend->scene_info()));
+      return;
+    }
+    case MessageType::StatsRequest: {
+      auto d = protocol::decode_stats_request(f, cfg.limits);
+      if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
+      send(s, protocol::encode(rid, make_stats()));
+      return;
+    }
+    case MessageType::RenderRequest: return handle_render(s, f);
+    case MessageType::PointQuery: return handle_point_query(s, f);
+    case MessageType::Cancel: return handle_cancel(s, f);
+    case MessageType::SetObjectTransform: {
+      auto d = protocol::decode_set_object_transform(f, cfg.limits);
+      if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
+      const protocol::SetObjectTransform& t = d.value();
+      if (!object_ids.count(t.object_id))
+        return send_error(s, rid, ErrorCode::UnknownObject,
+                          "set_object_transform: object " + std::to_string(t.object_id) + " is not in the scene");
+      // Applies to this session's later requests; queued ones keep the
+      // state they were sent in (requests are answered in arrival state).
+      if (t.reset)
+        s->scene.transforms.erase(t.object_id);
+      else
+        s->scene.transforms[t.object_id] = t.matrix;
+      log_event(LogLevel::Info, "set_object_transform",
+                {{"session", s->id}, {"object", t.object_id}, {"reset", t.reset ? "true" : "false"}});
+      send(s, protocol::encode(rid, protocol::Ack{}));
+      return;
+    }
+    case MessageType::SetAnimationTime: {
+      auto d = protocol::decode_set_animation_time(f, cfg.limits);
+      if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
+      s->scene.time_s = d.value().time_s;
+      send(s, protocol::encode(rid, protocol::Ack{}));
+      return;
+    }
+    default:
+      return send_error(s, rid, ErrorCode::UnknownMessage,
+                        std::string("unhandled request ") + protocol::to_string(f.type()));
+  }
+}
+
+bool Server::Impl::check_known(const SessionPtr& s, uint64_t rid, const char* field, const std::vector<uint32_t>& ids) {
+  for (uint32_t id : ids)
+    if (!object_ids.count(id)) {
+      send_error(s, rid, ErrorCode::UnknownObject,
+                 std::string(field) + ": object " + std::to_string(id) + " is not in the scene");
+      return false;
+    }
+  return true;
+}
+
+bool Server::Impl::admit(const SessionPtr& s, uint64_t rid, Job job) {
+  switch (s->pending.admit(queue, std::move(job), cfg.max_queued_per_session)) {
+    case PendingJobs::Admit::Ok: return true;
+    case PendingJobs::Admit::SessionLimit:
+      send_error(s, rid, ErrorCode::QueueFull,
+                 "session has " + std::to_string(s->pending.size()) + " pending requests (--max-queued " +
+                     std::to_string(cfg.max_queued_per_session) + ")");
+      return false;
+    case PendingJobs::Admit::QueueFull:
+      send_error(s, rid, ErrorCode::QueueFull, "server render queue is full");
+      return false;
+  }
+  return false;
+}
+
+void Server::Impl::handle_render(const SessionPtr& s, const protocol::Frame& f) {
+  const uint64_t rid = f.request_id();
+  auto d = protocol::decode_render_request(f, cfg.limits);
+  if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
+  protocol::RenderRequest& r = d.value();
+  if (!check_known(s, rid, "render.query_set", r.query_set)) return;
+  if (!check_known(s, rid, "render.environment_set", r.environment_set)) return;
+  // Supersede: a session keeps at most one queued render.
+  for (uint64_t old : s->pending.supersede_renders(queue, s->id))
+    send_error(s, old, ErrorCode::Superseded, "superseded by render request " + std::to_string(rid));
+  Job job;
+  job.kind = Job::Kind::Render;
+  job.session = s->id;
+  job.request = rid;
+  job.received = Clock::now();
+  if (r.deadline_ms > 0) job.deadline = job.received + std::chrono::milliseconds(r.deadline_ms);
+  job.render = std::move(r);
+  job.scene = s->scene;
+  admit(s, rid, std::move(job));
+}
+
+void Server::Impl::handle_point_query(const SessionPtr& s, const protocol::Frame& f) {
+  const uint64_t rid = f.request_id();
+  auto d = protocol::decode_point_query(f, cfg.limits);
+  if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
+  if (!check_known(s, rid, "point_query.environment_set", d.value().environment_set)) return;
+  if (d.value().exclude_object != 0 && !object_ids.count(d.value().exclude_object))
+    return send_error(s, rid, ErrorCode::UnknownObject,
+                      "point_query.exclude_object: object " + std::to_string(d.value().exclude_object) +
+                          " is not in the scene");
+  if (!backend->supports_point_query())
+    return send_error(s, rid, ErrorCode::Unsupported,
+                      "point_query: needs the Embree ground truth (ssdf/groundtruth.hpp), not in this build");
+  Job job;
+  job.kind = Job::Kind::Point;
+  job.session = s->id;
+  job.request = rid;
+  job.received = Clock::now();
+  job.point = std::move(d.value());
+  job.scene = s->scene;
+  admit(s, rid, std::move(job));
+}
+
+void Server::Impl::handle_cancel(const SessionPtr& s, const protocol::Frame& f) {
+  const uint64_t rid = f.request_id();
+  auto d = protocol::decode_cancel(f, cfg.limits);
+  if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
+  const uint64_t target = d.value().target_request_id;
+  protocol::CancelResult cr{target, false};
+  switch (s->pending.cancel(queue, s->id, target)) {
+    case PendingJobs::Cancel::NotPending: break;
+    case PendingJobs::Cancel::Removed:
+      cr.cancelled = true;
+      send_error(s, target, ErrorCode::Cancelled, "cancelled by request " + std::to_string(rid));
+      break;
+    case PendingJobs::Cancel::WhenDone:  // on_job_done() answers Error Cancelled
+      cr.cancelled = true;
+      break;
+  }
+  send(s, protocol::encode(rid, cr));
+}
+
+protocol::Stats Server::Impl::make_stats() {
+  protocol::Stats st;
+  st.sessions = int(sessions.size());
+  st.sessions_total = sessions_total;
+  st.queue_depth = int(queue.depth());
+  {
+    std::lock_guard lock(stats_mutex);
+    st.renders = renders;
+    st.frame_ms_last = frame_ms_last;
+    st.frame_ms_mean = renders ? frame_ms_sum / double(renders) : 0.0;
+    st.frame_ms_max = frame_ms_max;
+  }
+  st.resident_bytes = resident_bytes();
+  st.uptime_s = std::chrono::duration<double>(Clock::now() - started_at).count();
+  size_t write_bytes = 0, paused = 0, pending = 0;
+  for (auto& [id, s] : sessions) {
+    write_bytes += s->wq_bytes;
+    paused += s->paused ? 1 : 0;
+    pending += s->pending.size();
+  }
+  std::ostringstream j;
+  j << "{\"sessions\":" << st.sessions << ",\"sessions_total\":" << st.sessions_total
+    << ",\"queue_depth\":" << st.queue_depth << ",\"pending_requests\":" << pending
+    << ",\"renders\":" << st.renders << ",\"requests\":" << requests_total
+    << ",\"frame_ms\":{\"last\":" << st.frame_ms_last << ",\"mean\":" << st.frame_ms_mean
+    << ",\"max\":" << st.frame_ms_max << "},\"resident_bytes\":" << st.resident_bytes
+    << ",\"renderer_cpu_resident_bytes\":" << renderer_cpu_bytes.load()
+    << ",\"renderer_gpu_resident_bytes\":" << renderer_gpu_bytes.load()
+    << ",\"write_queue_bytes\":" << write_bytes << ",\"paused_sessions\":" << paused
+    << ",\"uptime_s\":" << st.uptime_s << ",\"shutting_down\":" << (shutting_down ? "true" : "false")
+    << ",\"errors\":{";
+  bool first = true;
+  for (auto& [code, n] : errors_by_code) {
+    j << (first ? "" : ",") << "\"" << code << "\":" << n;
+    first = false;
+  }
+  j << "},\"limits\":{\"max_sessions\":" << cfg.max_sessions << ",\"max_queued\":" << cfg.max_queued_per_session
+    << ",\"max_width\":" << cfg.limits.max_width << ",\"max_height\":" << cfg.limits.max_height
+    << ",\"max_samples\":" << cfg.limits.max_samples << ",\"max_frame_bytes\":" << cfg.max_frame_bytes
+    << ",\"idle_timeout_ms\":" << cfg.idle_timeout.count() << "}}";
+  st.json = j.str();
+  return st;
+}
+
+// Back on the loop thread with a finished job's answer.
+void Server::Impl::on_job_done(uint64_t session, uint64_t request, std::vector<uint8_t> frame, ErrorCode code,
+                               const std::string& message) {
+  auto sit = sessions.find(session);
+  if (sit == sessions.end()) return;  // the client left; nothing to answer
+  SessionPtr s = sit->second;
+  switch (s->pending.finish(request)) {
+    case PendingJobs::Done::NotPending: return;
+    case PendingJobs::Done::Cancelled: return send_error(s, request, ErrorCode::Cancelled, "cancelled while rendering");
+    case PendingJobs::Done::Answer: break;
+  }
+  if (code != ErrorCode::None) return send_error(s, request, code, message);
+  send(s, std::move(frame));
+}
+
+}  // namespace server

@@ -1,0 +1,146 @@
+// Internal to the server library: the state behind server::Server, shared by
+// its translation units (server.hpp has the semantics):
+//   sessions.cpp          writing, reading, closing, accepting, the handshake
+//   request_handlers.cpp  one handler per request type, stats, answers of jobs
+//   render_thread.cpp     the render thread: backend calls, refinement
+//   listeners.cpp         acceptors, the sweep timer, graceful shutdown
+//   server.cpp            Server's public methods, auth and listen policy
+// Threads: everything here is the event-loop thread's, except `queue` and
+// the stats under `stats_mutex` (shared with the render thread) and what
+// render_loop() keeps on its own stack.
+#pragma once
+
+#include <server/job_queue.hpp>
+#include <server/server.hpp>
+
+#include <asio.hpp>
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <future>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <unordered_map>
+#include <unordered_set>
+#include <vector>
+
+namespace server {
+
+using Socket = asio::generic::stream_protocol::socket;
+
+inline double ms_between(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+// One connection (loop thread only).
+struct Session {
+  explicit Session(Socket s) : sock(std::move(s)) {}
+  uint64_t id = 0;
+  Socket sock;
+  std::string peer;
+  std::optional<protocol::FrameDecoder> decoder;
+  std::array<uint8_t, 64 * 1024> rbuf{};
+  bool authed = false;
+  bool closed = false;
+  bool reading = false;
+  bool paused = false;             // back-pressure: reads stopped
+  bool close_after_write = false;
+  std::string close_reason;
+  std::deque<std::vector<uint8_t>> wq;
+  size_t wq_bytes = 0;
+  bool writing = false;
+  PendingJobs pending;             // answered later by the render thread
+  Clock::time_point last_activity = Clock::now();
+  Clock::time_point last_write_progress = Clock::now();
+  uint64_t requests = 0;
+  SessionScene scene;              // SetAnimationTime / SetObjectTransform of this session
+};
+using SessionPtr = std::shared_ptr<Session>;
+
+// Per-session accumulated image for refinement (render thread only).
+struct RefineState {
+  bool valid = false;
+  std::string key;                 // camera + parameters + scene state
+  int frames = 0;                  // frames accumulated so far
+  BackendImage image;              // min-combined image
+};
+
+struct Server::Impl {
+  ServerConfig cfg;
+  std::unique_ptr<RenderBackend> backend;
+  std::unordered_set<uint32_t> object_ids;
+
+  asio::io_context io;
+  std::optional<asio::executor_work_guard<asio::io_context::executor_type>> work;
+  std::optional<asio::ip::tcp::acceptor> tcp_acceptor;
+  std::optional<asio::local::stream_protocol::acceptor> unix_acceptor;
+  asio::signal_set signals{io};
+  asio::steady_timer sweep_timer{io};
+  std::unordered_map<uint64_t, SessionPtr> sessions;
+  uint64_t next_session = 0;
+  uint64_t sessions_total = 0;
+  bool shutting_down = false;
+  bool finished = false;
+  Clock::time_point shutdown_started{};
+  const Clock::time_point started_at = Clock::now();
+  int bound_port = -1;
+
+  JobQueue queue;
+  std::thread loop_thread, render_thread;
+  bool started = false;
+  std::mutex wait_mutex;
+  bool joined = false;
+
+  // Stats shared with the render thread.
+  std::mutex stats_mutex;
+  std::atomic<uint64_t> renderer_cpu_bytes{0}, renderer_gpu_bytes{0};  // the backend's caches after the last render
+  uint64_t renders = 0;
+  double frame_ms_last = 0, frame_ms_sum = 0, frame_ms_max = 0;
+  // Loop-thread-only counters.
+  std::unordered_map<std::string, uint64_t> errors_by_code;
+  uint64_t requests_total = 0;
+
+  Impl(ServerConfig c, std::unique_ptr<RenderBackend> b);
+
+  // sessions.cpp
+  void send(const SessionPtr& s, std::vector<uint8_t> frame);
+  void send_error(const SessionPtr& s, uint64_t request, protocol::ErrorCode code, const std::string& message);
+  void do_write(const SessionPtr& s);
+  void close_after_flush(const SessionPtr& s, const std::string& reason);  // sends what is queued, then closes
+  void close_session(const SessionPtr& s, const std::string& reason);
+  void start_read(const SessionPtr& s);
+  void process_frames(const SessionPtr& s);
+  void on_accept(Socket sock, const std::string& peer);
+  void handle_hello(const SessionPtr& s, const protocol::Frame& f);
+
+  // request_handlers.cpp
+  void handle_frame(const SessionPtr& s, protocol::Frame& f);
+  bool check_known(const SessionPtr& s, uint64_t rid, const char* field, const std::vector<uint32_t>& ids);
+  bool admit(const SessionPtr& s, uint64_t rid, Job job);
+  void handle_render(const SessionPtr& s, const protocol::Frame& f);
+  void handle_point_query(const SessionPtr& s, const protocol::Frame& f);
+  void handle_cancel(const SessionPtr& s, const protocol::Frame& f);
+  protocol::Stats make_stats();
+  void on_job_done(uint64_t session, uint64_t request, std::vector<uint8_t> frame, protocol::ErrorCode code,
+                   const std::string& message);
+
+  // render_thread.cpp
+  void render_loop(std::promise<void>& ready);
+  std::vector<uint8_t> run_render(const Job& job, RefineState& st, Clock::time_point t0);
+
+  // listeners.cpp
+  void sweep();
+  void begin_shutdown(const std::string& why);
+  void finish_shutdown(bool drained);
+  void accept_tcp();
+  void accept_unix();
+  void listen();
+};
+
+}  // namespace server
