@@ -8,7 +8,12 @@ find_package(CLI11 CONFIG REQUIRED)
 add_library(server
   src/version.cpp
   src/log.cpp
+  src/job_queue.cpp
   src/server.cpp
+  src/sessions.cpp
+  src/request_handlers.cpp
+  src/render_thread.cpp
+  src/listeners.cpp
   src/scene_backend.cpp)
 add_library(server::server ALIAS server)
 target_include_directories(server PUBLIC include)
