@@ -5,9 +5,14 @@ foreach(src IN LISTS SSDF_BENCHES)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE data_tools::data_tools vgr::vgr ssdf::ssdf)
 endforeach()
-# The accuracy evaluation harness (issue 4; scripts/run-eval.sh runs it).
+# Evaluation-only code of the accuracy harness (error maps, line plots): not
+# part of the ssdf library, which renders but does not evaluate. Its text comes
+# from ssdf's internal raster_text (see eval/plot.cpp), whose code is in libssdf.
+add_library(bench_eval_support STATIC eval/plot.cpp)
+target_link_libraries(bench_eval_support PUBLIC ssdf::ssdf)
+# The accuracy evaluation harness (scripts/run-eval.sh runs it).
 add_executable(eval_accuracy eval_accuracy.cpp)
-target_link_libraries(eval_accuracy PRIVATE vgr::vgr ssdf::ssdf nlohmann_json::nlohmann_json)
+target_link_libraries(eval_accuracy PRIVATE bench_eval_support vgr::vgr ssdf::ssdf nlohmann_json::nlohmann_json)
 # bench_server drives a real ssdfd (issue 6).
 if(TARGET bench_server)
   target_link_libraries(bench_server PRIVATE protocol::protocol)

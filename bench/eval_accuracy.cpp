@@ -34,7 +34,6 @@
 #include <ssdf/distance_grid.hpp>
 #include <ssdf/groundtruth.hpp>
 #include <ssdf/image_io.hpp>
-#include <ssdf/plot.hpp>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -48,6 +47,8 @@
 #include <map>
 #include <regex>
 #include <sstream>
+
+#include "eval/plot.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -840,7 +841,7 @@ int main(int argc, char** argv) {
             << m.missed_alarms_beyond_margin << "," << m.false_alarms << "," << m.p99_excess_fp << ","
             << m.max_excess_fp << "," << ve.mean_rel << "," << ve.p95_rel << "\n";
         int eh = 0;
-        std::vector<uint8_t> png = ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh);
+        std::vector<uint8_t> png = eval::colorize_error(rel_map, r.width, r.height, error_scale, eh);
         ssdf::write_png(fs::path(out) / ("error_" + cs + "_" + slug(row.name) + ".png"), png, r.width, eh);
         if (row.kernel == ssdf::KernelType::Grid && !row.naive && row.subpixel && !row.triangles())
           ssdf::write_png(fs::path(out) / ("grid_" + cs + ".png"), r.color, r.width, r.color_height);
@@ -946,7 +947,7 @@ int main(int argc, char** argv) {
               ssdf::compare(r.distance, r.visible_id, qtruth.distance, qtruth.visible_id, &qgeom, copt, &rel_map);
           qline(row.name, fmt("A-buffer %.0f ms", t.abuffer), t.abuffer + t.kernel, m);
           int eh = 0;
-          std::vector<uint8_t> png = ssdf::colorize_error(rel_map, r.width, r.height, error_scale, eh);
+          std::vector<uint8_t> png = eval::colorize_error(rel_map, r.width, r.height, error_scale, eh);
           ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_" + slug(row.name) + ".png"), png, r.width, eh);
         }
         const fs::path grid_path = vdb_file.empty() ? fs::path(scene) / "distance.vdb" : fs::path(vdb_file);
@@ -977,7 +978,7 @@ int main(int argc, char** argv) {
           qline(fmt("OpenVDB grid (voxel %.0f mm, band %.3g m)", 1e3 * double(gi.voxel_m), double(gi.band_m)),
                 fmt("bake (see below), %.1f MB in memory", double(gi.memory_bytes) / 1e6), sample_ms, m);
           int eh = 0;
-          std::vector<uint8_t> png = ssdf::colorize_error(rel_map, qtruth.width, qtruth.height, error_scale, eh);
+          std::vector<uint8_t> png = eval::colorize_error(rel_map, qtruth.width, qtruth.height, error_scale, eh);
           ssdf::write_png(fs::path(out) / ("error_" + cs + "_query_vdb.png"), png, qtruth.width, eh);
           emit(fmt("\nGrid `%s`: voxel %.1f mm, band %.3g m, %llu active voxels, %.1f MB in memory, excluded objects "
                    "{%s}%s. The VDB's error bound is one voxel (distance_grid.hpp): %.1f mm, i.e. %.1f median "
@@ -1014,7 +1015,7 @@ int main(int argc, char** argv) {
       emit("### Error vs samples per pixel (mean relative error)\n\n"
            "| samples | random vs truth | halton vs truth | halton refined (8/frame) vs truth | random vs " + reference +
            " | halton vs " + reference + " | refined vs " + reference + " |\n|---|---|---|---|---|---|---|\n");
-      std::vector<ssdf::PlotSeries> series(6);
+      std::vector<eval::PlotSeries> series(6);
       const ssdf::Rgba8 col[3] = {{200, 40, 40, 255}, {30, 90, 200, 255}, {20, 150, 60, 255}};
       const char* names[3] = {"random", "halton", "halton refined 8/frame"};
       for (int c = 0; c < 3; ++c) {
@@ -1045,7 +1046,7 @@ int main(int argc, char** argv) {
                  pct(ei[0]).c_str(), pct(ei[1]).c_str(), pct(ei[2]).c_str()));
       }
       // The floor: exact-image (= grid) vs the geometric truth.
-      ssdf::PlotSeries floor;
+      eval::PlotSeries floor;
       floor.label = reference + " vs truth";
       floor.color = {0, 0, 0, 255};
       floor.dashed = true;
@@ -1053,7 +1054,7 @@ int main(int argc, char** argv) {
       floor.x = {double(counts.front()), double(counts.back())};
       floor.y = {exact_err, exact_err};
       series.push_back(floor);
-      ssdf::PlotOptions po;
+      eval::PlotOptions po;
       po.width = 720;
       po.height = 440;
       po.title = label + ": mean relative error vs samples per pixel (" + std::to_string(cam.width) + "x" +
@@ -1063,7 +1064,7 @@ int main(int argc, char** argv) {
       po.log_x = true;
       po.log_y = true;
       po.y_percent = true;
-      std::vector<uint8_t> plot = ssdf::plot_curves(series, po);
+      std::vector<uint8_t> plot = eval::plot_curves(series, po);
       ssdf::write_png(fs::path(out) / ("error_vs_samples_" + cs + ".png"), plot, po.width, po.height);
       emit(fmt("\nPlot: `error_vs_samples_%s.png`; CSV: `error_vs_samples.csv`.\n\n", cs.c_str()));
     }

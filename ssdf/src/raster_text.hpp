@@ -1,7 +1,7 @@
-// raster_text.hpp — internal (ssdf/src only): the tiny CPU rasteriser shared
-// by the legend strip (colormap.cpp) and the plots (plot.cpp): filled
-// rectangles and stb_easy_font text into RGBA8 images, row 0 = top.
-// One implementation so that both draw text the same way.
+// raster_text.hpp — internal to ssdf: the tiny CPU rasteriser of the legend
+// strip (colormap.cpp): filled rectangles and stb_easy_font text into RGBA8
+// images, row 0 = top. The accuracy evaluation's plots (bench/eval/plot.cpp)
+// include it by path: one implementation so that both draw text the same way.
 #pragma once
 
 #include <ssdf/colormap.hpp>

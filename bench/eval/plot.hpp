@@ -1,8 +1,9 @@
-// ssdf/plot.hpp — CPU figures for the accuracy evaluation (issue 4): the
-// per-pixel error colour map and a small line-plot rasteriser (axes, ticks,
-// labels, legend) for error-vs-samples curves. RGBA8 images, row 0 = top,
-// ready for write_png(). Text is stb_easy_font, the same rasteriser as the
-// distance legend (ssdf/src/raster_text.hpp). No GL.
+// plot.hpp — CPU figures for the accuracy evaluation (eval_accuracy only, so
+// they live in bench/ and not in the ssdf library): the per-pixel error colour
+// map and a small line-plot rasteriser (axes, ticks, labels, legend) for
+// error-vs-samples curves. RGBA8 images, row 0 = top, ready for
+// ssdf::write_png(). Text is stb_easy_font through the same rasteriser as the
+// distance legend (ssdf/src/raster_text.hpp), so both draw text alike. No GL.
 #pragma once
 
 #include <ssdf/colormap.hpp>
@@ -12,7 +13,9 @@
 #include <string>
 #include <vector>
 
-namespace ssdf {
+namespace eval {
+
+using ssdf::Rgba8;
 
 // Error colour map, sequential dark -> bright (five stops after matplotlib's
 // "inferno": black, purple, red, orange, pale yellow), so that small errors
@@ -58,4 +61,4 @@ struct PlotOptions {
 // y differ in length, or no drawable point at all.
 std::vector<uint8_t> plot_curves(const std::vector<PlotSeries>& series, const PlotOptions& options);
 
-}  // namespace ssdf
+}  // namespace eval

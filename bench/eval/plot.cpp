@@ -1,20 +1,24 @@
-// plot.cpp — error colour map and line plots (ssdf/plot.hpp).
-#include <ssdf/plot.hpp>
+// plot.cpp — error colour map and line plots (plot.hpp).
+#include "plot.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
-#include "raster_text.hpp"
+// The legend strip's rasteriser, internal to ssdf: reached by path (like the
+// tests reach internal headers) so that the plots and the distance legend
+// share one implementation; libssdf holds its object code.
+#include "../../ssdf/src/raster_text.hpp"
 
-namespace ssdf {
+namespace eval {
 
 namespace {
 
-using detail::draw_text;
-using detail::fill_rect;
-using detail::text_width;
+using ssdf::kColorBackground;
+using ssdf::detail::draw_text;
+using ssdf::detail::fill_rect;
+using ssdf::detail::text_width;
 
 // Five stops of matplotlib's "inferno" (van der Walt & Smith 2015), linearly
 // interpolated: perceptually ordered and readable in greyscale.
@@ -274,4 +278,4 @@ std::vector<uint8_t> plot_curves(const std::vector<PlotSeries>& series, const Pl
   return img;
 }
 
-}  // namespace ssdf
+}  // namespace eval
