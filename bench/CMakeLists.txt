@@ -11,7 +11,9 @@ endforeach()
 add_library(bench_eval_support STATIC eval/plot.cpp)
 target_link_libraries(bench_eval_support PUBLIC ssdf::ssdf)
 # The accuracy evaluation harness (scripts/run-eval.sh runs it).
-add_executable(eval_accuracy eval_accuracy.cpp)
+add_executable(eval_accuracy eval_accuracy.cpp eval/common.cpp eval/paper_metrics.cpp eval/paper_table.cpp
+  eval/truth_summary.cpp eval/distance_table.cpp eval/directed_xray_table.cpp eval/query_table.cpp
+  eval/error_vs_samples.cpp)
 target_link_libraries(eval_accuracy PRIVATE bench_eval_support vgr::vgr ssdf::ssdf nlohmann_json::nlohmann_json)
 # bench_server drives a real ssdfd (issue 6).
 if(TARGET bench_server)

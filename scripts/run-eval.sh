@@ -15,7 +15,9 @@
 #   Factory D taken literally), OUT/paper-engine (D = 40), OUT/paper-engine-r45
 #   (D chosen so that the median projected radius is 45 px); no VDB bake.
 # env:   SSDF_SCENES (default scenes/), SSDF_EVAL_OUT (default docs/eval/),
-#        SSDF_EVAL_RES (default 400), SSDF_EVAL_QUICK=1 (fewer rows: smoke run)
+#        SSDF_EVAL_RES (default 400), SSDF_EVAL_QUICK=1 (fewer rows: smoke run),
+#        SSDF_PAPER_TEXT (paper mode: the paper's text, quoted; default
+#        shared/paper/ssdf-paper.txt beside the repository)
 # Needs the targets ssdf-data and eval_accuracy in BUILD_DIR/bin.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -29,6 +31,7 @@ res=${SSDF_EVAL_RES:-400}
 quick=()
 [ "${SSDF_EVAL_QUICK:-0}" = 1 ] && quick=(--quick --skip-naive)
 engine_src=/usr/share/assimp/models/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb
+paper_text=${SSDF_PAPER_TEXT:-$(cd "$root/.." && pwd)/shared/paper/ssdf-paper.txt}
 
 for tool in ssdf-data eval_accuracy; do
   if [ ! -x "$bin/$tool" ]; then
@@ -70,7 +73,8 @@ if [ "$mode" = paper ]; then
     echo "== $name"
     mkdir -p "$out/$name"
     # stdout is accuracy.md again; stderr kept only if the run fails
-    "$bin/eval_accuracy" --scene "$dir" --label "$lab" --res "$res" --paper-only --out "$out/$name" "$@" "${quick[@]}" \
+    "$bin/eval_accuracy" --scene "$dir" --label "$lab" --res "$res" --paper-only --paper-text "$paper_text" \
+      --out "$out/$name" "$@" "${quick[@]}" \
       > /dev/null 2> "$out/$name/stderr.log" || { cat "$out/$name/stderr.log" >&2; exit 1; }
     [ -s "$out/$name/stderr.log" ] || rm -f "$out/$name/stderr.log"
   }
