@@ -1,4 +1,5 @@
 # Benchmarks: print tables, never assert on time (CONTRIBUTING.md).
+find_package(CLI11 CONFIG REQUIRED)
 file(GLOB SSDF_BENCHES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
 foreach(src IN LISTS SSDF_BENCHES)
   get_filename_component(name ${src} NAME_WE)
@@ -6,14 +7,16 @@ foreach(src IN LISTS SSDF_BENCHES)
   target_link_libraries(${name} PRIVATE data_tools::data_tools vgr::vgr ssdf::ssdf)
 endforeach()
 # Evaluation-only code of the accuracy harness (error maps, line plots): not
-# part of the ssdf library, which renders but does not evaluate. Its text comes
-# from ssdf's internal raster_text (see eval/plot.cpp), whose code is in libssdf.
+# part of the ssdf library, which renders but does not evaluate. Its text is
+# drawn by ssdf's legend rasteriser (ssdf/raster_text.hpp).
 add_library(bench_eval_support STATIC eval/plot.cpp)
 target_link_libraries(bench_eval_support PUBLIC ssdf::ssdf)
 # The accuracy evaluation harness (scripts/run-eval.sh runs it).
-add_executable(eval_accuracy eval_accuracy.cpp)
-target_link_libraries(eval_accuracy PRIVATE bench_eval_support vgr::vgr ssdf::ssdf nlohmann_json::nlohmann_json)
-# bench_server drives a real ssdfd (issue 6).
+add_executable(eval_accuracy eval_accuracy.cpp eval/common.cpp eval/paper_metrics.cpp eval/paper_table.cpp
+  eval/truth_summary.cpp eval/distance_table.cpp eval/directed_xray_table.cpp eval/query_table.cpp
+  eval/error_vs_samples.cpp)
+target_link_libraries(eval_accuracy PRIVATE bench_eval_support vgr::vgr ssdf::ssdf ssdf::reference CLI11::CLI11 nlohmann_json::nlohmann_json)
+# bench_server drives a real ssdfd.
 if(TARGET bench_server)
   target_link_libraries(bench_server PRIVATE protocol::protocol)
   target_compile_definitions(bench_server PRIVATE SSDF_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")

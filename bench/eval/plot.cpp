@@ -9,7 +9,7 @@
 // The legend strip's rasteriser, internal to ssdf: reached by path (like the
 // tests reach internal headers) so that the plots and the distance legend
 // share one implementation; libssdf holds its object code.
-#include "../../ssdf/src/raster_text.hpp"
+#include <ssdf/raster_text.hpp>
 
 namespace eval {
 

@@ -3,7 +3,7 @@
 // map and a small line-plot rasteriser (axes, ticks, labels, legend) for
 // error-vs-samples curves. RGBA8 images, row 0 = top, ready for
 // vgr::write_png(). Text is stb_easy_font through the same rasteriser as the
-// distance legend (ssdf/src/raster_text.hpp), so both draw text alike. No GL.
+// distance legend (ssdf/raster_text.hpp), so both draw text alike. No GL.
 #pragma once
 
 #include <ssdf/colormap.hpp>

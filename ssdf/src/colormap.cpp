@@ -7,7 +7,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "raster_text.hpp"
+#include <ssdf/raster_text.hpp>
 
 namespace ssdf {
 

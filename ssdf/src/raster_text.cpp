@@ -1,5 +1,5 @@
 // raster_text.cpp — see raster_text.hpp.
-#include "raster_text.hpp"
+#include <ssdf/raster_text.hpp>
 
 #include <algorithm>
 #include <cmath>

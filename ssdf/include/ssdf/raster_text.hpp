@@ -1,7 +1,7 @@
-// raster_text.hpp — internal to ssdf: the tiny CPU rasteriser of the legend
-// strip (colormap.cpp): filled rectangles and stb_easy_font text into RGBA8
-// images, row 0 = top. The accuracy evaluation's plots (bench/eval/plot.cpp)
-// include it by path: one implementation so that both draw text the same way.
+// ssdf/raster_text.hpp — the tiny CPU rasteriser of the colour-map legend
+// (colormap.cpp): filled rectangles and stb_easy_font text into RGBA8 images,
+// row 0 = top. Public so that the accuracy evaluation's plots
+// (bench/eval/plot.cpp) draw text exactly as the legend does.
 #pragma once
 
 #include <ssdf/colormap.hpp>
