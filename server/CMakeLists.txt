@@ -3,6 +3,7 @@
 # the renderer only through server/backend.hpp.
 find_path(ASIO_INCLUDE_DIR asio.hpp REQUIRED)   # Debian libasio-dev: standalone, header-only
 find_package(CLI11 CONFIG QUIET)
+find_package(spdlog CONFIG REQUIRED)   # Debian libspdlog-dev (compiled, external fmt)
 
 add_library(server
   src/version.cpp
@@ -18,7 +19,7 @@ add_library(server::server ALIAS server)
 target_include_directories(server PUBLIC include)
 target_include_directories(server SYSTEM PRIVATE ${ASIO_INCLUDE_DIR})
 target_compile_definitions(server PRIVATE ASIO_STANDALONE ASIO_NO_DEPRECATED)
-target_link_libraries(server PUBLIC protocol::protocol PRIVATE Threads::Threads)
+target_link_libraries(server PUBLIC protocol::protocol PRIVATE Threads::Threads spdlog::spdlog)
 
 # The scene backend and ssdfd need the whole render path (A-buffer, kernels,
 # Embree ground truth). Until those sources are in the tree the session logic

@@ -1,4 +1,4 @@
-// server/log.hpp — structured log lines on stderr, logfmt style:
+// server/log.hpp — structured log lines on stderr, logfmt style (written through spdlog):
 //   ts=2024-01-01T12:00:00.123Z level=info event=session_open session=3 peer="127.0.0.1:5555"
 // One line per event, written atomically (a mutex), so lines from the loop
 // and the render thread never interleave. Thread-safe.
