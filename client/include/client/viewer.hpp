@@ -1,4 +1,4 @@
-// client/viewer.hpp — the interactive viewer (`ssdf-client viewer`, issue 7):
+// client/viewer.hpp — the interactive viewer (`ssdf-client viewer`, a client of ssdfd; docs/architecture.md §9):
 // a GLFW window showing the server's colour distance image (legend included)
 // for the current camera.
 //

@@ -1,5 +1,5 @@
 // server/server.hpp — ssdfd's core: connections, sessions, auth, limits,
-// the bounded render queue and the render thread (docs/architecture.md §7, issue 6).
+// the bounded render queue and the render thread (docs/architecture.md §7, the protocol server).
 //
 // Threads:
 //   * one Asio event-loop thread owns every socket and all session state
