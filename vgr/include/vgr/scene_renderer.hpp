@@ -1,8 +1,8 @@
 // vgr/scene_renderer.hpp — one distance-image render of a package: the path
 // shared by `ssdf-render` (in-process), the server and the benchmarks.
 //
-// The visibility-guided renderer of docs/architecture.md §5 (issue 5). Nothing is loaded at
-// construction; every frame
+// The visibility-guided renderer (docs/architecture.md §5: culling, relevance, streaming and
+// dynamic content). Nothing is loaded at construction; every frame
 //   (1) frustum-culls the chunk hierarchy with boxes dilated by D (rest-pose
 //       bounds for static objects, current bounds for moved/deforming ones),
 //   (2) draws the resident candidates front to back into a depth target with
@@ -58,10 +58,10 @@ struct RenderRequest {
   std::optional<ssdf::ABufferMode> abuffer;  // none: ssdf::preferred_abuffer_mode(context)
   int frames = 1;                   // refinement frames (min-combined)
   int guard_px = 0;                 // guard band (docs/architecture.md §4)
-  // --- scene state (issue 5) ---
+  // --- scene state: where the objects are (motion, overrides, deformation) ---
   double time = 0.0;                // seconds: dynamic objects follow their motion, deformables animate
   std::map<uint32_t, glm::mat4> object_transforms;  // object id -> object->world; beats motion and rest pose
-  // --- visibility-guided rendering (issue 5) ---
+  // --- visibility-guided rendering: culling, relevance test, chunk streaming ---
   bool culling = true;              // false: every chunk is relevant (the reference culling must match)
   // Waiting for chunks: by default until the frame is complete. deadline_ms > 0 bounds the wait
   // (at the deadline the frame is drawn with what is resident, flagged incomplete). progressive
