@@ -11,14 +11,29 @@ set(SSDF_TESTMODELS_DIR "/usr/share/assimp/models" CACHE PATH "assimp-testmodels
 #   integration  runs the project's programs as processes: uses SSDF_BIN_DIR
 #                or starts ssdfd (support/ssdfd_process.hpp);
 #   gl           needs an EGL/OpenGL context: includes gl_test_context.hpp or
-#                vgr/scene_renderer.hpp, starts ssdfd, or runs ssdf-render /
-#                ssdf-client.
+#                vgr/scene_renderer.hpp (itself or through a test header beside
+#                it), starts ssdfd, or runs ssdf-render / ssdf-client.
 # `ctest -LE gl` runs every GL-free test, `ctest -L integration` the process
 # tests. Each executable is discovered once per label set, with a gtest
 # filter naming the suites of the files in that set; a suite may not span
 # files of different label sets (configure fails, naming it).
 function(ssdf_test_labels_of src out_var)
   file(READ ${src} text)
+  # What the test headers it includes (files under tests/) include counts too.
+  get_filename_component(dir ${src} DIRECTORY)
+  string(REGEX MATCHALL "#include \"[^\"]+\"" local_includes "${text}")
+  foreach(inc IN LISTS local_includes)
+    string(REGEX REPLACE "#include \"([^\"]+)\"" "\\1" inc "${inc}")
+    foreach(base ${dir} ${CMAKE_CURRENT_SOURCE_DIR})
+      get_filename_component(path ${base}/${inc} REALPATH)
+      string(FIND "${path}" "${CMAKE_CURRENT_SOURCE_DIR}/" in_tests)
+      if(in_tests EQUAL 0 AND EXISTS ${path} AND NOT IS_DIRECTORY ${path})
+        file(READ ${path} inc_text)
+        string(APPEND text "${inc_text}")
+        break()
+      endif()
+    endforeach()
+  endforeach()
   set(labels "")
   set(runs_programs OFF)
   set(starts_server OFF)
