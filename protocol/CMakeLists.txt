@@ -21,6 +21,8 @@ add_library(protocol
   src/version.cpp
   src/frame.cpp
   src/messages.cpp
+  src/messages_decode.cpp
+  src/messages_encode.cpp
   src/sync_client.cpp
   ${PROTOCOL_GEN_HEADER})
 add_library(protocol::protocol ALIAS protocol)

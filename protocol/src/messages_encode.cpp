@@ -1,0 +1,153 @@
+// Messages -> FlatBuffers frames (docs/architecture.md §7), one encode()
+// overload per message.
+#include "messages_internal.hpp"
+
+namespace protocol {
+
+using namespace messages_detail;
+
+// ---- Hello / Welcome / Error -------------------------------------------------
+std::vector<uint8_t> encode(uint64_t id, const Hello& m) {
+  fb::FlatBufferBuilder b(256);
+  auto tok = b.CreateString(m.token);
+  auto name = b.CreateString(m.client_name);
+  b.Finish(w::CreateHello(b, m.min_version, m.max_version, tok, name));
+  return finish(b, MessageType::Hello, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const Welcome& m) {
+  fb::FlatBufferBuilder b(256);
+  auto name = b.CreateString(m.server_name);
+  b.Finish(w::CreateWelcome(b, m.version, name, m.session_id, m.max_width, m.max_height, m.max_samples,
+                            m.max_frame_bytes, m.max_queued));
+  return finish(b, MessageType::Welcome, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const ProtocolError& m) {
+  fb::FlatBufferBuilder b(256);
+  auto msg = b.CreateString(m.message);
+  b.Finish(w::CreateError(b, uint16_t(m.code), msg));
+  return finish(b, MessageType::Error, id);
+}
+
+// ---- Scene info --------------------------------------------------------------
+std::vector<uint8_t> encode(uint64_t id, const SceneInfoRequest&) {
+  return encode_empty(id, MessageType::SceneInfoRequest, [](fb::FlatBufferBuilder& b) { return w::CreateSceneInfoRequest(b); });
+}
+
+std::vector<uint8_t> encode(uint64_t id, const SceneInfo& m) {
+  fb::FlatBufferBuilder b(1024);
+  std::vector<fb::Offset<w::ObjectEntry>> objs;
+  objs.reserve(m.objects.size());
+  for (const ObjectEntry& o : m.objects) {
+    auto name = b.CreateString(o.name);
+    auto kind = b.CreateString(o.kind);
+    w::Vec3 mn = to_wire(o.bounds_min), mx = to_wire(o.bounds_max);
+    auto xf = b.CreateVector(o.transform.data(), o.transform.size());
+    objs.push_back(w::CreateObjectEntry(b, o.id, name, kind, o.triangles, &mn, &mx, xf));
+  }
+  auto vec = b.CreateVector(objs);
+  auto dir = b.CreateString(m.scene_dir);
+  w::Vec3 mn = to_wire(m.bounds_min), mx = to_wire(m.bounds_max);
+  b.Finish(w::CreateSceneInfo(b, vec, m.chunks, m.triangles, &mn, &mx, dir));
+  return finish(b, MessageType::SceneInfo, id);
+}
+
+// ---- Render --------------------------------------------------------------------
+std::vector<uint8_t> encode(uint64_t id, const RenderRequest& m) {
+  fb::FlatBufferBuilder b(512);
+  w::Vec3 pos = to_wire(m.camera.position), tgt = to_wire(m.camera.target), up = to_wire(m.camera.up);
+  auto cam = w::CreateCamera(b, &pos, &tgt, &up, m.camera.fov_y_deg, m.camera.near, m.camera.far, m.camera.width,
+                             m.camera.height);
+  auto kernel = b.CreateString(m.kernel);
+  auto q = b.CreateVector(m.query_set);
+  auto e = b.CreateVector(m.environment_set);
+  auto ab = b.CreateString(m.abuffer);
+  b.Finish(w::CreateRenderRequest(b, cam, kernel, m.samples, m.radius_m, q, e, m.outputs, m.refine, m.progressive,
+                                  m.deadline_ms, ab, m.frames, m.guard_px, m.threshold_m, m.directed_cone,
+                                  m.cone_half_angle_deg, m.subpixel));
+  return finish(b, MessageType::RenderRequest, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const RenderResult& m) {
+  fb::FlatBufferBuilder b(1024 + m.stats_json.size());
+  auto stats = b.CreateString(m.stats_json);
+  b.Finish(w::CreateRenderResult(b, m.width, m.height, m.color_height, m.complete, m.refined, m.frames_accumulated,
+                                 m.accumulated_samples, m.queue_ms, m.render_ms, stats, m.outputs));
+  std::vector<uint8_t> d, n;
+  if (m.outputs & kOutDistance) d = to_le_bytes(m.distance);
+  if (m.outputs & kOutNearestId) n = to_le_bytes(m.nearest_id);
+  std::span<const uint8_t> c;
+  if (m.outputs & kOutColor) c = m.color_png;
+  const std::span<const uint8_t> blobs[kMaxBlobs] = {d, n, c};
+  return finish(b, MessageType::RenderResult, id, blobs);
+}
+
+// ---- Dynamic scene state ---------------------------------------------------------
+std::vector<uint8_t> encode(uint64_t id, const SetObjectTransform& m) {
+  fb::FlatBufferBuilder b(256);
+  fb::Offset<fb::Vector<float>> mat;
+  if (!m.reset) mat = b.CreateVector(m.matrix.data(), m.matrix.size());
+  b.Finish(w::CreateSetObjectTransform(b, m.object_id, mat));
+  return finish(b, MessageType::SetObjectTransform, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const SetAnimationTime& m) {
+  fb::FlatBufferBuilder b(64);
+  b.Finish(w::CreateSetAnimationTime(b, m.time_s));
+  return finish(b, MessageType::SetAnimationTime, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const Ack&) {
+  return encode_empty(id, MessageType::Ack, [](fb::FlatBufferBuilder& b) { return w::CreateAck(b); });
+}
+
+// ---- Point query ------------------------------------------------------------------
+std::vector<uint8_t> encode(uint64_t id, const PointQuery& m) {
+  fb::FlatBufferBuilder b(256 + m.points.size() * 12);
+  std::vector<w::Vec3> pts;
+  pts.reserve(m.points.size());
+  for (const Vec3& p : m.points) pts.push_back(to_wire(p));
+  auto pv = b.CreateVectorOfStructs(pts);
+  auto env = b.CreateVector(m.environment_set);
+  b.Finish(w::CreatePointQuery(b, pv, m.max_distance_m, m.exclude_object, env));
+  return finish(b, MessageType::PointQuery, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const PointQueryResult& m) {
+  fb::FlatBufferBuilder b(256 + m.distance.size() * 20);
+  auto d = b.CreateVector(m.distance);
+  auto o = b.CreateVector(m.object_id);
+  std::vector<w::Vec3> pts;
+  for (const Vec3& p : m.closest) pts.push_back(to_wire(p));
+  auto c = b.CreateVectorOfStructs(pts);
+  b.Finish(w::CreatePointQueryResult(b, d, o, c));
+  return finish(b, MessageType::PointQueryResult, id);
+}
+
+// ---- Cancel / Stats ------------------------------------------------------------------
+std::vector<uint8_t> encode(uint64_t id, const Cancel& m) {
+  fb::FlatBufferBuilder b(64);
+  b.Finish(w::CreateCancel(b, m.target_request_id));
+  return finish(b, MessageType::Cancel, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const CancelResult& m) {
+  fb::FlatBufferBuilder b(64);
+  b.Finish(w::CreateCancelResult(b, m.target_request_id, m.cancelled));
+  return finish(b, MessageType::CancelResult, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const StatsRequest&) {
+  return encode_empty(id, MessageType::StatsRequest, [](fb::FlatBufferBuilder& b) { return w::CreateStatsRequest(b); });
+}
+
+std::vector<uint8_t> encode(uint64_t id, const Stats& m) {
+  fb::FlatBufferBuilder b(512 + m.json.size());
+  auto j = b.CreateString(m.json);
+  b.Finish(w::CreateStats(b, m.sessions, m.sessions_total, m.queue_depth, m.renders, m.frame_ms_last, m.frame_ms_mean,
+                          m.frame_ms_max, m.resident_bytes, m.uptime_s, j));
+  return finish(b, MessageType::Stats, id);
+}
+
+}  // namespace protocol
