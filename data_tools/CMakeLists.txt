@@ -32,7 +32,11 @@ ssdf_fuzz_instrument(data_tools_import)
 add_library(data_tools
   src/check.cpp
   src/factory.cpp
+  src/factory_conveyor.cpp
+  src/factory_hall.cpp
+  src/factory_layout.cpp
   src/factory_mesh.cpp
+  src/factory_robot.cpp
   src/vdb_bake.cpp)
 add_library(data_tools::data_tools ALIAS data_tools)
 target_include_directories(data_tools PUBLIC include PRIVATE ${OSD_INCLUDE_DIR})
