@@ -11,12 +11,15 @@ ssdf_find_openvdb()
 # import fuzzer links exactly the parsers (instrumented in SSDF_FUZZ builds).
 # tinygltf is header-only (its implementation in src/import_tinygltf.cpp;
 # Debian's libtinygltf.so is not linked) and libdraco decodes
-# KHR_draco_mesh_compression in import_gltf.cpp.
+# KHR_draco_mesh_compression in import_gltf_draco.cpp.
 find_package(draco REQUIRED)
 find_path(TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 add_library(data_tools_import
   src/import.cpp
   src/import_gltf.cpp
+  src/import_gltf_container.cpp
+  src/import_gltf_draco.cpp
+  src/import_gltf_mesh.cpp
   src/import_obj.cpp
   src/import_ply.cpp
   src/import_stl.cpp
