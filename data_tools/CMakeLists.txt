@@ -11,12 +11,15 @@ ssdf_find_openvdb()
 # import fuzzer links exactly the parsers (instrumented in SSDF_FUZZ builds).
 # tinygltf is header-only (its implementation in src/import_tinygltf.cpp;
 # Debian's libtinygltf.so is not linked) and libdraco decodes
-# KHR_draco_mesh_compression in import_gltf.cpp.
+# KHR_draco_mesh_compression in import_gltf_draco.cpp.
 find_package(draco REQUIRED)
 find_path(TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 add_library(data_tools_import
   src/import.cpp
   src/import_gltf.cpp
+  src/import_gltf_container.cpp
+  src/import_gltf_draco.cpp
+  src/import_gltf_mesh.cpp
   src/import_obj.cpp
   src/import_ply.cpp
   src/import_stl.cpp
@@ -32,7 +35,11 @@ ssdf_fuzz_instrument(data_tools_import)
 add_library(data_tools
   src/check.cpp
   src/factory.cpp
+  src/factory_conveyor.cpp
+  src/factory_hall.cpp
+  src/factory_layout.cpp
   src/factory_mesh.cpp
+  src/factory_robot.cpp
   src/vdb_bake.cpp)
 add_library(data_tools::data_tools ALIAS data_tools)
 target_include_directories(data_tools PUBLIC include PRIVATE ${OSD_INCLUDE_DIR})
