@@ -1,10 +1,12 @@
 // abuffer_internal.hpp — private pieces of ssdf::ABuffer (abuffer*.cpp):
-// binding points, the node pool split over several SSBOs, the prefix sum.
+// binding points, the node pool split over several SSBOs, status words.
 // GLSL twins: shaders/abuffer_common.glsl (bindings, Node, status words).
 #pragma once
 
 #include <ssdf/gl.hpp>
 #include <ssdf/gl_context.hpp>
+
+#include "prefix_sum.hpp"
 
 #include <cstdint>
 #include <vector>
@@ -14,14 +16,17 @@ namespace ssdf::detail {
 // SSBO bindings used only while capturing (FragmentBuffer owns 0..4).
 inline constexpr GLuint kBindingCounts = 5;   // counts / exact (count, hash) pairs
 inline constexpr GLuint kBindingCursor = 6;   // fill cursor; verify: exact counts
-inline constexpr GLuint kBindingStatus = 7;
+inline constexpr GLuint kBindingStatus = 7;   // status words (ABUF_STATUS, StatusWord below)
 inline constexpr GLuint kBindingPool0 = 8;    // .. +kMaxPoolBindings-1
-inline constexpr GLuint kBindingScanData = 12;
+inline constexpr GLuint kBindingScanData = 12;  // prefix_sum.comp
 inline constexpr GLuint kBindingScanSums = 13;
 inline constexpr GLuint kBindingMeshPositions = 14;  // visible.vert vertex pulling
 inline constexpr GLuint kBindingMeshIndices = 15;
 inline constexpr int kMaxPoolBindings = 4;
-inline constexpr int kSsboBlocksNeeded = 10;  // per stage: list copy uses 0..4, 7?, 8..11
+// Per stage at most 10 blocks: the list copy, the largest, declares 0..4
+// (offsets, fragments) and 8..11 (pool), 9 blocks; the count stays 10 as
+// before (binding 7, the status words, is not declared there).
+inline constexpr int kSsboBlocksNeeded = 10;
 
 // std430 twin: struct Node in abuffer_common.glsl (array stride 12).
 struct Node {
@@ -87,23 +92,6 @@ class NodePool {
   SplitPlan plan_;
   uint64_t capacity_ = 0;
   size_t record_bytes_ = sizeof(Node);
-};
-
-// Exclusive prefix sum in place over `count` uint32 of a buffer (binding
-// kBindingScanData), recursive over 1024-element blocks (abuffer_scan.comp).
-// track_max: the largest input element goes to status[kMaxCount] (atomicMax).
-class PrefixSum {
- public:
-  PrefixSum() = default;
-  explicit PrefixSum(const GlLimits& limits);
-  void run(GLuint data, uint64_t count, bool track_max, GLuint status);
-
- private:
-  void dispatch(const gl::Program& program, uint64_t groups) const;
-  gl::Program block_, add_;
-  std::vector<gl::Buffer> levels_;
-  std::vector<uint64_t> level_sizes_;
-  int max_groups_x_ = 65535;
 };
 
 // Reads `count` uint32 from a buffer at element `first` (waits for the GPU).

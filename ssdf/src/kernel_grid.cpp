@@ -70,14 +70,6 @@ void DistanceKernels::Impl::ensure_grid(uint32_t buckets, uint64_t entries) {
     grid_meta_buf = gl::make_buffer(GLsizeiptr(buckets) * 16, nullptr);
     grid_slots = gl::make_buffer(GLsizeiptr(buckets * kGridSlots) * 16, nullptr);
     grid_buckets_cap = buckets;
-    // Block totals of each scan level: n -> ceil(n / 1024) -> ...
-    scan_sums.clear();
-    scan_sums_cap.clear();
-    for (uint64_t n = uint64_t(buckets) * kGridSlots + 1; n > 1;) {
-      n = (n + 1023) / 1024;
-      scan_sums.push_back(gl::make_buffer(GLsizeiptr(n) * 4, nullptr));
-      scan_sums_cap.push_back(uint32_t(n));
-    }
   }
 }
 
@@ -118,27 +110,6 @@ void DistanceKernels::Impl::set_grid_uniforms(const gl::Program& p, float cell, 
   glProgramUniform1ui(p.id(), p.uniform("u_buckets"), buckets);
 }
 
-// Exclusive prefix sum of n uints of `data`, in place (kernel_scan.comp).
-void DistanceKernels::Impl::scan(GLuint data, uint32_t n, size_t level) {
-  uint32_t blocks = (n + 1023) / 1024;
-  GLuint sums = scan_sums[level].id();
-  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 14, data);
-  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 15, sums);
-  glProgramUniform1ui(scan_block.id(), scan_block.uniform("u_count"), n);
-  scan_block.use();
-  glDispatchCompute(blocks, 1, 1);
-  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
-  if (blocks > 1) {
-    scan(sums, blocks, level + 1);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 14, data);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 15, sums);
-    glProgramUniform1ui(scan_add.id(), scan_add.uniform("u_count"), n);
-    scan_add.use();
-    glDispatchCompute((n + 255) / 256, 1, 1);
-    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
-  }
-}
-
 // Bins every fragment of the buffer. Returns the bucket count used.
 uint32_t DistanceKernels::Impl::build_grid(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params,
                                            float cell, uint32_t query_words, uint32_t env_words) {
@@ -170,7 +141,9 @@ uint32_t DistanceKernels::Impl::build_grid(const FragmentBuffer& fb, const ViewP
   count.use();
   dispatch_pixels(view.buffer_width(), view.buffer_height());
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
-  scan(grid_offsets.id(), buckets * kGridSlots + 1, 0);
+  // The scan binds its buffers over the grid's (bind_grid() below restores
+  // them); no status words to track: any buffer backs that binding.
+  prefix_sum.run(grid_offsets.id(), uint64_t(buckets) * kGridSlots + 1, false, dummy.id());
   bind_grid();
   scatter.use();
   dispatch_pixels(view.buffer_width(), view.buffer_height());

@@ -68,8 +68,7 @@ DistanceKernels::Impl::Impl(const GlContext& context) {
   grid_scatter = PoolProgram("kernel_grid_build(scatter)",
                                       with({s::kernel_grid_common_glsl, s::kernel_grid_build_comp}),
                                       "#define GRID_SCATTER\n");
-  scan_block = gl::Program::compute("kernel_scan(block)", {s::kernel_scan_comp}, "#define SCAN_BLOCK\n");
-  scan_add = gl::Program::compute("kernel_scan(add)", {s::kernel_scan_comp}, "#define SCAN_ADD\n");
+  prefix_sum = PrefixSum(context.limits());
   directed = PoolProgram("kernel_directed", with({s::kernel_directed_comp}));
   directed_cone = PoolProgram("kernel_directed(cone)", with({s::kernel_directed_comp}),
                                        "#define DIRECTED_CONE\n");

@@ -13,6 +13,8 @@
 
 #include <ssdf/kernels.hpp>
 
+#include "prefix_sum.hpp"
+
 #include <array>
 #include <chrono>
 #include <string>
@@ -66,7 +68,8 @@ struct DistanceKernels::Impl {
   PoolProgram random, halton, exact, grid, grid_points, grid_naive, directed, directed_cone, xray, xray_back;
   PoolProgram grid_count, grid_scatter;
   PoolProgram subpixel, subpixel_tri;  // fragment mesh / true triangles (SUBPIXEL_TRIANGLES)
-  gl::Program grid_tree, colormap, scan_block, scan_add;
+  gl::Program grid_tree, colormap;
+  detail::PrefixSum prefix_sum;  // the hashed grid's bucket offsets
   // Texture-buffer views of the current pool (units 4, 5: common.glsl) and
   // whether this run reads through them (bind_pool).
   gl::Texture pool_offsets_view, pool_fragments_view, tri_refs_view, tris_view;
@@ -106,8 +109,6 @@ struct DistanceKernels::Impl {
   uint32_t entries_per_binding = 0;
   int entry_bindings = 0;
   uint64_t entries_cap = 0;
-  std::vector<gl::Buffer> scan_sums;
-  std::vector<uint32_t> scan_sums_cap;
 
 
   explicit Impl(const GlContext& context);  // kernel_programs.cpp
@@ -135,7 +136,6 @@ struct DistanceKernels::Impl {
   void bind_grid() const;
   void bind_grid_entries() const;
   void set_grid_uniforms(const gl::Program& p, float cell, uint32_t buckets) const;
-  void scan(GLuint data, uint32_t n, size_t level);
   uint32_t build_grid(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, float cell,
                       uint32_t query_words, uint32_t env_words);
   // The visiting order of kernel_grid.comp for this radius and cell (bound at 14).

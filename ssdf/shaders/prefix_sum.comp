@@ -1,9 +1,10 @@
-// abuffer_scan.comp — work-efficient exclusive prefix sum (Blelloch 1990;
+// prefix_sum.comp — work-efficient exclusive prefix sum (Blelloch 1990;
 // GPU Gems 3 ch. 39, Harris et al.), in place, 1024 elements per work group
 // (256 threads x 4 serial elements, then an up-/down-sweep in shared memory).
 // Large arrays: SCAN_BLOCK writes each group's total to `sums`, the host scans
 // `sums` recursively, SCAN_ADD adds the scanned totals back.
-// After abuffer_common.glsl with ABUF_STATUS.
+// After abuffer_common.glsl with ABUF_STATUS. The one scan of ssdf: the
+// A-buffer's offsets and the grid kernel's bucket offsets (src/prefix_sum.hpp).
 layout(local_size_x = 256) in;
 
 layout(std430, binding = 12) buffer ScanData { uint data[]; };
