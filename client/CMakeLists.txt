@@ -13,8 +13,19 @@ target_link_libraries(client
   PUBLIC protocol::protocol
   PRIVATE vgr::format glm::glm nlohmann_json::nlohmann_json)
 
-add_executable(ssdf-client tools/ssdf_client_main.cpp)
-target_link_libraries(ssdf-client PRIVATE client CLI11::CLI11 nlohmann_json::nlohmann_json)
+add_executable(ssdf-client
+  tools/ssdf_client_main.cpp
+  tools/command_util.cpp
+  tools/render_options.cpp
+  tools/frame_sequence.cpp
+  tools/info_command.cpp
+  tools/render_command.cpp
+  tools/point_command.cpp
+  tools/flythrough_command.cpp
+  tools/move_command.cpp
+  tools/animate_command.cpp
+  tools/viewer_command.cpp)
+target_link_libraries(ssdf-client PRIVATE client vgr::format CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # The viewer (GLFW + OpenGL 4.5 through libepoxy), apart from the library so
 # that programs using only the protocol client do not pull in a window system.

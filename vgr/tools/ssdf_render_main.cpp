@@ -21,7 +21,9 @@ int main(int argc, char** argv) {
   bool quiet = false;
   app.add_option("--scene", scene, "Scene package directory")->required();
   vgr::add_render_options(app, o, vgr::kInProcessRenderLimits, /*with_camera=*/true,
-                          "two-pass on llvmpipe, list on GPUs");
+                          {.camera_default = "SCENE/cameras/default.json",
+                           .abuffer_auto = "two-pass on llvmpipe, list on GPUs",
+                           .threshold_also = ""});
   std::string truth_of = "distance";
   app.add_option("--truth-of", truth_of, "groundtruth: which quantity (distance | directed | xray | xray-back)")
       ->check(CLI::IsMember({"distance", "directed", "xray", "xray-back"}))

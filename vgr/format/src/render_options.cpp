@@ -2,25 +2,24 @@
 
 #include <CLI/CLI.hpp>
 
-#include <limits>
 
 namespace vgr {
 
 namespace {
 
-// [lo, limit] where a limit is given, else [lo, the type's maximum].
-template <class T>
-CLI::Range up_to(T lo, int limit) {
-  return CLI::Range(lo, limit > 0 ? T(limit) : std::numeric_limits<T>::max());
+// [lo, limit] where a limit is given, else only the lower bound (1 or 0): the
+// renderer behind the front end checks its own upper limit.
+CLI::Validator up_to(int lo, int limit) {
+  if (limit > 0) return CLI::Range(lo, limit);
+  return lo >= 1 ? CLI::PositiveNumber : CLI::NonNegativeNumber;
 }
 
 }  // namespace
 
 void add_render_options(CLI::App& app, RenderOptions& o, const RenderOptionLimits& limits, bool with_camera,
-                        const std::string& abuffer_auto_help) {
+                        const RenderOptionHelp& help) {
   if (with_camera)
-    app.add_option("--camera", o.camera_path,
-                   "Camera JSON (docs/architecture.md §2); default: SCENE/cameras/default.json");
+    app.add_option("--camera", o.camera_path, "Camera JSON (docs/architecture.md §2); default: " + help.camera_default);
   app.add_option("--kernel", o.kernel,
                  "random | halton | exact-image | grid | directed | xray | xray-back | groundtruth (Embree, "
                  "geometric exact)")
@@ -32,7 +31,7 @@ void add_render_options(CLI::App& app, RenderOptions& o, const RenderOptionLimit
   app.add_option("--radius", o.radius_m, "Domain radius D in metres: distances >= D are clear")
       ->check(CLI::Range(1e-4f, 1e4f))
       ->capture_default_str();
-  app.add_option("--abuffer", o.abuffer, "A-buffer mode: auto (" + abuffer_auto_help + ") | stencil | list | two-pass")
+  app.add_option("--abuffer", o.abuffer, "A-buffer mode: auto (" + help.abuffer_auto + ") | stencil | list | two-pass")
       ->check(CLI::IsMember({"auto", "stencil", "list", "two-pass"}))
       ->capture_default_str();
   app.add_option("--frames", o.frames, "Refinement frames (min-combined)")
@@ -42,7 +41,9 @@ void add_render_options(CLI::App& app, RenderOptions& o, const RenderOptionLimit
   app.add_option("--guard-band", o.guard_px, "Extra pixels captured around the view (viewport-edge fix)")
       ->check(up_to(0, limits.max_guard_px))
       ->capture_default_str();
-  app.add_option("--threshold", o.threshold_mm, "Safety threshold in mm: pixels below it are painted and counted")
+  app.add_option("--threshold", o.threshold_mm,
+                 "Safety threshold in mm: pixels below it are painted and counted" +
+                     (help.threshold_also.empty() ? std::string() : "; " + help.threshold_also))
       ->check(CLI::Range(0.0f, 1e7f));
   app.add_option("--query", o.query, "Query set: only these visible objects get distances");
   app.add_option("--environment", o.environment, "Environment set: distances only to these objects");

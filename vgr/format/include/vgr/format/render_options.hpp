@@ -50,12 +50,18 @@ struct RenderOptionLimits {
 // (a frame beyond 8192 px or 4096 samples is a mistake, not a request).
 inline constexpr RenderOptionLimits kInProcessRenderLimits{4096, 10000, 1024, 8192};
 
+// What differs between front ends in the help texts.
+struct RenderOptionHelp {
+  std::string camera_default;  // where the camera comes from without --camera
+  std::string abuffer_auto;    // what --abuffer auto means (driver default / the server's choice)
+  std::string threshold_also;  // what else --threshold does ("" = nothing)
+};
+
 // Adds --camera (if with_camera), --kernel, --samples, --radius, --abuffer,
 // --frames, --out, --guard-band, --threshold, --query, --environment, --cone,
 // --width, --height, --progressive, --deadline-ms and --no-subpixel to APP,
-// bound to OPTIONS. `abuffer_auto_help` says what auto means for this front
-// end (the driver's default in process, the server's choice over the wire).
+// bound to OPTIONS.
 void add_render_options(CLI::App& app, RenderOptions& options, const RenderOptionLimits& limits,
-                        bool with_camera, const std::string& abuffer_auto_help);
+                        bool with_camera, const RenderOptionHelp& help);
 
 }  // namespace vgr

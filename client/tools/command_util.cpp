@@ -1,0 +1,58 @@
+// Helpers shared by ssdf-client's subcommands; see commands.hpp.
+#include "commands.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace ssdf_client {
+
+using client::Error;
+
+double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw Error(Error::Kind::Usage, p.string() + ": cannot open");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void write_text_atomic(const fs::path& p, const std::string& text) {
+  const fs::path tmp = p.string() + ".part";
+  {
+    std::ofstream f(tmp, std::ios::binary);
+    if (!f) throw Error(Error::Kind::Io, tmp.string() + ": cannot create");
+    f << text;
+    if (!f) throw Error(Error::Kind::Io, tmp.string() + ": write failed");
+  }
+  fs::rename(tmp, p);
+}
+
+std::string name_of(const protocol::SceneInfo& info, uint32_t id) {
+  for (const auto& o : info.objects)
+    if (o.id == id) return o.name;
+  return id ? "#" + std::to_string(id) : "none";
+}
+
+const protocol::ObjectEntry& object_of(const protocol::SceneInfo& si, uint32_t id, const std::string& what) {
+  for (const auto& o : si.objects)
+    if (o.id == id) return o;
+  throw UsageError(what + ": object " + std::to_string(id) + " is not in the scene (see ssdf-client info)");
+}
+
+protocol::Vec3 parse_triple(const std::string& flag, const std::string& s) {
+  protocol::Vec3 p{};
+  std::string t = s;
+  for (char& c : t)
+    if (c == ',') c = ' ';
+  std::istringstream ls(t);
+  std::string extra;
+  if (!(ls >> p[0] >> p[1] >> p[2]) || (ls >> extra)) throw UsageError(flag + " " + s + ": expected X,Y,Z");
+  for (float v : p)
+    if (!std::isfinite(v)) throw UsageError(flag + " " + s + ": not finite");
+  return p;
+}
+
+}  // namespace ssdf_client
