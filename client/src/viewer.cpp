@@ -12,9 +12,7 @@
 #define STB_IMAGE_IMPLEMENTATION
 #define STBI_ONLY_PNG
 #include <stb/stb_image.h>
-#define STB_IMAGE_WRITE_STATIC
-#define STB_IMAGE_WRITE_IMPLEMENTATION
-#include <stb/stb_image_write.h>
+#include <vgr/format/png.hpp>
 
 #include <glm/glm.hpp>
 
@@ -93,9 +91,11 @@ void screenshot(const std::string& path, int w, int h) {
   glBindFramebuffer(GL_READ_FRAMEBUFFER, 0);
   glReadBuffer(GL_BACK);
   glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, px.data());
-  // GL row 0 = bottom -> PNG row 0 = top.
-  if (!stbi_write_png(path.c_str(), w, h, 4, px.data() + size_t(h - 1) * size_t(w) * 4, -w * 4))
-    throw Error(Error::Kind::Io, path + ": screenshot write failed");
+  try {
+    vgr::write_png(path, px, w, h, vgr::RowOrder::BottomUp);  // GL row 0 = bottom
+  } catch (const std::exception& e) {
+    throw Error(Error::Kind::Io, path + ": screenshot write failed: " + e.what());
+  }
   std::fprintf(stderr, "viewer: screenshot %s (%dx%d)\n", path.c_str(), w, h);
 }
 

@@ -22,7 +22,7 @@
 
 namespace vgr {
 
-std::vector<uint8_t> encode_png(std::span<const uint8_t> rgba, int width, int height) {
+std::vector<uint8_t> encode_png(std::span<const uint8_t> rgba, int width, int height, RowOrder order) {
   if (width <= 0 || height <= 0 || rgba.size() != size_t(width) * size_t(height) * 4)
     throw std::invalid_argument("encode_png: " + std::to_string(rgba.size()) + " bytes do not make a " +
                                 std::to_string(width) + "x" + std::to_string(height) + " RGBA image");
@@ -40,13 +40,17 @@ std::vector<uint8_t> encode_png(std::span<const uint8_t> rgba, int width, int he
     const auto* p = static_cast<const uint8_t*>(data);
     v->insert(v->end(), p, p + size);
   };
-  if (!stbi_write_png_to_func(sink, &out, width, height, 4, rgba.data(), width * 4) || out.empty())
+  // Bottom-up input: start at the last row and step back (stb takes a negative stride).
+  const uint8_t* first = order == RowOrder::TopDown ? rgba.data() : rgba.data() + size_t(height - 1) * size_t(width) * 4;
+  const int stride = order == RowOrder::TopDown ? width * 4 : -width * 4;
+  if (!stbi_write_png_to_func(sink, &out, width, height, 4, first, stride) || out.empty())
     throw std::runtime_error("encode_png: stb_image_write failed");
   return out;
 }
 
-void write_png(const std::filesystem::path& path, std::span<const uint8_t> rgba, int width, int height) {
-  write_file_atomic(path, encode_png(rgba, width, height));
+void write_png(const std::filesystem::path& path, std::span<const uint8_t> rgba, int width, int height,
+               RowOrder order) {
+  write_file_atomic(path, encode_png(rgba, width, height, order));
 }
 
 }  // namespace vgr

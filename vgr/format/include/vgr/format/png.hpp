@@ -10,13 +10,17 @@
 
 namespace vgr {
 
-// RGBA8, row 0 = top, width x height pixels. Throws std::invalid_argument if
-// the buffer size does not match, std::runtime_error if encoding fails.
-// Thread-safe.
-std::vector<uint8_t> encode_png(std::span<const uint8_t> rgba, int width, int height);
+// Row order of the pixels handed in; the PNG is always row 0 = top.
+enum class RowOrder { TopDown, BottomUp /* GL read-backs */ };
+
+// RGBA8, width x height pixels. Throws std::invalid_argument if the buffer
+// size does not match, std::runtime_error if encoding fails. Thread-safe.
+std::vector<uint8_t> encode_png(std::span<const uint8_t> rgba, int width, int height,
+                                RowOrder order = RowOrder::TopDown);
 
 // encode_png, then published atomically at PATH (write_file_atomic). Throws
 // as encode_png, or vgr::RenderFilesError naming the file.
-void write_png(const std::filesystem::path& path, std::span<const uint8_t> rgba, int width, int height);
+void write_png(const std::filesystem::path& path, std::span<const uint8_t> rgba, int width, int height,
+               RowOrder order = RowOrder::TopDown);
 
 }  // namespace vgr
