@@ -8,6 +8,7 @@
 // it at the same points and reports the grid-vs-exact error. Prints a table;
 // asserts nothing (CONTRIBUTING.md). Without a camera file: 400x400 from above one
 // corner of the package bounds, looking at its centre.
+#include <ssdf/stopwatch.hpp>
 #include <ssdf/reference/distance_grid.hpp>
 #include <ssdf/reference/groundtruth.hpp>
 #include <vgr/format/package.hpp>
@@ -23,8 +24,8 @@
 #include <string>
 
 namespace {
-using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+using ssdf::Clock;  // ssdf/stopwatch.hpp
+using ssdf::ms_since;
 }  // namespace
 
 int main(int argc, char** argv) {

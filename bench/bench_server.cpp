@@ -6,6 +6,7 @@
 // Usage: bench_server [--scene DIR] [--size PX] [--reps N] [--triangles T]
 // Without --scene a factory scene of T triangles (default 200000) is generated
 // in a temporary directory.
+#include <ssdf/stopwatch.hpp>
 #include <protocol/sync_client.hpp>
 
 #ifdef SSDF_HAVE_SSDFD
@@ -41,12 +42,12 @@ int main() {
 #else
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
+using ssdf::Clock;  // ssdf/stopwatch.hpp
+using ssdf::ms_since;
 using namespace protocol;
 
 namespace {
 
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());

@@ -33,6 +33,7 @@
 // the scene size, only on the view; a cheap one keeps the renderer's share
 // visible), D = 0.5 m, A-buffer two-pass (the fastest mode on llvmpipe,
 // bench_abuffer). Prints tables; asserts nothing (CONTRIBUTING.md).
+#include <ssdf/stopwatch.hpp>
 #include <data_tools/factory.hpp>
 #include <data_tools/package_writer.hpp>
 #include <vgr/format/package.hpp>
@@ -59,11 +60,11 @@
 #include <vector>
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
+using ssdf::Clock;  // ssdf/stopwatch.hpp
+using ssdf::ms_since;
 
 namespace {
 
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;

@@ -4,6 +4,8 @@
 // setup. Every table is a function of tables.hpp over these.
 #pragma once
 
+#include <ssdf/stopwatch.hpp>
+
 #include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
@@ -24,10 +26,8 @@ namespace eval {
 
 namespace fs = std::filesystem;
 
-using Clock = std::chrono::steady_clock;
-inline double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
+using ssdf::Clock;  // ssdf/stopwatch.hpp
+using ssdf::ms_since;
 
 // The whole file; throws std::runtime_error if it cannot be opened.
 std::string read_text(const fs::path& p);

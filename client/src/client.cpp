@@ -2,6 +2,7 @@
 // protocol::SyncClient: request ids, waiting in slices (deadline and
 // cancellation checks), answers of other requests stashed for poll().
 #include <client/client.hpp>
+#include <client/stopwatch.hpp>
 
 #include <algorithm>
 #include <cctype>
@@ -13,11 +14,10 @@ namespace client {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using client::Clock;  // client/stopwatch.hpp
 using protocol::ErrorCode;
 using protocol::MessageType;
 
-double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 // "connect 127.0.0.1:7450: Connection refused" -> "connection refused".
 std::string os_reason(const std::string& what) {

@@ -9,7 +9,6 @@ namespace ssdf_client {
 
 using client::Error;
 
-double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 std::string read_text(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);

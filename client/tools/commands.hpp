@@ -3,6 +3,8 @@
 // Internal to the ssdf-client tool.
 #pragma once
 
+#include <client/stopwatch.hpp>
+
 #include <client/client.hpp>
 
 #include <CLI/CLI.hpp>
@@ -18,7 +20,8 @@
 namespace ssdf_client {
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
+using client::Clock;  // client/stopwatch.hpp
+using client::ms_since;
 
 // The options before the subcommand.
 struct CommonOptions {
@@ -60,7 +63,6 @@ Command add_animate_command(CLI::App& app, CommonOptions& common);
 Command add_viewer_command(CLI::App& app, CommonOptions& common);
 
 // Helpers shared by the subcommands (command_util.cpp).
-double ms_since(Clock::time_point t);
 std::string read_text(const fs::path& p);               // throws client::Error(Usage) naming the file
 void write_text_atomic(const fs::path& p, const std::string& text);  // via p.part + rename
 std::string name_of(const protocol::SceneInfo& info, uint32_t id);   // object name, "#ID" or "none"

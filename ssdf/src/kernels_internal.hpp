@@ -11,6 +11,8 @@
 //   kernel_subpixel.cpp  sub-pixel refinement and the witness points
 #pragma once
 
+#include <ssdf/stopwatch.hpp>
+
 #include <ssdf/kernels.hpp>
 
 #include "prefix_sum.hpp"
@@ -24,11 +26,6 @@
 namespace ssdf {
 
 namespace detail {
-
-using Clock = std::chrono::steady_clock;
-inline double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
 
 inline void delete_sampler(GLuint id) { glDeleteSamplers(1, &id); }
 using Sampler = gl::Handle<delete_sampler>;

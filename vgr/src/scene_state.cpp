@@ -1,6 +1,7 @@
 // Scene state at a time: rigid transforms and deformable evaluation (see
 // vgr/scene_state.hpp).
 #include <vgr/scene_state.hpp>
+#include "stopwatch.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -57,7 +58,7 @@ SceneState::SceneState(const Package& package) : package_(package) {
 }
 
 bool SceneState::update(double time, const std::map<uint32_t, glm::mat4>& overrides) {
-  auto t0 = std::chrono::steady_clock::now();
+  auto t0 = Clock::now();
   const Manifest& m = package_.manifest();
   for (const auto& [id, x] : overrides) {
     if (id == 0 || id > m.objects.size())
@@ -112,7 +113,7 @@ bool SceneState::update(double time, const std::map<uint32_t, glm::mat4>& overri
     key_.push_back(-double(d.object_id));
     key_.push_back(d.evaluated_time);
   }
-  update_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  update_ms_ = ms_since(t0);
   return changed;
 }
 

@@ -1,15 +1,12 @@
-// vgr/src/stopwatch.hpp — the one millisecond clock of vgr's stats (internal):
-// every *_ms figure in FrameStats and stats.json is measured with it.
+// vgr/src/stopwatch.hpp — vgr's stats use the renderer's one millisecond clock
+// (ssdf/stopwatch.hpp): every *_ms figure in FrameStats and stats.json.
 #pragma once
 
-#include <chrono>
+#include <ssdf/stopwatch.hpp>
 
 namespace vgr {
 
-using Clock = std::chrono::steady_clock;
-
-inline double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
+using ssdf::Clock;
+using ssdf::ms_since;
 
 }  // namespace vgr

@@ -1,4 +1,5 @@
 #include <vgr/streamer.hpp>
+#include "stopwatch.hpp"
 
 #include <chrono>
 #include <unordered_set>
@@ -87,13 +88,13 @@ void ChunkStreamer::worker_main() {
     LoadedChunk out;
     out.index = chunk;
     out.priority = priority;
-    auto t0 = std::chrono::steady_clock::now();
+    auto t0 = Clock::now();
     try {
       out.mesh = loader_(chunk);
     } catch (const std::exception& e) {
       out.error = e.what();
     }
-    out.decode_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    out.decode_ms = ms_since(t0);
     {
       std::lock_guard lock(mutex_);
       in_flight_.erase(chunk);

@@ -1,5 +1,6 @@
 // accuracy.cpp — truth geometry and image comparison (ssdf/reference/accuracy.hpp).
 #include <ssdf/reference/accuracy.hpp>
+#include <ssdf/stopwatch.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -19,7 +20,7 @@ bool contains(std::span<const uint32_t> set, uint32_t id) { return std::find(set
 
 TruthGeometry analyse_truth(const GroundTruthScene& scene, const ViewParams& view, float radius_m,
                             std::span<const uint32_t> query_set, std::span<const uint32_t> environment) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const auto t0 = Clock::now();
   if (view.guard_px != 0) throw std::invalid_argument("analyse_truth: the view must have no guard band");
   const int W = view.width, H = view.height;
   const size_t n = size_t(W) * H;
@@ -81,7 +82,7 @@ TruthGeometry analyse_truth(const GroundTruthScene& scene, const ViewParams& vie
       g.closest_in_view[i] = in ? 1 : 0;
     }
   }
-  g.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  g.ms = ms_since(t0);
   return g;
 }
 

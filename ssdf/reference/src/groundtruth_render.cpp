@@ -2,6 +2,7 @@
 // camera ray of every pixel, then the quantity of the requested kernel over
 // the true triangles (ssdf/reference/groundtruth.hpp).
 #include "embree_scene.hpp"
+#include <ssdf/stopwatch.hpp>
 
 #include <chrono>
 
@@ -33,7 +34,7 @@ GroundTruthImage GroundTruthScene::render(const ViewParams& view, const KernelPa
   if (!committed()) throw GroundTruthError("GroundTruthScene: commit() before render()");
   if (view.width <= 0 || view.height <= 0) throw std::invalid_argument("GroundTruthScene::render: empty view");
   if (!(params.radius_m > 0.0f)) throw std::invalid_argument("GroundTruthScene::render: radius must be > 0");
-  const auto t0 = std::chrono::steady_clock::now();
+  const auto t0 = Clock::now();
 
   const SceneState& s = *impl_;
   const int W = view.width, H = view.height;
@@ -185,7 +186,7 @@ GroundTruthImage GroundTruthScene::render(const ViewParams& view, const KernelPa
     }
   });
 
-  img.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  img.ms = ms_since(t0);
   return img;
 }
 
