@@ -4,7 +4,7 @@ file(GLOB SSDF_BENCHES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp
 foreach(src IN LISTS SSDF_BENCHES)
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE data_tools::data_tools vgr::vgr ssdf::ssdf)
+  target_link_libraries(${name} PRIVATE data_tools::data_tools vgr::vgr ssdf::ssdf CLI11::CLI11)
 endforeach()
 # Evaluation-only code of the accuracy harness (error maps, line plots): not
 # part of the ssdf library, which renders but does not evaluate. Its text is

@@ -8,65 +8,34 @@
 //   bench_abuffer [--reps N] [--sizes 200,400,800] [--modes stencil,list,two-pass]
 #include <ssdf/abuffer.hpp>
 
+#include <CLI/CLI.hpp>
+#include "bench_cli.hpp"
 #include <glm/gtc/matrix_transform.hpp>
 
+#include <algorithm>
 #include <cstdio>
-#include <cstdlib>
-#include <cstring>
 #include <memory>
 #include <random>
-#include <sstream>
 #include <string>
 #include <vector>
 
-namespace {
-
-std::vector<int> parse_ints(const std::string& s) {
-  std::vector<int> out;
-  std::stringstream ss(s);
-  for (std::string tok; std::getline(ss, tok, ',');) out.push_back(std::atoi(tok.c_str()));
-  return out;
-}
-
-void usage() {
-  std::fprintf(stderr, "usage: bench_abuffer [--reps N] [--sizes 200,400,800] [--modes stencil,list,two-pass]\n");
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
+  CLI::App app{"bench_abuffer — A-buffer capture cost per mode (docs/architecture.md §3, §8); prints one Markdown "
+               "table, never asserts on time"};
   int reps = 2;
   std::vector<int> sizes = {200, 400, 800};
-  std::vector<ssdf::ABufferMode> modes = {ssdf::ABufferMode::StencilRouted, ssdf::ABufferMode::LinkedList,
-                                          ssdf::ABufferMode::TwoPass};
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      usage();
-      return 0;
-    }
-    if (i + 1 >= argc) {
-      usage();
-      return 2;
-    }
-    try {
-      if (a == "--reps") {
-        reps = std::max(1, std::atoi(argv[++i]));
-      } else if (a == "--sizes") {
-        sizes = parse_ints(argv[++i]);
-      } else if (a == "--modes") {
-        modes.clear();
-        std::stringstream ss(argv[++i]);
-        for (std::string tok; std::getline(ss, tok, ',');) modes.push_back(ssdf::abuffer_mode_from_string(tok));
-      } else {
-        usage();
-        return 2;
-      }
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "bench_abuffer: %s\n", e.what());
-      return 2;
-    }
-  }
+  std::vector<std::string> mode_names = {"stencil", "list", "two-pass"};
+  app.add_option("--reps", reps, "Timed captures per cell after one warm-up; the fastest is kept (at least 1)")
+      ->capture_default_str();
+  app.add_option("--sizes", sizes, "Square buffer sizes, comma-separated")->delimiter(',')->capture_default_str();
+  app.add_option("--modes", mode_names, "A-buffer modes, comma-separated")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"stencil", "list", "two-pass"}))
+      ->capture_default_str();
+  if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
+  reps = std::max(1, reps);
+  std::vector<ssdf::ABufferMode> modes;
+  for (const std::string& m : mode_names) modes.push_back(ssdf::abuffer_mode_from_string(m));
 
   try {
     ssdf::GlContext context;

@@ -11,12 +11,13 @@
 #include <vgr/format/dynamics.hpp>
 #include <vgr/format/package.hpp>
 
+#include <CLI/CLI.hpp>
+#include "bench_cli.hpp"
+
 #include <sys/resource.h>
 
 #include <chrono>
 #include <cstdio>
-#include <cstdlib>
-#include <cstring>
 #include <ctime>
 #include <string>
 #include <unistd.h>
@@ -45,20 +46,14 @@ int main(int argc, char** argv) {
   uint64_t triangles = 15000000, seed = 1;
   fs::path out = fs::temp_directory_path() / ("ssdf_bench_factory_" + std::to_string(::getpid()));
   bool keep = false;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--out" && i + 1 < argc) out = argv[++i];
-    else if (a == "--seed" && i + 1 < argc) seed = std::strtoull(argv[++i], nullptr, 10);
-    else if (a == "--keep") keep = true;
-    else if (a == "--help" || a == "-h") {
-      std::printf("usage: bench_data_tools [TRIANGLES=15000000] [--out DIR] [--keep] [--seed S]\n");
-      return 0;
-    } else if (!a.empty() && a[0] != '-') triangles = std::strtoull(a.c_str(), nullptr, 10);
-    else {
-      std::fprintf(stderr, "bench_data_tools: unknown option %s\n", a.c_str());
-      return 2;
-    }
-  }
+  CLI::App app{"bench_data_tools — factory generation, Draco decode/encode throughput, package size per triangle, "
+               "deformable evaluation, peak memory; prints a Markdown table"};
+  app.add_option("triangles", triangles, "Target triangles of the generated factory")->capture_default_str();
+  app.add_option("--out", out, "Package directory, removed first and afterwards unless --keep (default: a "
+                               "fresh one under the temporary directory)");
+  app.add_flag("--keep", keep, "Keep the generated package");
+  app.add_option("--seed", seed, "Generator seed")->capture_default_str();
+  if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
   std::error_code ec;
   fs::remove_all(out, ec);
 

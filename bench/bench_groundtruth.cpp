@@ -13,11 +13,13 @@
 #include <ssdf/reference/groundtruth.hpp>
 #include <vgr/format/package.hpp>
 
+#include <CLI/CLI.hpp>
+#include "bench_cli.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -29,18 +31,17 @@ using ssdf::ms_since;
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2 || !std::strcmp(argv[1], "--help")) {
-    std::fprintf(stderr, "usage: bench_groundtruth PACKAGE [CAMERA.json] [--radius D] [--threads N]\n");
-    return argc < 2 ? 2 : 0;
-  }
-  std::string pkg_dir = argv[1], cam_file;
+  CLI::App app{"bench_groundtruth — Embree ground-truth cost on a package: BVH build, one view per ground-truth "
+               "mode, point queries, the distance grid against the exact distance; prints a table"};
+  std::string pkg_dir, cam_file;
   float D = 0.5f;
   int threads = 0;
-  for (int i = 2; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--radius") && i + 1 < argc) D = std::stof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::stoi(argv[++i]);
-    else cam_file = argv[i];
-  }
+  app.add_option("package", pkg_dir, "Scene package directory")->required();
+  app.add_option("camera", cam_file, "Camera JSON (default: 400x400 from above one corner of the package bounds, "
+                                     "looking at its centre)");
+  app.add_option("--radius", D, "Domain radius D (m)")->capture_default_str();
+  app.add_option("--threads", threads, "Embree threads (0 = all cores)")->capture_default_str();
+  if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
   try {
     auto t0 = Clock::now();
     vgr::Package pkg = vgr::Package::open(pkg_dir);

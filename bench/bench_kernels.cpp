@@ -18,6 +18,8 @@
 #include <ssdf/gl_context.hpp>
 #include <ssdf/kernels.hpp>
 
+#include <CLI/CLI.hpp>
+#include "bench_cli.hpp"
 #include <glm/glm.hpp>
 
 #include <algorithm>
@@ -27,7 +29,6 @@
 #include <cstring>
 #include <map>
 #include <random>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -196,14 +197,6 @@ struct Options {
   std::vector<std::string> skip;  // row-name prefixes not to run
 };
 
-std::vector<int> parse_list(const char* s) {
-  std::vector<int> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) out.push_back(std::stoi(item));
-  return out;
-}
-
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
@@ -270,49 +263,29 @@ size_t mismatches(const std::vector<float>& a, const std::vector<float>& b, cons
 
 int main(int argc, char** argv) {
   Options opt;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    auto next = [&]() -> const char* {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "bench_kernels: %s needs a value\n", a.c_str());
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    try {
-      if (a == "--help" || a == "-h") {
-        std::printf(
-            "bench_kernels [--res 200,400,800] [--samples 64,128,256] [--radius M] [--objects N] [--reps R]\n"
-            "              [--cell-sweep] [--exact-budget-s S]\n");
-        return 0;
-      } else if (a == "--res") opt.res = parse_list(next());
-      else if (a == "--samples") opt.samples = parse_list(next());
-      else if (a == "--radius") opt.radius = std::stof(next());
-      else if (a == "--objects") opt.objects = std::stoi(next());
-      else if (a == "--reps") opt.reps = std::max(1, std::stoi(next()));
-      else if (a == "--cell-sweep") opt.cell_sweep = true;
-      else if (a == "--cells") {
-        opt.cell_sweep = true;
-        opt.cells.clear();
-        std::stringstream ss(next());
-        std::string item;
-        while (std::getline(ss, item, ',')) opt.cells.push_back(std::stof(item));
-      }
-      else if (a == "--exact-budget-s") opt.exact_budget_s = std::stod(next());
-      else if (a == "--skip") {
-        std::stringstream ss(next());
-        std::string item;
-        while (std::getline(ss, item, ',')) opt.skip.push_back(item);
-      }
-      else {
-        std::fprintf(stderr, "bench_kernels: unknown option %s\n", a.c_str());
-        return 2;
-      }
-    } catch (const std::exception&) {
-      std::fprintf(stderr, "bench_kernels: bad value for %s\n", a.c_str());
-      return 2;
-    }
-  }
+  CLI::App app{"bench_kernels — the paper's Table 1 for the distance kernels on a synthetic dense scene ray cast on "
+               "the CPU (no A-buffer cost): kernel ms per resolution; checks grid = naive grid = exact-image bit "
+               "for bit; prints Markdown"};
+  app.add_option("--res", opt.res, "Resolutions, comma-separated")->delimiter(',')->capture_default_str();
+  app.add_option("--samples", opt.samples, "Sample counts of random / halton, comma-separated")
+      ->delimiter(',')
+      ->capture_default_str();
+  app.add_option("--radius", opt.radius, "Domain radius D (m)")->capture_default_str();
+  app.add_option("--objects", opt.objects, "Random shapes in the scene")->capture_default_str();
+  app.add_option("--reps", opt.reps, "Timed runs per cell (median; at least 1)")->capture_default_str();
+  app.add_flag("--cell-sweep", opt.cell_sweep, "Also time the grid for several cell sizes");
+  CLI::Option* cells = app.add_option("--cells", opt.cells, "Cell sizes of --cell-sweep as fractions of D, "
+                                                            "comma-separated (implies --cell-sweep)")
+                           ->delimiter(',')
+                           ->capture_default_str();
+  app.add_option("--exact-budget-s", opt.exact_budget_s, "Skip exact-image where its estimated time exceeds this")
+      ->capture_default_str();
+  app.add_option("--skip", opt.skip, "Row-name prefixes not to run, comma-separated (random,naive,exact,xray,"
+                                     "directed,...)")
+      ->delimiter(',');
+  if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
+  opt.reps = std::max(1, opt.reps);
+  if (cells->count() > 0) opt.cell_sweep = true;
 
   GlContext context;
   std::printf("renderer: %s (%s, %s)\n", context.renderer().c_str(), context.version().c_str(),

@@ -17,12 +17,14 @@
 #include <ssdf/gl_context.hpp>
 
 #include "../tests/support/ssdfd_process.hpp"
+
+#include <CLI/CLI.hpp>
+#include "bench_cli.hpp"
 #endif
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <future>
 #include <string>
@@ -63,16 +65,17 @@ struct Daemon : ssdf_test::SsdfdProcess {
 }  // namespace
 
 int main(int argc, char** argv) {
+  CLI::App app{"bench_server — ssdfd loopback latency against the same render in-process, throughput with 1, 4 "
+               "and 8 clients, resident memory with 64 idle sessions; prints a table"};
   fs::path scene;
   int size = 400, reps = 7;
   uint64_t triangles = 200000;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    std::string a = argv[i];
-    if (a == "--scene") scene = argv[i + 1];
-    else if (a == "--size") size = std::atoi(argv[i + 1]);
-    else if (a == "--reps") reps = std::atoi(argv[i + 1]);
-    else if (a == "--triangles") triangles = std::strtoull(argv[i + 1], nullptr, 10);
-  }
+  app.add_option("--scene", scene, "Scene package directory (default: a factory of --triangles generated in a "
+                                   "temporary directory)");
+  app.add_option("--size", size, "Image width and height (px)")->capture_default_str();
+  app.add_option("--reps", reps, "Renders per latency figure (median)")->capture_default_str();
+  app.add_option("--triangles", triangles, "Target triangles of the generated scene")->capture_default_str();
+  if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
   bool temp = false;
   if (scene.empty()) {
     scene = fs::temp_directory_path() / ("bench_server_scene_" + std::to_string(::getpid()));

@@ -19,12 +19,13 @@
 #include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
+#include <CLI/CLI.hpp>
+#include "bench_cli.hpp"
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <fstream>
 #include <map>
 #include <optional>
@@ -38,14 +39,6 @@ struct SceneArg {
   std::string dir, camera;
   float radius = 1.0f;
 };
-
-std::vector<int> parse_list(const char* s) {
-  std::vector<int> v;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) v.push_back(std::stoi(item));
-  return v;
-}
 
 ssdf::Camera default_camera(const vgr::Manifest& m, const std::string& camera_file) {
   if (!camera_file.empty()) {
@@ -97,37 +90,50 @@ std::string ratio_cell(double halton128, double grid_ms, double subpixel_ms) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  CLI::App app{"bench_table1 — the paper's Table 1 on real packages: A-buffer ms and kernel ms per scene and "
+               "resolution, with each sampler's mean relative error against the image-space exact result; one "
+               "Markdown table per scene. Every kernel cell is the median of --reps timed runs after one untimed "
+               "run (llvmpipe compiles a shader at its first dispatch); with --ratio-only grid and halton 128 "
+               "alternate run by run."};
   std::vector<SceneArg> scenes;
   std::vector<int> resolutions = {200, 400, 800};
   int exact_max_res = 200;
   bool ratio_only = false;
   int reps = 3;
-  std::optional<ssdf::ABufferMode> mode;  // none: ssdf::preferred_abuffer_mode (the renderer's default)
-  for (int i = 1; i < argc; ++i) {
-    auto next = [&]() -> const char* {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "missing value after %s\n", argv[i]);
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (!std::strcmp(argv[i], "--scene")) scenes.push_back({next(), "", 1.0f});
-    else if (!std::strcmp(argv[i], "--camera") && !scenes.empty()) scenes.back().camera = next();
-    else if (!std::strcmp(argv[i], "--radius") && !scenes.empty()) scenes.back().radius = std::stof(next());
-    else if (!std::strcmp(argv[i], "--res")) resolutions = parse_list(next());
-    else if (!std::strcmp(argv[i], "--abuffer")) mode = ssdf::abuffer_mode_from_string(next());
-    else if (!std::strcmp(argv[i], "--exact-max-res")) exact_max_res = std::stoi(next());
-    else if (!std::strcmp(argv[i], "--ratio-only")) ratio_only = true;
-    else if (!std::strcmp(argv[i], "--reps")) reps = std::max(1, std::stoi(next()));
-    else {
-      std::fprintf(stderr,
-                   "usage: bench_table1 [--scene DIR [--camera CAM.json] [--radius D]]... [--res 200,400,800] "
-                   "[--exact-max-res 200] [--abuffer list|two-pass|stencil] [--ratio-only] [--reps 3]\n"
-                   "Every kernel cell is the median of --reps timed runs after one untimed run (llvmpipe compiles\n"
-                   "a shader at its first dispatch); with --ratio-only grid and halton 128 alternate run by run.\n");
-      return 2;
-    }
-  }
+  std::string mode_name;  // empty: ssdf::preferred_abuffer_mode (the renderer's default)
+  // --camera and --radius belong to the --scene before them: their callbacks
+  // run as each is parsed, in command-line order.
+  app.add_option_function<std::string>(
+         "--scene", [&](const std::string& dir) { scenes.push_back({dir, "", 1.0f}); },
+         "Scene package directory (repeatable; each followed by its own --camera and --radius)")
+      ->trigger_on_parse();
+  app.add_option_function<std::string>(
+         "--camera",
+         [&](const std::string& file) {
+           if (scenes.empty()) throw CLI::ValidationError("--camera", "must follow a --scene");
+           scenes.back().camera = file;
+         },
+         "Camera JSON of the --scene before it (default: a diagonal view of the whole scene)")
+      ->trigger_on_parse();
+  app.add_option_function<float>(
+         "--radius",
+         [&](float d) {
+           if (scenes.empty()) throw CLI::ValidationError("--radius", "must follow a --scene");
+           scenes.back().radius = d;
+         },
+         "Domain radius D (m) of the --scene before it (default 1)")
+      ->trigger_on_parse();
+  app.add_option("--res", resolutions, "Resolutions, comma-separated")->delimiter(',')->capture_default_str();
+  app.add_option("--abuffer", mode_name, "A-buffer mode (default: the renderer's preferred mode for the driver)")
+      ->check(CLI::IsMember({"stencil", "list", "two-pass"}));
+  app.add_option("--exact-max-res", exact_max_res, "Largest resolution exact-image runs at (it costs ~res^4)")
+      ->capture_default_str();
+  app.add_flag("--ratio-only", ratio_only, "Just grid and halton 128 (the target ratio); the other cells print \"-\"");
+  app.add_option("--reps", reps, "Timed runs per kernel cell (median; at least 1)")->capture_default_str();
+  if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
+  reps = std::max(1, reps);
+  std::optional<ssdf::ABufferMode> mode;
+  if (!mode_name.empty()) mode = ssdf::abuffer_mode_from_string(mode_name);
   if (scenes.empty()) {
     std::fprintf(stderr, "bench_table1: give at least one --scene\n");
     return 2;

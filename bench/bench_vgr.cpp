@@ -43,6 +43,8 @@
 #include <ssdf/gl_context.hpp>
 #include <ssdf/reference/groundtruth.hpp>
 
+#include <CLI/CLI.hpp>
+#include "bench_cli.hpp"
 #include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>
 
@@ -50,7 +52,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <mutex>
@@ -470,38 +471,35 @@ int rss_run(const fs::path& dir, double gpu_mb, double cache_mb, int w, int h, b
 }  // namespace
 
 int main(int argc, char** argv) {
+  CLI::App app{"bench_vgr — the visibility-guided renderer at scale: cold start and streaming overhead, culling "
+               "vs drawing all, the 16 M / 1 M frame-time ratio, dynamic and deforming objects (the modes are "
+               "described at the top of bench/bench_vgr.cpp); prints tables"};
   bool dynamics_only = false;
   std::vector<fs::path> scenes;
   bool generate = false, tile = false, rss_all = false, skip_all = false;
-  int w = 320, h = 240, all_frames = 3;
+  std::pair<int, int> size{320, 240};
+  int all_frames = 3;
+  std::string kernel = ssdf::to_string(g_kernel);
   fs::path rss_dir;
   double gpu_mb = 0, cache_mb = 0;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "bench_vgr: %s needs a value\n", a.c_str());
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (a == "--generate") generate = true;
-    else if (a == "--scene") scenes.push_back(next());
-    else if (a == "--size") { w = std::stoi(next()); h = std::stoi(next()); }
-    else if (a == "--all-frames") all_frames = std::stoi(next());
-    else if (a == "--kernel") g_kernel = ssdf::kernel_from_string(next());
-    else if (a == "--tile") tile = true;
-    else if (a == "--skip-all") skip_all = true;
-    else if (a == "--dynamics-only") dynamics_only = true;
-    else if (a == "--no-culling") rss_all = true;
-    else if (a == "--rss") rss_dir = next();
-    else if (a == "--gpu-budget-mb") gpu_mb = std::stod(next());
-    else if (a == "--cache-budget-mb") cache_mb = std::stod(next());
-    else {
-      std::fprintf(stderr, "usage: bench_vgr [--generate] [--tile] [--scene DIR]... [--size W H] [--all-frames N] [--kernel K] | --rss DIR --gpu-budget-mb M --cache-budget-mb C [--no-culling]\n");
-      return 2;
-    }
-  }
+  app.add_flag("--generate", generate, "Generate the missing 1 M, 4 M, 16 M factories under the temporary directory");
+  app.add_option("--scene", scenes, "Scene package directory (repeatable; default: the generated factories)");
+  app.add_option("--size", size, "Image width and height")->capture_default_str();
+  app.add_option("--all-frames", all_frames, "Frames of the path drawn without culling")->capture_default_str();
+  app.add_option("--kernel", kernel, "Kernel of every frame")
+      ->check(CLI::IsMember({"random", "halton", "exact-image", "grid", "directed", "xray", "xray-back"}))
+      ->capture_default_str();
+  app.add_flag("--tile", tile, "The 1 M factory and copies of it tiled 4 and 16 times (same level of detail)");
+  app.add_flag("--skip-all", skip_all, "Leave out the frames drawn without culling");
+  app.add_flag("--dynamics-only", dynamics_only, "Only the dynamic / deforming object table, on the first scene");
+  app.add_flag("--no-culling", rss_all, "--rss: draw every chunk (the load-everything footprint)");
+  app.add_option("--rss", rss_dir, "Walk the camera path of this package under the budgets below and print the "
+                                   "resident high-water marks (run under /usr/bin/time -v for the peak RSS)");
+  app.add_option("--gpu-budget-mb", gpu_mb, "--rss: GPU budget in MB (default 2048)");
+  app.add_option("--cache-budget-mb", cache_mb, "--rss: chunk cache budget in MB (default 1024)");
+  if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
+  g_kernel = ssdf::kernel_from_string(kernel);
+  const int w = size.first, h = size.second;
   try {
     if (!rss_dir.empty())
       return rss_run(rss_dir, gpu_mb > 0 ? gpu_mb : 2048, cache_mb > 0 ? cache_mb : 1024, w, h, !rss_all);

@@ -38,6 +38,7 @@
 #include <ssdf/reference/groundtruth.hpp>
 
 #include <CLI/CLI.hpp>
+#include "bench_cli.hpp"
 
 #include <cstdio>
 #include <fstream>
@@ -82,7 +83,7 @@ int main(int argc, char** argv) {
                                                "without it the paper's figures are not quoted)");
   app.add_flag("--skip-naive", o.skip_naive, "Leave out the naive grid row");
   app.add_flag("--no-exact", o.no_exact, "Leave out exact-image (grid becomes the image-space reference)");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
   o.paper = o.paper || o.paper_only;
 
   try {
