@@ -13,8 +13,7 @@ namespace ssdf {
 
 namespace {
 
-// HSV hue ramp with S = V = 1, hue = 240 t degrees: the same expression as
-// hue_ramp() in kernel_colormap.comp.
+// HSV hue ramp with S = V = 1, hue = 240 t degrees, in 60-degree sextants.
 Rgba8 ramp(float t) {
   float h = std::clamp(t, 0.0f, 1.0f) * 4.0f;
   float c[3] = {std::fabs(h - 3.0f) - 1.0f, 2.0f - std::fabs(h - 2.0f), 2.0f - std::fabs(h - 4.0f)};
@@ -54,14 +53,6 @@ std::vector<uint8_t> colorize(const std::vector<float>& distance, float radius_m
     out[i * 4 + 2] = c.b;
     out[i * 4 + 3] = c.a;
   }
-  return out;
-}
-
-std::vector<uint8_t> flip_rows(const std::vector<uint8_t>& image, int w, int h, int channels) {
-  size_t row = size_t(w) * channels;
-  if (image.size() != row * size_t(h)) throw std::invalid_argument("flip_rows: image size does not match w*h*channels");
-  std::vector<uint8_t> out(image.size());
-  for (int y = 0; y < h; ++y) std::copy_n(image.begin() + long(row * y), row, out.begin() + long(row * (h - 1 - y)));
   return out;
 }
 

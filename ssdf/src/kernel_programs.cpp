@@ -74,7 +74,6 @@ DistanceKernels::Impl::Impl(const GlContext& context) {
                                        "#define DIRECTED_CONE\n");
   xray = PoolProgram("kernel_xray", with({s::kernel_xray_comp}));
   xray_back = PoolProgram("kernel_xray(back)", with({s::kernel_xray_comp}), "#define XRAY_BACK\n");
-  colormap = gl::Program::compute("kernel_colormap", with({s::kernel_colormap_comp}));
   subpixel = PoolProgram("kernel_subpixel", with({s::kernel_subpixel_comp}));
   // subpixel_tri is compiled on first use (it needs 16 compute SSBO
   // blocks, more than the GL minimum of 8; no other kernel does).
@@ -121,7 +120,6 @@ void DistanceKernels::Impl::ensure_outputs(int w, int h) {
   if (w == out_w && h == out_h && distance) return;
   distance = make_image(GL_R32F, w, h);
   nearest_id = make_image(GL_R32UI, w, h);
-  color = make_image(GL_RGBA8, w, h);
   state = make_image(GL_RGBA32UI, w, h);
   point = make_image(GL_RGBA32F, w, h);
   witness = make_image(GL_RGBA32F, w, h);

@@ -231,13 +231,6 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
   glFinish();
   m.stats.ms = ms_since(t0);
 
-  // Colour map (not part of the kernel time).
-  m.set_common(m.colormap, fb, view, params, false, uint32_t(qw.size()), uint32_t(ew.size()));
-  glProgramUniform1f(m.colormap.id(), m.colormap.uniform("u_threshold"), params.threshold_m);
-  glBindImageTexture(2, m.color.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
-  m.colormap.use();
-  Impl::dispatch_pixels(view.width, view.height);
-  glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_TEXTURE_FETCH_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT);
   for (GLuint u = 0; u < 4; ++u) glBindSampler(u, 0);
   glUseProgram(0);
   gl::check_error("DistanceKernels::run");
@@ -259,7 +252,6 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
 
 const gl::Texture& DistanceKernels::distance() const { return impl_->distance; }
 const gl::Texture& DistanceKernels::nearest_id() const { return impl_->nearest_id; }
-const gl::Texture& DistanceKernels::color() const { return impl_->color; }
 const gl::Texture& DistanceKernels::nearest_point() const { return impl_->witness; }
 const KernelStats& DistanceKernels::stats() const { return impl_->stats; }
 uint32_t DistanceKernels::iteration_budget() const { return impl_->budget; }
@@ -297,9 +289,6 @@ std::vector<glm::vec3> DistanceKernels::read_nearest_point() const {
   std::vector<glm::vec3> out(v.size() / 4);
   for (size_t i = 0; i < out.size(); ++i) out[i] = glm::vec3(v[4 * i], v[4 * i + 1], v[4 * i + 2]);
   return out;
-}
-std::vector<uint8_t> DistanceKernels::read_color() const {
-  return read_texture<uint8_t>(impl_->color, impl_->out_w, impl_->out_h, 4, GL_RGBA, GL_UNSIGNED_BYTE);
 }
 
 }  // namespace ssdf

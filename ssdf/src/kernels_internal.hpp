@@ -68,7 +68,7 @@ struct DistanceKernels::Impl {
   PoolProgram random, halton, exact, grid, grid_points, grid_naive, directed, directed_cone, xray, xray_back;
   PoolProgram grid_count, grid_scatter;
   PoolProgram subpixel, subpixel_tri;  // fragment mesh / true triangles (SUBPIXEL_TRIANGLES)
-  gl::Program grid_tree, colormap;
+  gl::Program grid_tree;
   detail::PrefixSum prefix_sum;  // the hashed grid's bucket offsets
   // Texture-buffer views of the current pool (units 4, 5: common.glsl) and
   // whether this run reads through them (bind_pool).
@@ -79,7 +79,7 @@ struct DistanceKernels::Impl {
   gl::Buffer subpixel_counters;
   detail::Sampler nearest;
   gl::Texture dir_lut;
-  gl::Texture distance, nearest_id, color, state;
+  gl::Texture distance, nearest_id, state;
   gl::Buffer counters;  // pass_unfinished, pass_truncated (kernel_common.glsl)
   // Loop iterations per invocation per pass. gallivm's cap of 65535
   // (LP_MAX_TGSI_LOOP_ITERATIONS) is a counter initialised once per jitted

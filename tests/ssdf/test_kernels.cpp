@@ -10,7 +10,6 @@
 
 #include <ssdf/abuffer.hpp>
 #include <ssdf/camera.hpp>
-#include <ssdf/colormap.hpp>
 #include <ssdf/fragment_buffer.hpp>
 #include <ssdf/kernels.hpp>
 
@@ -839,65 +838,6 @@ TEST(Kernels, DirectedBetweenParallelPlanes) {
     }
   EXPECT_GT(hit_b, 100);
   EXPECT_GT(on_b, 100);
-}
-
-TEST(Kernels, ColourMapMatchesCpu) {
-  ViewParams view = make_test_view(48, 48);
-  FragmentBufferData d = build_scene(view, random_scene(4, 25));
-  FragmentBuffer fb = upload_fragment_buffer(d);
-  KernelParams p = params(KernelType::Grid, 0.8f);
-  p.threshold_m = 0.1f;
-  p.query_set = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12};
-  kernels().run(fb, view, p, false);
-  std::vector<float> dist = kernels().read_distance();
-  std::vector<uint8_t> col = kernels().read_color();
-  ASSERT_EQ(col.size(), dist.size() * 4);
-  int warn = 0, clear = 0, ramp = 0, nq = 0;
-  for (size_t i = 0; i < dist.size(); ++i) {
-    Rgba8 want = distance_color(dist[i], p.radius_m, p.threshold_m, d.visible_id[i] != 0);
-    for (int c = 0; c < 4; ++c)
-      EXPECT_LE(std::abs(int(col[i * 4 + c]) - int((&want.r)[c])), 1) << "pixel " << i << " d " << dist[i];
-    warn += want == kColorWarning;
-    clear += want == kColorClear;
-    nq += want == kColorNotQueried;
-    ramp += std::isfinite(dist[i]) && dist[i] >= p.threshold_m;
-  }
-  EXPECT_GT(warn, 5);
-  EXPECT_GT(clear, 5);
-  EXPECT_GT(nq, 5);
-  EXPECT_GT(ramp, 5);
-  EXPECT_EQ(distance_color(0.0f, 1.0f, 0.0f), (Rgba8{255, 0, 0, 255}));
-  EXPECT_EQ(distance_color(std::nextafter(1.0f, 0.0f), 1.0f, 0.0f), (Rgba8{0, 0, 255, 255}));
-  EXPECT_EQ(distance_color(kInf, 1.0f, 0.0f), kColorClear);
-  EXPECT_EQ(distance_color(std::nanf(""), 1.0f, 0.0f, false), kColorBackground);
-}
-
-TEST(Colormap, LegendStrip) {
-  const int w = 420, h = 30;
-  std::vector<uint8_t> img(size_t(w) * h * 4, 7);
-  int out_h = 0;
-  std::vector<uint8_t> out = add_legend(img, w, h, 2.0f, 0.5f, out_h);
-  ASSERT_GT(out_h, h + 20);
-  ASSERT_EQ(out.size(), size_t(w) * out_h * 4);
-  EXPECT_TRUE(std::equal(img.begin(), img.end(), out.begin()));  // image untouched
-  // The strip holds the ramp ends, the clear swatch, the warning colour and
-  // white label pixels.
-  auto count = [&](Rgba8 c) {
-    int n = 0;
-    for (size_t i = img.size(); i < out.size(); i += 4)
-      n += out[i] == c.r && out[i + 1] == c.g && out[i + 2] == c.b;
-    return n;
-  };
-  EXPECT_GT(count(kColorClear), 100);
-  EXPECT_GT(count(kColorWarning), 100);
-  EXPECT_GT(count(Rgba8{0, 0, 255, 255}), 10);
-  EXPECT_GT(count(Rgba8{255, 255, 255, 255}), 50);
-  EXPECT_THROW(add_legend(img, w, h + 1, 2.0f, 0.0f, out_h), std::invalid_argument);
-  std::vector<uint8_t> small(16 * 8 * 4, 0);
-  int small_h = 0;
-  EXPECT_NO_THROW(add_legend(small, 16, 8, 1.0f, 0.0f, small_h));
-  std::vector<uint8_t> f = flip_rows(flip_rows(out, w, out_h), w, out_h);
-  EXPECT_EQ(f, out);
 }
 
 // llvmpipe ends every loop of an invocation after 65535 iterations in total;

@@ -271,8 +271,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   ssdf::flip_rows(r.distance, r.width, r.height);
   ssdf::flip_rows(r.nearest_id, r.width, r.height);
   ssdf::flip_rows(r.visible_id, r.width, r.height);
-  // One colour map for every kernel and the truth (GPU twin in
-  // kernel_colormap.comp), plus the legend strip.
+  // One CPU colour map for every kernel and the truth, plus the legend strip.
   r.color = ssdf::add_legend(ssdf::colorize(r.distance, req.params.radius_m, req.params.threshold_m), r.width,
                              r.height, req.params.radius_m, req.params.threshold_m, r.color_height);
 

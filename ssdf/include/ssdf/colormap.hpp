@@ -1,7 +1,7 @@
 // ssdf/colormap.hpp — the distance colour map (docs/architecture.md §4) on the CPU, and
 // the legend strip added to colour images before they are written.
 //
-// The map (GPU twin: shaders/kernel_colormap.comp, keep them equal):
+// The map (the only one: every colour output is coloured here, on the CPU):
 //   d in [0, D)        hue ramp red (0) -> yellow -> green -> cyan -> blue (D)
 //                      (HSV hue 0..240 degrees, S = V = 1)
 //   d < threshold      kColorWarning (magenta) when threshold > 0
@@ -33,10 +33,6 @@ Rgba8 distance_color(float d, float radius_m, float threshold_m, bool has_surfac
 // Colourises a whole distance image (w*h floats, any row order: the output
 // keeps it), RGBA8. NaN pixels get the background colour.
 std::vector<uint8_t> colorize(const std::vector<float>& distance, float radius_m, float threshold_m);
-
-// Reverses the row order of a w x h image of `channels` bytes per pixel (GL
-// read-backs are bottom-up, files top-down).
-std::vector<uint8_t> flip_rows(const std::vector<uint8_t>& image, int w, int h, int channels = 4);
 
 // Appends a legend strip below an RGBA8 image given top-down (row 0 = top,
 // as written to PNG): the colour ramp from 0 to D with metre labels (0, D/4,

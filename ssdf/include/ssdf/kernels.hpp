@@ -10,8 +10,6 @@
 //             (the witness: |point - p(x)| = d; w = 1), NaN where d is not
 //             finite — the minimising fragment's P(f), or with the sub-pixel
 //             refinement the closest point on the fragment mesh
-//   color     RGBA8 colour map (red 0 -> blue D, grey background, clear and
-//                   threshold colours); legend added on the CPU (colormap.hpp)
 // Definitions: d(x) = min |P(f) - p(x)| over fragments f with id(f) != A(x)
 // (and id(f) in the environment set, if given), P(f) the view-space point of f.
 // Sub-pixel refinement (exact-image, grid; KernelParams::subpixel, on by
@@ -112,7 +110,6 @@ class DistanceKernels {
 
   const gl::Texture& distance() const;
   const gl::Texture& nearest_id() const;
-  const gl::Texture& color() const;
   const gl::Texture& nearest_point() const;  // RGBA32F, see the header
   const KernelStats& stats() const;
 
@@ -134,7 +131,6 @@ class DistanceKernels {
   // Read-backs in GL row order (row 0 = bottom), width*height values.
   std::vector<float> read_distance() const;
   std::vector<uint32_t> read_nearest_id() const;
-  std::vector<uint8_t> read_color() const;  // RGBA8
   // View-space witness point per pixel (NaN where the distance is not
   // finite); world = inverse(view.view) * (point, 1).
   std::vector<glm::vec3> read_nearest_point() const;
