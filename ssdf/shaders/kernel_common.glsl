@@ -54,8 +54,10 @@ layout(std430, binding = 6) buffer PassCounters {
   uint pass_truncated;     // invocations whose loops hit the driver's cap
 };
 
-const float kInf = uintBitsToFloat(0x7f800000u);
-const float kNaN = uintBitsToFloat(0x7fc00000u);
+// Macros, not const floats: a bit cast is a constant expression for Mesa but
+// not for glslang, which validates every kernel at build time.
+#define kInf uintBitsToFloat(0x7f800000u)
+#define kNaN uintBitsToFloat(0x7fc00000u)
 
 bool bit_set(uint base, uint words, uint id) {
   uint w = id >> 5u;
