@@ -1,5 +1,5 @@
-# One test executable per library (CONTRIBUTING.md), registered with CTest and
-# labelled: gl (needs EGL/llvmpipe), slow, integration.
+# One test executable per library (CONTRIBUTING.md), registered with CTest;
+# labels (gl, integration) per test case, as below.
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
