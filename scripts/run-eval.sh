@@ -32,6 +32,8 @@ quick=()
 [ "${SSDF_EVAL_QUICK:-0}" = 1 ] && quick=(--quick --skip-naive)
 engine_src=/usr/share/assimp/models/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb
 paper_text=${SSDF_PAPER_TEXT:-$(cd "$root/.." && pwd)/shared/paper/ssdf-paper.txt}
+paper_args=()  # the paper's own figures are quoted only when its text is here
+[ -f "$paper_text" ] && paper_args=(--paper-text "$paper_text")
 
 for tool in ssdf-data eval_accuracy; do
   if [ ! -x "$bin/$tool" ]; then
@@ -73,7 +75,7 @@ if [ "$mode" = paper ]; then
     echo "== $name"
     mkdir -p "$out/$name"
     # stdout is accuracy.md again; stderr kept only if the run fails
-    "$bin/eval_accuracy" --scene "$dir" --label "$lab" --res "$res" --paper-only --paper-text "$paper_text" \
+    "$bin/eval_accuracy" --scene "$dir" --label "$lab" --res "$res" --paper-only "${paper_args[@]}" \
       --out "$out/$name" "$@" "${quick[@]}" \
       > /dev/null 2> "$out/$name/stderr.log" || { cat "$out/$name/stderr.log" >&2; exit 1; }
     [ -s "$out/$name/stderr.log" ] || rm -f "$out/$name/stderr.log"
