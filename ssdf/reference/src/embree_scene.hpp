@@ -208,6 +208,11 @@ struct PointQueryState {
 void ray_filter(const RTCFilterFunctionNArguments* args);
 // rtcPointQuery callback (groundtruth.cpp).
 bool point_query_callback(RTCPointQueryFunctionArguments* args);
+// The nearest point to P on the committed scene's triangles within RADIUS,
+// skipping object SKIP_OBJECT (0 = none) and geometries whose ALLOWED flag is
+// 0 (nullptr = all); distance +inf and object 0 if there is none.
+PointQueryResult closest_point_query(const SceneState& s, const glm::vec3& p, uint32_t skip_object,
+                                     const uint8_t* allowed, float radius);
 
 
 struct PrimaryRays {

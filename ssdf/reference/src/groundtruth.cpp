@@ -55,6 +55,25 @@ bool point_query_callback(RTCPointQueryFunctionArguments* args) {
   return false;
 }
 
+PointQueryResult closest_point_query(const SceneState& s, const glm::vec3& p, uint32_t skip_object,
+                                     const uint8_t* allowed, float radius) {
+  PointQueryState q;
+  q.scene = &s;
+  q.p = p;
+  q.skip_object = skip_object;
+  q.allowed = allowed;
+  RTCPointQuery pq;
+  pq.x = p.x;
+  pq.y = p.y;
+  pq.z = p.z;
+  pq.time = 0.0f;
+  pq.radius = radius;
+  RTCPointQueryContext pctx;
+  rtcInitPointQueryContext(&pctx);
+  rtcPointQuery(s.scene.get(), &pq, &pctx, &point_query_callback, &q);
+  return q.result;
+}
+
 }  // namespace embree_detail
 
 // ---------------------------------------------------------------------------
@@ -213,21 +232,8 @@ std::vector<PointQueryResult> GroundTruthScene::query_points(std::span<const glm
   parallel_for(points.size(), threads, 256, [&](size_t i) {
     const glm::vec3 p = points[i];
     if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) return;  // stays +inf / NaN point
-    PointQueryState q;
-    q.scene = &s;
-    q.p = p;
-    q.skip_object = exclude_object;
-    q.allowed = allowed.data();
-    RTCPointQuery pq;
-    pq.x = p.x;
-    pq.y = p.y;
-    pq.z = p.z;
-    pq.time = 0.0f;
-    pq.radius = max_distance;  // +inf is allowed: Embree's closest_point tutorial starts there
-    RTCPointQueryContext pctx;
-    rtcInitPointQueryContext(&pctx);
-    rtcPointQuery(s.scene.get(), &pq, &pctx, &point_query_callback, &q);
-    out[i] = q.result;
+    // +inf radius is allowed: Embree's closest_point tutorial starts there.
+    out[i] = closest_point_query(s, p, exclude_object, allowed.data(), max_distance);
   });
   return out;
 }

@@ -106,22 +106,9 @@ GroundTruthImage GroundTruthScene::render(const ViewParams& view, const KernelPa
         case KernelType::Halton:
         case KernelType::ExactImage:
         case KernelType::Grid: {
-          PointQueryState q;
-          q.scene = &s;
-          q.p = p;
-          q.skip_object = A;
-          q.allowed = allowed.data();
-          RTCPointQuery pq;
-          pq.x = p.x;
-          pq.y = p.y;
-          pq.z = p.z;
-          pq.time = 0.0f;
-          pq.radius = D;
-          RTCPointQueryContext pctx;
-          rtcInitPointQueryContext(&pctx);
-          rtcPointQuery(scene, &pq, &pctx, &point_query_callback, &q);
-          best = q.result.distance;
-          best_id = q.result.object_id;
+          const PointQueryResult r = closest_point_query(s, p, A, allowed.data(), D);
+          best = r.distance;
+          best_id = r.object_id;
           break;
         }
         case KernelType::Directed: {
