@@ -9,9 +9,10 @@ file(GLOB VGR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp ${
 add_library(vgr ${VGR_SOURCES})
 add_library(vgr::vgr ALIAS vgr)
 target_include_directories(vgr PUBLIC include)
+find_package(TBB REQUIRED)  # the clearance analysis' narrow phase (comes with OpenVDB)
 target_link_libraries(vgr
   PUBLIC glm::glm vgr::format ssdf::ssdf ssdf::reference
-  PRIVATE nlohmann_json::nlohmann_json)
+  PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
 
 # Offline renderer (docs/architecture.md §9): a thin main over SceneRenderer.
 find_package(CLI11 CONFIG REQUIRED)
