@@ -6,7 +6,8 @@ find_package(CLI11 CONFIG REQUIRED)
 add_library(client
   src/client.cpp
   src/camera.cpp
-  src/outputs.cpp)
+  src/outputs.cpp
+  src/clearance_findings.cpp)
 add_library(client::client ALIAS client)
 target_include_directories(client PUBLIC include)
 target_link_libraries(client
@@ -21,6 +22,7 @@ add_executable(ssdf-client
   tools/info_command.cpp
   tools/render_command.cpp
   tools/point_command.cpp
+  tools/clearance_command.cpp
   tools/flythrough_command.cpp
   tools/move_command.cpp
   tools/animate_command.cpp

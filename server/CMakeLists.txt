@@ -14,6 +14,7 @@ add_library(server
   src/sessions.cpp
   src/request_handlers.cpp
   src/render_thread.cpp
+  src/analysis_thread.cpp
   src/listeners.cpp
   src/scene_backend.cpp)
 add_library(server::server ALIAS server)

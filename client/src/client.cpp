@@ -198,6 +198,29 @@ protocol::PointQueryResult Client::point_query(const protocol::PointQuery& query
   return r;
 }
 
+protocol::ClearanceResult Client::clearance(const protocol::ClearanceRequest& request,
+                                            const std::function<void(const protocol::ClearanceProgress&)>& progress,
+                                            const CallOptions& call) {
+  require_connected();
+  const uint64_t id = sock_.next_id();
+  sock_.send(protocol::encode(id, request));
+  // Every frame gets the whole timeout (progress frames keep a long analysis
+  // alive); after a cancel the server answers with the partial report.
+  CallOptions each = call;
+  for (;;) {
+    protocol::Frame f = wait_for(id, each);
+    if (each.cancel && each.cancel->cancelled()) each.cancel.reset();  // wait_for sent the Cancel
+    if (f.type() == protocol::MessageType::ClearanceProgress) {
+      auto p = protocol::decode_clearance_progress(f, sock_.limits);
+      if (!p.ok()) throw server_error(p.error(), "clearance progress");
+      if (progress) progress(p.value());
+      continue;
+    }
+    return decode_or_throw<protocol::ClearanceResult>(f, protocol::decode_clearance_result, sock_.limits,
+                                                      "clearance");
+  }
+}
+
 void Client::set_animation_time(double time_s, const CallOptions& call) {
   require_connected();
   const uint64_t id = sock_.next_id();

@@ -2,6 +2,8 @@
 #include <client/camera.hpp>
 #include <client/outputs.hpp>
 
+#include "csv.hpp"
+
 #include <vgr/format/render_files.hpp>
 
 #include <nlohmann/json.hpp>
@@ -179,11 +181,7 @@ std::string clearance_csv(const ClearanceReport& r) {
   std::ostringstream s;
   s.precision(9);
   s << "object_a,object_b,name_a,name_b,min_distance_m,pixel_x,pixel_y,world_x,world_y,world_z,pixels\n";
-  auto q = [](const std::string& v) {  // RFC 4180 quoting
-    std::string o = "\"";
-    for (char c : v) o += c == '"' ? std::string("\"\"") : std::string(1, c);
-    return o + "\"";
-  };
+  auto q = detail::csv_quote;
   for (const auto& p : r.pairs)
     s << p.a << ',' << p.b << ',' << q(p.name_a) << ',' << q(p.name_b) << ',' << p.min_m << ',' << p.pixel_x << ','
       << p.pixel_y << ',' << p.world[0] << ',' << p.world[1] << ',' << p.world[2] << ',' << p.pixels << '\n';

@@ -57,6 +57,7 @@ struct Command {
 Command add_info_command(CLI::App& app, CommonOptions& common);
 Command add_render_command(CLI::App& app, CommonOptions& common);
 Command add_point_command(CLI::App& app, CommonOptions& common);
+Command add_clearance_command(CLI::App& app, CommonOptions& common);
 Command add_flythrough_command(CLI::App& app, CommonOptions& common);
 Command add_move_command(CLI::App& app, CommonOptions& common);
 Command add_animate_command(CLI::App& app, CommonOptions& common);

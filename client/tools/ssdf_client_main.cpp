@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
 
   const std::vector<Command> commands = {
       add_info_command(app, common),       add_render_command(app, common), add_point_command(app, common),
+      add_clearance_command(app, common),
       add_flythrough_command(app, common), add_move_command(app, common),   add_animate_command(app, common),
       add_viewer_command(app, common),
   };

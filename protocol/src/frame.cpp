@@ -77,6 +77,9 @@ const char* to_string(MessageType type) {
     case MessageType::CancelResult: return "cancel_result";
     case MessageType::StatsRequest: return "stats_request";
     case MessageType::Stats: return "stats";
+    case MessageType::ClearanceRequest: return "clearance_request";
+    case MessageType::ClearanceProgress: return "clearance_progress";
+    case MessageType::ClearanceResult: return "clearance_result";
   }
   return "unknown";
 }
@@ -88,7 +91,8 @@ bool is_known(uint16_t type) {
     case MessageType::RenderResult: case MessageType::SetObjectTransform: case MessageType::SetAnimationTime:
     case MessageType::Ack: case MessageType::PointQuery: case MessageType::PointQueryResult:
     case MessageType::Cancel: case MessageType::CancelResult: case MessageType::StatsRequest:
-    case MessageType::Stats:
+    case MessageType::Stats: case MessageType::ClearanceRequest: case MessageType::ClearanceProgress:
+    case MessageType::ClearanceResult:
       return true;
   }
   return false;
@@ -98,7 +102,7 @@ bool is_request(MessageType type) {
   switch (type) {
     case MessageType::Hello: case MessageType::SceneInfoRequest: case MessageType::RenderRequest:
     case MessageType::SetObjectTransform: case MessageType::SetAnimationTime: case MessageType::PointQuery:
-    case MessageType::Cancel: case MessageType::StatsRequest:
+    case MessageType::Cancel: case MessageType::StatsRequest: case MessageType::ClearanceRequest:
       return true;
     default:
       return false;

@@ -325,6 +325,77 @@ Decoded<Stats> decode_stats(const Frame& f, const Limits&) {
   return out;
 }
 
+// ---- Clearance ---------------------------------------------------------------------
+Decoded<ClearanceRequest> decode_clearance_request(const Frame& f, const Limits& limits) {
+  Decoded<ClearanceRequest> out;
+  auto r = verified<w::ClearanceRequest>(f, MessageType::ClearanceRequest);
+  const w::ClearanceRequest* h;
+  if (!unwrap(r, out, h)) return out;
+  ClearanceRequest m;
+  m.threshold_m = h->threshold_m();
+  m.touching_m = h->touching_m();
+  if (!std::isfinite(m.threshold_m) || m.threshold_m < 0.0f)
+    return {invalid("clearance.threshold_m: must be finite and >= 0")};
+  if (!std::isfinite(m.touching_m) || m.touching_m < 0.0f)
+    return {invalid("clearance.touching_m: must be finite and >= 0")};
+  m.set_a = ids(h->set_a());
+  m.set_b = ids(h->set_b());
+  if (ProtocolError e = check_ids("clearance.set_a", m.set_a, limits); e.code != ErrorCode::None) return {e};
+  if (ProtocolError e = check_ids("clearance.set_b", m.set_b, limits); e.code != ErrorCode::None) return {e};
+  m.include_touching = h->include_touching();
+  m.max_pairs = h->max_pairs();
+  if (m.max_pairs == 0 || m.max_pairs > limits.max_clearance_pairs)
+    return {invalid("clearance.max_pairs: " + std::to_string(m.max_pairs) + " is outside 1.." +
+                    std::to_string(limits.max_clearance_pairs))};
+  out.v = std::move(m);
+  return out;
+}
+
+Decoded<ClearanceProgress> decode_clearance_progress(const Frame& f, const Limits&) {
+  Decoded<ClearanceProgress> out;
+  auto r = verified<w::ClearanceProgress>(f, MessageType::ClearanceProgress);
+  const w::ClearanceProgress* h;
+  if (!unwrap(r, out, h)) return out;
+  out.v = ClearanceProgress{h->chunk_pairs_done(), h->chunk_pairs_total(), h->chunks_decoded(), h->pairs_found(),
+                            h->elapsed_ms()};
+  return out;
+}
+
+Decoded<ClearanceResult> decode_clearance_result(const Frame& f, const Limits& limits) {
+  Decoded<ClearanceResult> out;
+  auto r = verified<w::ClearanceResult>(f, MessageType::ClearanceResult);
+  const w::ClearanceResult* h;
+  if (!unwrap(r, out, h)) return out;
+  ClearanceResult m;
+  m.threshold_m = h->threshold_m();
+  m.touching_m = h->touching_m();
+  m.complete = h->complete();
+  m.cancelled = h->cancelled();
+  m.error_bound_m = h->error_bound_m();
+  m.stats_json = str(h->stats_json());
+  if (h->pairs()) {
+    if (h->pairs()->size() > limits.max_clearance_pairs)
+      return {invalid("clearance_result.pairs: " + std::to_string(h->pairs()->size()) + " exceed the limit of " +
+                      std::to_string(limits.max_clearance_pairs))};
+    m.pairs.reserve(h->pairs()->size());
+    for (const w::ClearancePair* p : *h->pairs()) {
+      ClearancePairMsg c;
+      c.a = p->a();
+      c.b = p->b();
+      c.distance_m = p->distance_m();
+      c.witness_a = from_wire(&p->witness_a());
+      c.witness_b = from_wire(&p->witness_b());
+      if (p->kind() > uint8_t(ClearanceKind::Hard)) return {invalid("clearance_result.pairs: unknown kind")};
+      c.kind = ClearanceKind(p->kind());
+      if (c.a == 0 || c.b <= c.a || !std::isfinite(c.distance_m) || !finite3(c.witness_a) || !finite3(c.witness_b))
+        return {invalid("clearance_result.pairs: ids must be 0 < a < b and values finite")};
+      m.pairs.push_back(c);
+    }
+  }
+  out.v = std::move(m);
+  return out;
+}
+
 // ---- any ------------------------------------------------------------------------------
 ProtocolError decode_any(const Frame& f, const Limits& limits) {
   auto e = [](const auto& d) { return d.ok() ? ProtocolError{} : d.error(); };
@@ -345,6 +416,9 @@ ProtocolError decode_any(const Frame& f, const Limits& limits) {
     case MessageType::CancelResult: return e(decode_cancel_result(f, limits));
     case MessageType::StatsRequest: return e(decode_stats_request(f, limits));
     case MessageType::Stats: return e(decode_stats(f, limits));
+    case MessageType::ClearanceRequest: return e(decode_clearance_request(f, limits));
+    case MessageType::ClearanceProgress: return e(decode_clearance_progress(f, limits));
+    case MessageType::ClearanceResult: return e(decode_clearance_result(f, limits));
   }
   return ProtocolError{ErrorCode::UnknownMessage, "unknown message type " + std::to_string(f.header.type)};
 }

@@ -151,3 +151,46 @@ std::vector<uint8_t> encode(uint64_t id, const Stats& m) {
 }
 
 }  // namespace protocol
+
+// ---- Clearance ------------------------------------------------------------------------
+namespace protocol {
+
+using namespace messages_detail;
+
+const char* to_string(ClearanceKind kind) {
+  switch (kind) {
+    case ClearanceKind::Clearance: return "clearance";
+    case ClearanceKind::Touching: return "touching";
+    case ClearanceKind::Hard: return "hard";
+  }
+  return "clearance";
+}
+
+std::vector<uint8_t> encode(uint64_t id, const ClearanceRequest& m) {
+  fb::FlatBufferBuilder b(256 + (m.set_a.size() + m.set_b.size()) * 4);
+  auto a = b.CreateVector(m.set_a);
+  auto s = b.CreateVector(m.set_b);
+  b.Finish(w::CreateClearanceRequest(b, m.threshold_m, m.touching_m, a, s, m.include_touching, m.max_pairs));
+  return finish(b, MessageType::ClearanceRequest, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const ClearanceProgress& m) {
+  fb::FlatBufferBuilder b(128);
+  b.Finish(w::CreateClearanceProgress(b, m.chunk_pairs_done, m.chunk_pairs_total, m.chunks_decoded, m.pairs_found,
+                                      m.elapsed_ms));
+  return finish(b, MessageType::ClearanceProgress, id);
+}
+
+std::vector<uint8_t> encode(uint64_t id, const ClearanceResult& m) {
+  fb::FlatBufferBuilder b(256 + m.pairs.size() * sizeof(w::ClearancePair) + m.stats_json.size());
+  std::vector<w::ClearancePair> pairs;
+  pairs.reserve(m.pairs.size());
+  for (const ClearancePairMsg& p : m.pairs)
+    pairs.emplace_back(p.a, p.b, p.distance_m, to_wire(p.witness_a), to_wire(p.witness_b), uint8_t(p.kind));
+  auto pv = b.CreateVectorOfStructs(pairs);
+  auto js = b.CreateString(m.stats_json);
+  b.Finish(w::CreateClearanceResult(b, m.threshold_m, m.touching_m, pv, m.complete, m.cancelled, m.error_bound_m, js));
+  return finish(b, MessageType::ClearanceResult, id);
+}
+
+}  // namespace protocol

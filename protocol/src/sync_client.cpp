@@ -226,4 +226,35 @@ std::variant<PointQueryResult, ProtocolError> SyncClient::point_query(const Poin
   return answer_as<PointQueryResult>(expect(id, timeout_ms), decode_point_query_result, limits);
 }
 
+std::variant<ClearanceResult, ProtocolError> SyncClient::clearance(
+    const ClearanceRequest& request, const std::function<bool(const ClearanceProgress&)>& on_progress,
+    int idle_timeout_ms) {
+  const uint64_t id = next_id();
+  send(encode(id, request));
+  bool cancel_sent = false;
+  for (;;) {
+    Frame f = expect(id, idle_timeout_ms);  // progress frames keep it alive
+    if (f.type() != MessageType::ClearanceProgress)
+      return answer_as<ClearanceResult>(f, decode_clearance_result, limits);
+    auto p = decode_clearance_progress(f, limits);
+    if (!p.ok()) return p.error();
+    if (on_progress && !on_progress(p.value()) && !cancel_sent) {
+      send(encode(next_id(), Cancel{id}));
+      cancel_sent = true;
+      // The CancelResult arrives with its own id before or after the final
+      // answer: skip it below.
+    }
+    while (cancel_sent) {
+      std::optional<Frame> g = try_receive(0);
+      if (!g) break;
+      if (g->type() == MessageType::CancelResult) continue;
+      if (g->request_id() != id)
+        throw ClientError("expected the answer to request " + std::to_string(id) + ", got a " +
+                          to_string(g->type()) + " for request " + std::to_string(g->request_id()));
+      if (g->type() != MessageType::ClearanceProgress)
+        return answer_as<ClearanceResult>(*g, decode_clearance_result, limits);
+    }
+  }
+}
+
 }  // namespace protocol

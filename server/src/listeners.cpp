@@ -30,7 +30,7 @@ void Server::Impl::sweep() {
   }
   for (auto& s : idle) close_session(s, "idle timeout");
   if (shutting_down) {
-    bool drained = queue.idle();
+    bool drained = queue.idle() && analysis_queue.idle();
     for (auto& [id, s] : sessions) drained = drained && s->pending.empty() && s->wq.empty();
     if (drained || now - shutdown_started > cfg.drain_timeout) {
       finish_shutdown(drained);
@@ -61,6 +61,7 @@ void Server::Impl::finish_shutdown(bool drained) {
   for (auto& [id, s] : sessions) all.push_back(s);
   for (auto& s : all) close_session(s, "server shutdown");
   queue.stop();
+  analysis_queue.stop();
   asio::error_code ignored;
   signals.cancel(ignored);
   sweep_timer.cancel();

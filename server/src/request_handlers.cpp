@@ -67,6 +67,7 @@ void Server::Impl::handle_frame(const SessionPtr& s, protocol::Frame& f) {
     case MessageType::RenderRequest: return handle_render(s, f);
     case MessageType::PointQuery: return handle_point_query(s, f);
     case MessageType::Cancel: return handle_cancel(s, f);
+    case MessageType::ClearanceRequest: return handle_clearance(s, f);
     case MessageType::SetObjectTransform: {
       auto d = protocol::decode_set_object_transform(f, cfg.limits);
       if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
@@ -109,7 +110,8 @@ bool Server::Impl::check_known(const SessionPtr& s, uint64_t rid, const char* fi
 }
 
 bool Server::Impl::admit(const SessionPtr& s, uint64_t rid, Job job) {
-  switch (s->pending.admit(queue, std::move(job), cfg.max_queued_per_session)) {
+  JobQueue& q = job.kind == Job::Kind::Clearance ? analysis_queue : queue;
+  switch (s->pending.admit(q, std::move(job), cfg.max_queued_per_session)) {
     case PendingJobs::Admit::Ok: return true;
     case PendingJobs::Admit::SessionLimit:
       send_error(s, rid, ErrorCode::QueueFull,
@@ -166,20 +168,46 @@ void Server::Impl::handle_point_query(const SessionPtr& s, const protocol::Frame
   admit(s, rid, std::move(job));
 }
 
+void Server::Impl::handle_clearance(const SessionPtr& s, const protocol::Frame& f) {
+  const uint64_t rid = f.request_id();
+  auto d = protocol::decode_clearance_request(f, cfg.limits);
+  if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
+  if (!check_known(s, rid, "clearance.set_a", d.value().set_a)) return;
+  if (!check_known(s, rid, "clearance.set_b", d.value().set_b)) return;
+  if (!backend->supports_clearance())
+    return send_error(s, rid, ErrorCode::Unsupported, "clearance: not supported by this server's backend");
+  Job job;
+  job.kind = Job::Kind::Clearance;
+  job.session = s->id;
+  job.request = rid;
+  job.received = Clock::now();
+  job.clearance = std::move(d.value());
+  job.scene = s->scene;
+  job.stop = std::make_shared<std::atomic<bool>>(false);
+  auto stop = job.stop;
+  if (admit(s, rid, std::move(job))) analysis_stops[{s->id, rid}] = std::move(stop);
+}
+
 void Server::Impl::handle_cancel(const SessionPtr& s, const protocol::Frame& f) {
   const uint64_t rid = f.request_id();
   auto d = protocol::decode_cancel(f, cfg.limits);
   if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
   const uint64_t target = d.value().target_request_id;
   protocol::CancelResult cr{target, false};
-  switch (s->pending.cancel(queue, s->id, target)) {
+  const bool analysis = s->pending.kind_of(target) == Job::Kind::Clearance;
+  switch (s->pending.cancel(analysis ? analysis_queue : queue, s->id, target)) {
     case PendingJobs::Cancel::NotPending: break;
     case PendingJobs::Cancel::Removed:
       cr.cancelled = true;
+      analysis_stops.erase({s->id, target});
       send_error(s, target, ErrorCode::Cancelled, "cancelled by request " + std::to_string(rid));
       break;
-    case PendingJobs::Cancel::WhenDone:  // on_job_done() answers Error Cancelled
+    case PendingJobs::Cancel::WhenDone:
+      // A render's result is replaced by Error Cancelled (on_job_done); a
+      // running clearance analysis stops at its next batch and answers with
+      // what it found, cancelled = true.
       cr.cancelled = true;
+      if (auto it = analysis_stops.find({s->id, target}); it != analysis_stops.end()) it->second->store(true);
       break;
   }
   send(s, protocol::encode(rid, cr));
@@ -232,12 +260,16 @@ protocol::Stats Server::Impl::make_stats() {
 // Back on the loop thread with a finished job's answer.
 void Server::Impl::on_job_done(uint64_t session, uint64_t request, std::vector<uint8_t> frame, ErrorCode code,
                                const std::string& message) {
+  analysis_stops.erase({session, request});
   auto sit = sessions.find(session);
   if (sit == sessions.end()) return;  // the client left; nothing to answer
   SessionPtr s = sit->second;
+  const bool analysis = s->pending.kind_of(request) == Job::Kind::Clearance;
   switch (s->pending.finish(request)) {
     case PendingJobs::Done::NotPending: return;
-    case PendingJobs::Done::Cancelled: return send_error(s, request, ErrorCode::Cancelled, "cancelled while rendering");
+    case PendingJobs::Done::Cancelled:
+      if (analysis && code == ErrorCode::None) break;  // the partial report, cancelled = true
+      return send_error(s, request, ErrorCode::Cancelled, "cancelled while rendering");
     case PendingJobs::Done::Answer: break;
   }
   if (code != ErrorCode::None) return send_error(s, request, code, message);

@@ -4,6 +4,7 @@
 
 #include <server/log.hpp>
 
+#include <vgr/clearance.hpp>
 #include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
@@ -144,6 +145,44 @@ class SceneBackend final : public RenderBackend {
     return out;
   }
 
+  protocol::ClearanceResult clearance(const protocol::ClearanceRequest& q, const SessionScene& scene,
+                                      const ClearanceProgressFn& progress) override {
+    vgr::ClearanceOptions o;
+    o.threshold_m = q.threshold_m;
+    o.touching_m = q.touching_m;
+    o.include_touching = q.include_touching;
+    o.set_a = q.set_a;
+    o.set_b = q.set_b;
+    o.max_pairs = q.max_pairs;
+    o.cache_budget_bytes = options_.clearance_cache_bytes;
+    o.decode_workers = options_.decode_workers;
+    o.time_s = scene.time_s;
+    o.overrides = overrides_of(scene);
+    vgr::ClearanceReport r;
+    try {
+      // Only the package is shared with the render thread (load_chunk is
+      // thread-safe); the analysis poses its own SceneState.
+      r = vgr::find_clearances(package_, o, [&](const vgr::ClearanceProgress& p) {
+        return progress(protocol::ClearanceProgress{p.chunk_pairs_done, p.chunk_pairs_total, p.chunks_decoded,
+                                                    p.pairs_found, p.elapsed_ms});
+      });
+    } catch (const std::invalid_argument& e) {
+      throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
+    }
+    protocol::ClearanceResult out;
+    out.threshold_m = r.threshold_m;
+    out.touching_m = q.touching_m;
+    out.complete = r.complete;
+    out.cancelled = r.cancelled;
+    out.error_bound_m = r.error_bound_m;
+    out.pairs.reserve(r.pairs.size());
+    for (const vgr::ClearancePair& p : r.pairs)
+      out.pairs.push_back({p.a, p.b, p.distance_m, vec(p.witness_a), vec(p.witness_b),
+                           protocol::ClearanceKind(uint8_t(p.kind))});
+    out.stats_json = vgr::clearance_stats_json(r.stats);
+    return out;
+  }
+
   void stop() override {
     renderer_.reset();  // GL objects before the context
     context_.reset();
@@ -151,6 +190,7 @@ class SceneBackend final : public RenderBackend {
 
   const protocol::SceneInfo& scene_info() const override { return info_; }
   bool supports_point_query() const override { return true; }
+  bool supports_clearance() const override { return true; }
   std::string describe() const override { return describe_.empty() ? "scene (not started)" : describe_; }
 
  private:

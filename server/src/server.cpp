@@ -72,11 +72,14 @@ void Server::start() {
     m.render_thread.join();
     throw;
   }
+  m.analysis_thread = std::thread([&m] { m.analysis_loop(); });
   try {
     m.listen();
   } catch (...) {
     m.queue.stop();
+    m.analysis_queue.stop();
     m.render_thread.join();
+    m.analysis_thread.join();
     throw;
   }
   m.work.emplace(asio::make_work_guard(m.io));
@@ -113,7 +116,9 @@ void Server::wait() {
   if (!impl_->started || impl_->joined) return;
   impl_->loop_thread.join();
   impl_->queue.stop();
+  impl_->analysis_queue.stop();
   impl_->render_thread.join();
+  impl_->analysis_thread.join();
   impl_->joined = true;
 }
 

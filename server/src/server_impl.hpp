@@ -3,11 +3,13 @@
 //   sessions.cpp          writing, reading, closing, accepting, the handshake
 //   request_handlers.cpp  one handler per request type, stats, answers of jobs
 //   render_thread.cpp     the render thread: backend calls, refinement
+//   analysis_thread.cpp   the analysis thread: clearance analyses, progress
 //   listeners.cpp         acceptors, the sweep timer, graceful shutdown
 //   server.cpp            Server's public methods, auth and listen policy
-// Threads: everything here is the event-loop thread's, except `queue` and
-// the stats under `stats_mutex` (shared with the render thread) and what
-// render_loop() keeps on its own stack.
+// Threads: everything here is the event-loop thread's, except `queue`,
+// `analysis_queue` and the stats under `stats_mutex` (shared with the render
+// and analysis threads) and what render_loop() and analysis_loop() keep on
+// their own stacks.
 #pragma once
 
 #include <server/job_queue.hpp>
@@ -21,6 +23,7 @@
 #include <cstdint>
 #include <deque>
 #include <future>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -92,7 +95,10 @@ struct Server::Impl {
   int bound_port = -1;
 
   JobQueue queue;
-  std::thread loop_thread, render_thread;
+  // Clearance analyses: CPU work of seconds to minutes, on their own thread
+  // so that renders go on; one at a time, FIFO.
+  JobQueue analysis_queue{16};
+  std::thread loop_thread, render_thread, analysis_thread;
   bool started = false;
   std::mutex wait_mutex;
   bool joined = false;
@@ -104,6 +110,8 @@ struct Server::Impl {
   double frame_ms_last = 0, frame_ms_sum = 0, frame_ms_max = 0;
   // Loop-thread-only counters.
   std::unordered_map<std::string, uint64_t> errors_by_code;
+  // Stop flags of the clearance jobs not answered yet, by (session, request).
+  std::map<std::pair<uint64_t, uint64_t>, std::shared_ptr<std::atomic<bool>>> analysis_stops;
   uint64_t requests_total = 0;
 
   Impl(ServerConfig c, std::unique_ptr<RenderBackend> b);
@@ -126,6 +134,7 @@ struct Server::Impl {
   void handle_render(const SessionPtr& s, const protocol::Frame& f);
   void handle_point_query(const SessionPtr& s, const protocol::Frame& f);
   void handle_cancel(const SessionPtr& s, const protocol::Frame& f);
+  void handle_clearance(const SessionPtr& s, const protocol::Frame& f);
   protocol::Stats make_stats();
   void on_job_done(uint64_t session, uint64_t request, std::vector<uint8_t> frame, protocol::ErrorCode code,
                    const std::string& message);
@@ -133,6 +142,10 @@ struct Server::Impl {
   // render_thread.cpp
   void render_loop(std::promise<void>& ready);
   std::vector<uint8_t> run_render(const Job& job, RefineState& st, Clock::time_point t0);
+
+  // analysis_thread.cpp
+  void analysis_loop();
+  void on_clearance_progress(uint64_t session, uint64_t request, std::vector<uint8_t> frame);
 
   // listeners.cpp
   void sweep();

@@ -76,7 +76,12 @@ void Server::Impl::close_session(const SessionPtr& s, const std::string& reason)
   s->sock.close(ignored);
   size_t dropped = 0;
   if (s->id != 0) {
-    dropped = queue.remove_session(s->id);
+    dropped = queue.remove_session(s->id) + analysis_queue.remove_session(s->id);
+    // A running analysis of this session stops at its next batch.
+    for (auto it = analysis_stops.lower_bound({s->id, 0}); it != analysis_stops.end() && it->first.first == s->id;) {
+      it->second->store(true);
+      it = analysis_stops.erase(it);
+    }
     sessions.erase(s->id);
   }
   log_event(LogLevel::Info, "session_close",

@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
   int max_resolution = 4096;
   double idle_timeout_s = 300.0, drain_timeout_s = 30.0;
   double max_write_queue_mb = 64.0;
-  double gpu_budget_mb = 2048.0, cache_budget_mb = 1024.0;
+  double gpu_budget_mb = 2048.0, cache_budget_mb = 1024.0, clearance_cache_mb = 256.0;
   unsigned decode_workers = 0;
   app.add_option("--scene", scene, "scene package directory")->required();
   auto* listen_opt = app.add_option("--listen", listen, "TCP listen address HOST:PORT (default 127.0.0.1:7450; "
@@ -67,6 +67,9 @@ int main(int argc, char** argv) {
   app.add_option("--gpu-budget-mb", gpu_budget_mb, "GPU memory for resident chunk meshes, MiB (LRU beyond it)")
       ->check(CLI::Range(1.0, 1048576.0));
   app.add_option("--cache-budget-mb", cache_budget_mb, "CPU cache of decoded chunks, MiB (LRU beyond it)")
+      ->check(CLI::Range(1.0, 1048576.0));
+  app.add_option("--clearance-cache-mb", clearance_cache_mb,
+                 "CPU cache of a clearance analysis (decoded chunks' BVHs), MiB, besides the renderer's")
       ->check(CLI::Range(1.0, 1048576.0));
   app.add_option("--decode-workers", decode_workers, "Draco decode threads (0 = one per hardware thread)")
       ->check(CLI::Range(0u, 256u));
@@ -122,6 +125,7 @@ int main(int argc, char** argv) {
     bo.gpu_budget_bytes = uint64_t(gpu_budget_mb * 1024.0 * 1024.0);
     bo.cache_budget_bytes = uint64_t(cache_budget_mb * 1024.0 * 1024.0);
     bo.decode_workers = decode_workers;
+    bo.clearance_cache_bytes = uint64_t(clearance_cache_mb * 1024.0 * 1024.0);
     server::Server srv(cfg, server::make_scene_backend(scene, bo));
     srv.start();
     if (srv.port() >= 0) std::printf("ssdfd: listening on %s\n", srv.tcp_endpoint().c_str());

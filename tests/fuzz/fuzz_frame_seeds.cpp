@@ -59,6 +59,10 @@ int main(int argc, char** argv) {
       encode(15, CancelResult{6, true}),
       encode(16, StatsRequest{}),
       encode(17, stats),
+      encode(18, ClearanceRequest{0.05f, 0.001f, {1}, {2, 3}, true, 1000}),
+      encode(19, ClearanceProgress{3, 10, 4, 1, 12.5}),
+      encode(20, ClearanceResult{0.05f, 0.0f, {{1, 2, 0.01f, {0, 0, 0}, {0.01f, 0, 0}, ClearanceKind::Clearance}},
+                                 true, false, 1e-4f, "{}"}),
   };
   int n = 0;
   for (const auto& f : frames)

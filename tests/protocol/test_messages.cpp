@@ -345,6 +345,68 @@ TEST(Messages, DynamicStateAndPointQueryRoundTrip) {
   EXPECT_EQ(prd.value().object_id, pr.object_id);
 }
 
+TEST(Messages, ClearanceRoundTripAndLimits) {
+  ClearanceRequest q{0.05f, 0.002f, {3, 1}, {7}, false, 500};
+  auto qd = decode_clearance_request(to_frame(encode(4, q)));
+  ASSERT_TRUE(qd.ok()) << qd.error().message;
+  EXPECT_EQ(qd.value().threshold_m, 0.05f);
+  EXPECT_EQ(qd.value().touching_m, 0.002f);
+  EXPECT_EQ(qd.value().set_a, q.set_a);
+  EXPECT_EQ(qd.value().set_b, q.set_b);
+  EXPECT_FALSE(qd.value().include_touching);
+  EXPECT_EQ(qd.value().max_pairs, 500u);
+  for (float bad : {NAN, INFINITY, -1.0f}) {
+    ClearanceRequest b;
+    b.threshold_m = bad;
+    EXPECT_EQ(decode_clearance_request(to_frame(encode(4, b))).error().code, ErrorCode::InvalidValue) << bad;
+    b.threshold_m = 0.1f;
+    b.touching_m = bad;
+    EXPECT_EQ(decode_clearance_request(to_frame(encode(4, b))).error().code, ErrorCode::InvalidValue) << bad;
+  }
+  ClearanceRequest zero;
+  zero.max_pairs = 0;
+  EXPECT_EQ(decode_clearance_request(to_frame(encode(4, zero))).error().code, ErrorCode::InvalidValue);
+  ClearanceRequest reserved;
+  reserved.set_a = {0};
+  EXPECT_EQ(decode_clearance_request(to_frame(encode(4, reserved))).error().code, ErrorCode::InvalidValue);
+  Limits small;
+  small.max_id_list = 2;
+  ClearanceRequest many;
+  many.set_b = {1, 2, 3};
+  EXPECT_EQ(decode_clearance_request(to_frame(encode(4, many)), small).error().code, ErrorCode::InvalidValue);
+
+  auto pd = decode_clearance_progress(to_frame(encode(4, ClearanceProgress{5, 9, 2, 1, 3.5})));
+  ASSERT_TRUE(pd.ok());
+  EXPECT_EQ(pd.value().chunk_pairs_done, 5u);
+  EXPECT_EQ(pd.value().chunk_pairs_total, 9u);
+  EXPECT_EQ(pd.value().elapsed_ms, 3.5);
+
+  ClearanceResult r{0.05f, 0.001f,
+                    {{1, 2, 0.0f, {1, 2, 3}, {1, 2, 3}, ClearanceKind::Hard},
+                     {2, 5, 0.02f, {0, 0, 0}, {0.02f, 0, 0}, ClearanceKind::Clearance}},
+                    false, true, 2e-4f, "{\"x\":1}"};
+  auto rd = decode_clearance_result(to_frame(encode(4, r)));
+  ASSERT_TRUE(rd.ok()) << rd.error().message;
+  ASSERT_EQ(rd.value().pairs.size(), 2u);
+  EXPECT_EQ(rd.value().pairs[0].kind, ClearanceKind::Hard);
+  EXPECT_EQ(rd.value().pairs[1].b, 5u);
+  EXPECT_EQ(rd.value().pairs[1].witness_b, (Vec3{0.02f, 0, 0}));
+  EXPECT_FALSE(rd.value().complete);
+  EXPECT_TRUE(rd.value().cancelled);
+  EXPECT_EQ(rd.value().stats_json, "{\"x\":1}");
+  // A pair the decoder must refuse: a >= b, or non-finite figures.
+  ClearanceResult bad = r;
+  bad.pairs[1].a = 5;
+  EXPECT_EQ(decode_clearance_result(to_frame(encode(4, bad))).error().code, ErrorCode::InvalidValue);
+  bad = r;
+  bad.pairs[0].witness_a[1] = NAN;
+  EXPECT_EQ(decode_clearance_result(to_frame(encode(4, bad))).error().code, ErrorCode::InvalidValue);
+  // A request is a request; its answers are not.
+  EXPECT_TRUE(is_request(MessageType::ClearanceRequest));
+  EXPECT_FALSE(is_request(MessageType::ClearanceResult));
+  EXPECT_FALSE(is_request(MessageType::ClearanceProgress));
+}
+
 TEST(Messages, CancelAndStatsRoundTrip) {
   auto c = decode_cancel(to_frame(encode(9, Cancel{8})));
   ASSERT_TRUE(c.ok());

@@ -90,6 +90,31 @@ class FakeBackend final : public server::RenderBackend {
   protocol::PointQueryResult point_query(const protocol::PointQuery&, const server::SessionScene&) override {
     throw std::logic_error("not supported");
   }
+  // A clearance analysis of three 5 ms batches (or, held, of batches until it
+  // is stopped), reporting progress after each; finds the pair (1, 2) at
+  // half the threshold.
+  protocol::ClearanceResult clearance(const protocol::ClearanceRequest& q, const server::SessionScene&,
+                                      const ClearanceProgressFn& progress) override {
+    ++clearance_started_;
+    protocol::ClearanceResult r;
+    r.threshold_m = q.threshold_m;
+    const uint64_t total = hold_clearance_ ? 1000000 : 3;
+    for (uint64_t done = 1; done <= total; ++done) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      if (!progress(protocol::ClearanceProgress{done, total, done, 1, 5.0 * double(done)})) {
+        r.cancelled = true;
+        r.complete = false;
+        ++clearance_stopped_;
+        break;
+      }
+    }
+    r.pairs = {{1, 2, q.threshold_m / 2, {0, 0, 0}, {q.threshold_m / 2, 0, 0}, protocol::ClearanceKind::Clearance}};
+    return r;
+  }
+  bool supports_clearance() const override { return true; }
+  std::atomic<bool> hold_clearance_{false};
+  std::atomic<int> clearance_started_{0}, clearance_stopped_{0};
+
   const protocol::SceneInfo& scene_info() const override { return info_; }
   bool supports_point_query() const override { return false; }
   std::string describe() const override { return "fake"; }

@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <deque>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <set>
@@ -136,6 +137,13 @@ class Client {
   // UnknownObject, QueueFull, ...), Error(Timeout), Error(Cancelled).
   RenderOutput render(const protocol::RenderRequest& request, const CallOptions& call = {});
   protocol::PointQueryResult point_query(const protocol::PointQuery& query, const CallOptions& call = {});
+  // The model-wide clearance analysis (docs/architecture.md §10) in this
+  // session's scene state. progress sees each progress frame; call.timeout_ms
+  // bounds the wait for each frame, not the analysis. Cancelling (the token)
+  // returns the partial result, cancelled = true.
+  protocol::ClearanceResult clearance(const protocol::ClearanceRequest& request,
+                                      const std::function<void(const protocol::ClearanceProgress&)>& progress = {},
+                                      const CallOptions& call = {});
   // Scene state of this session (the server keeps it per session: other
   // clients never see it). Later renders and point queries use it.
   void set_animation_time(double time_s, const CallOptions& call = {});

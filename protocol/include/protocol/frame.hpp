@@ -62,6 +62,9 @@ enum class MessageType : uint16_t {
   CancelResult = 20,
   StatsRequest = 21,
   Stats = 22,
+  ClearanceRequest = 23,
+  ClearanceProgress = 24,
+  ClearanceResult = 25,
 };
 const char* to_string(MessageType type);
 bool is_known(uint16_t type);

@@ -32,6 +32,7 @@ struct Limits {
   int max_guard_px = 256;
   size_t max_id_list = 65536;       // query/environment set entries
   size_t max_points = 1u << 20;     // point query points
+  uint32_t max_clearance_pairs = 1u << 20;  // ClearanceRequest::max_pairs
 };
 
 // Bits of RenderRequest::outputs / RenderResult::outputs.
@@ -155,6 +156,41 @@ struct Stats {
   std::string json;
 };
 
+// Model-wide clearance analysis (docs/architecture.md §10).
+struct ClearanceRequest {
+  float threshold_m = 0.05f;
+  float touching_m = 0.0f;
+  std::vector<uint32_t> set_a, set_b;  // both empty: all vs all; one: it vs everything; both: a vs b
+  bool include_touching = true;
+  uint32_t max_pairs = 100000;
+};
+
+struct ClearanceProgress {
+  uint64_t chunk_pairs_done = 0, chunk_pairs_total = 0;
+  uint64_t chunks_decoded = 0;
+  uint64_t pairs_found = 0;
+  double elapsed_ms = 0.0;
+};
+
+enum class ClearanceKind : uint8_t { Clearance = 0, Touching = 1, Hard = 2 };
+const char* to_string(ClearanceKind kind);
+
+struct ClearancePairMsg {
+  uint32_t a = 0, b = 0;            // a < b
+  float distance_m = 0.0f;
+  Vec3 witness_a{}, witness_b{};    // on a, on b (world)
+  ClearanceKind kind = ClearanceKind::Clearance;
+};
+
+struct ClearanceResult {
+  float threshold_m = 0.0f, touching_m = 0.0f;
+  std::vector<ClearancePairMsg> pairs;  // by distance
+  bool complete = true;
+  bool cancelled = false;
+  float error_bound_m = 0.0f;
+  std::string stats_json;
+};
+
 struct SceneInfoRequest {};
 struct StatsRequest {};
 struct Ack {};
@@ -177,6 +213,9 @@ std::vector<uint8_t> encode(uint64_t request_id, const Cancel& m);
 std::vector<uint8_t> encode(uint64_t request_id, const CancelResult& m);
 std::vector<uint8_t> encode(uint64_t request_id, const StatsRequest& m);
 std::vector<uint8_t> encode(uint64_t request_id, const Stats& m);
+std::vector<uint8_t> encode(uint64_t request_id, const ClearanceRequest& m);
+std::vector<uint8_t> encode(uint64_t request_id, const ClearanceProgress& m);
+std::vector<uint8_t> encode(uint64_t request_id, const ClearanceResult& m);
 
 // ---- decoding (never trusts the frame) ------------------------------------
 // A decoded message: the struct, or the error to send back.
@@ -205,6 +244,9 @@ Decoded<Cancel> decode_cancel(const Frame& f, const Limits& limits = {});
 Decoded<CancelResult> decode_cancel_result(const Frame& f, const Limits& limits = {});
 Decoded<StatsRequest> decode_stats_request(const Frame& f, const Limits& limits = {});
 Decoded<Stats> decode_stats(const Frame& f, const Limits& limits = {});
+Decoded<ClearanceRequest> decode_clearance_request(const Frame& f, const Limits& limits = {});
+Decoded<ClearanceProgress> decode_clearance_progress(const Frame& f, const Limits& limits = {});
+Decoded<ClearanceResult> decode_clearance_result(const Frame& f, const Limits& limits = {});
 
 // Known kernel / A-buffer names (validated by decode_render_request).
 bool is_known_kernel(const std::string& name);

@@ -10,6 +10,7 @@
 #include <protocol/messages.hpp>
 
 #include <chrono>
+#include <functional>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -69,6 +70,13 @@ class SyncClient {
   std::variant<SceneInfo, ProtocolError> scene_info(int timeout_ms = 30000);
   std::variant<Stats, ProtocolError> stats(int timeout_ms = 30000);
   std::variant<PointQueryResult, ProtocolError> point_query(const PointQuery& query, int timeout_ms = 60000);
+  // A model-wide clearance analysis: on_progress sees every progress frame
+  // (return false to send Cancel; the server then answers with the partial
+  // result, cancelled = true). idle_timeout_ms bounds the wait for each frame,
+  // not the whole analysis.
+  std::variant<ClearanceResult, ProtocolError> clearance(
+      const ClearanceRequest& request, const std::function<bool(const ClearanceProgress&)>& on_progress = {},
+      int idle_timeout_ms = 120000);
 
   // Decoding limits for what the server sends (large images allowed).
   Limits limits;

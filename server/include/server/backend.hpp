@@ -7,7 +7,10 @@
 //
 // Thread affinity: start(), render(), point_query() and stop() are called on
 // the server's single render thread, in that order of life (start first, stop
-// last); scene_info() and supports_point_query() may be called from any
+// last); clearance() is called on the server's analysis thread, between
+// start() and stop(), concurrently with render() (it needs no GL: it must
+// only share what is thread-safe, the package); scene_info(),
+// supports_point_query() and supports_clearance() may be called from any
 // thread once the backend is constructed and must be thread-safe.
 #pragma once
 
@@ -15,6 +18,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -71,12 +75,24 @@ class RenderBackend {
   // Only called if supports_point_query(). Throws BackendError or
   // std::exception.
   virtual protocol::PointQueryResult point_query(const protocol::PointQuery& query, const SessionScene& scene) = 0;
+  // Analysis thread: the model-wide clearance analysis in the session's scene
+  // state (docs/architecture.md §10). progress is called between batches;
+  // when it returns false the analysis stops and returns what it found
+  // (cancelled = true). Only called if supports_clearance(). Throws
+  // BackendError or std::exception.
+  using ClearanceProgressFn = std::function<bool(const protocol::ClearanceProgress&)>;
+  virtual protocol::ClearanceResult clearance(const protocol::ClearanceRequest& request, const SessionScene& scene,
+                                              const ClearanceProgressFn& progress) {
+    (void)request, (void)scene, (void)progress;
+    throw BackendError{protocol::ErrorCode::Unsupported, "clearance: not supported by this backend"};
+  }
   // Render thread, once, last: release GL objects and the context.
   virtual void stop() = 0;
 
   // Any thread.
   virtual const protocol::SceneInfo& scene_info() const = 0;
   virtual bool supports_point_query() const = 0;
+  virtual bool supports_clearance() const { return false; }
   virtual std::string describe() const = 0;  // for logs: renderer, platform
 };
 

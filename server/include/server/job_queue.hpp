@@ -10,11 +10,13 @@
 
 #include <protocol/messages.hpp>
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstddef>
 #include <cstdint>
 #include <deque>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <unordered_map>
@@ -24,12 +26,15 @@ namespace server {
 
 using Clock = std::chrono::steady_clock;
 
-// One request for the render thread.
+// One request for the render thread (renders, point queries) or the
+// analysis thread (clearance analyses; they run beside renders).
 struct Job {
-  enum class Kind { Render, Point } kind = Kind::Render;
+  enum class Kind { Render, Point, Clearance } kind = Kind::Render;
   uint64_t session = 0, request = 0;
   protocol::RenderRequest render;
   protocol::PointQuery point;
+  protocol::ClearanceRequest clearance;
+  std::shared_ptr<std::atomic<bool>> stop;  // Clearance: set by Cancel or a closed session
   SessionScene scene;              // the session's scene state when the request arrived
   Clock::time_point received{};
   Clock::time_point deadline = Clock::time_point::max();
@@ -105,6 +110,10 @@ class PendingJobs {
   void forget(uint64_t request) { pending_.erase(request); }
 
   bool contains(uint64_t request) const { return pending_.count(request) != 0; }
+  std::optional<Job::Kind> kind_of(uint64_t request) const {
+    auto it = pending_.find(request);
+    return it == pending_.end() ? std::nullopt : std::optional<Job::Kind>(it->second.kind);
+  }
   size_t size() const { return pending_.size(); }
   bool empty() const { return pending_.empty(); }
   void clear() { pending_.clear(); }

@@ -24,6 +24,7 @@ struct SceneBackendOptions {
   uint64_t gpu_budget_bytes = 2048ull << 20;   // vgr::SceneRendererOptions
   uint64_t cache_budget_bytes = 1024ull << 20;
   unsigned decode_workers = 0;                 // 0 = hardware threads
+  uint64_t clearance_cache_bytes = 256ull << 20;  // vgr::ClearanceOptions::cache_budget_bytes
 };
 
 // Opens the package now (throws vgr::PackageError naming the file/field);
