@@ -16,6 +16,8 @@ packages=(
   libdraco-dev libtinygltf-dev libstb-dev libmeshoptimizer-dev
   # protocol / server / tools
   libflatbuffers-dev flatbuffers-compiler libasio-dev
+  # BCF export of clearance findings (client/src/bcf.cpp)
+  libzip-dev
   # GLSL validation at build time (ssdf/shaders)
   glslang-tools
   libcli11-dev nlohmann-json3-dev libspdlog-dev
@@ -48,8 +50,10 @@ fi
 # pytest from PyPI. Debian 12's python3 is "externally managed" (PEP 668),
 # hence --break-system-packages; the CTest skips if these are missing.
 py_missing=()
-for m in flatbuffers numpy pytest; do
-  python3 -c "import $m" 2>/dev/null || py_missing+=("$m")
+# bcf-client (import name bcf): IfcOpenShell's BCF-XML reader, the
+# independent check of the BCF files ssdf-client writes.
+for m in flatbuffers numpy pytest bcf-client; do
+  python3 -c "import ${m%-client}" 2>/dev/null || py_missing+=("$m")
 done
 if ((${#py_missing[@]})); then
   echo "install-deps: pip installing ${py_missing[*]}"

@@ -4,6 +4,7 @@
 // (docs/architecture.md §10).
 #include "commands.hpp"
 
+#include <client/bcf.hpp>
 #include <client/clearance_findings.hpp>
 
 #include <cmath>
@@ -23,6 +24,9 @@ struct ClearanceCliOptions {
   std::vector<std::string> set_a, set_b;
   uint32_t max_pairs = 100000;
   bool no_touching = false;
+  std::string bcf, bcf_version = "2.1";
+  bool bcf_per_pair = false;
+  size_t bcf_max_topics = 200;
   std::string previous_text;  // read before connecting
 };
 
@@ -96,6 +100,15 @@ Command add_clearance_command(CLI::App& app, CommonOptions& common) {
       ->capture_default_str();
   c->add_option("--previous", o->previous,
                 "An earlier clearance.json: findings become new / active / resolved against it");
+  c->add_option("--bcf", o->bcf, "Also write the findings as a BCF zip (.bcfzip): a topic per group");
+  c->add_option("--bcf-version", o->bcf_version, "BCF-XML version")
+      ->check(CLI::IsMember({"2.1", "3.0"}))
+      ->capture_default_str();
+  c->add_flag("--bcf-per-pair", o->bcf_per_pair, "One BCF topic per pair instead of per group");
+  c->add_option("--bcf-max-topics", o->bcf_max_topics,
+                "At most this many topics, the closest first (each costs a few server renders)")
+      ->check(CLI::Range(size_t(1), size_t(100000)))
+      ->capture_default_str();
   cmd.check = [o] {
     if (!o->previous.empty()) o->previous_text = read_text(o->previous);
   };
@@ -125,6 +138,15 @@ Command add_clearance_command(CLI::App& app, CommonOptions& common) {
     if (!o->previous.empty()) apply_previous(f, o->previous_text, o->previous);
     ctx.what = "writing the clearance report";
     client::write_findings(o->out, f);
+    size_t topics = 0;
+    if (!o->bcf.empty()) {
+      ctx.what = "BCF export";
+      client::BcfExportOptions bo;
+      bo.version = o->bcf_version == "3.0" ? client::BcfVersion::V3_0 : client::BcfVersion::V2_1;
+      bo.per_pair = o->bcf_per_pair;
+      bo.max_topics = o->bcf_max_topics;
+      topics = client::export_bcf(cl, si, f, o->bcf, bo, ctx.call).size();
+    }
     if (!common.quiet) {
       size_t hard = 0, touching = 0;
       for (const auto& x : f.findings)
@@ -134,6 +156,8 @@ Command add_clearance_command(CLI::App& app, CommonOptions& common) {
                    r.pairs.size(), o->threshold_mm, hard, touching, f.groups.size(),
                    r.complete ? "complete" : (r.cancelled ? "CANCELLED (partial)" : "INCOMPLETE (--max-pairs)"),
                    ms_since(t0) / 1000.0, (fs::path(o->out) / "clearance.json").string().c_str());
+      if (!o->bcf.empty())
+        std::fprintf(stderr, "clearance: %zu BCF %s topics -> %s\n", topics, o->bcf_version.c_str(), o->bcf.c_str());
     }
   };
   return cmd;

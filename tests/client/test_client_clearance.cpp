@@ -4,7 +4,12 @@
 // bad usage.
 #include "client_fixture.hpp"
 
+#include <client/bcf.hpp>
 #include <client/clearance_findings.hpp>
+
+#include <vgr/format/png.hpp>
+
+#include <zip.h>
 
 #ifdef SSDF_HAVE_SSDFD
 
@@ -133,6 +138,65 @@ TEST(ClientClearance, CliRefusesBadUsage) {
   r = sh(cli(s) + " clearance --threshold 10 --out " + (work_dir() / "x").string() + " --previous " + bad.string());
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.err.find("not a clearance report"), std::string::npos) << r.err;
+}
+
+// One file of a zip, or empty.
+std::vector<uint8_t> zip_entry(const fs::path& zip_path, const std::string& name) {
+  int err = 0;
+  zip_t* z = zip_open(zip_path.c_str(), ZIP_RDONLY, &err);
+  if (!z) return {};
+  std::vector<uint8_t> out;
+  zip_stat_t st;
+  if (zip_stat(z, name.c_str(), 0, &st) == 0) {
+    if (zip_file_t* f = zip_fopen(z, name.c_str(), 0)) {
+      out.resize(size_t(st.size));
+      if (zip_fread(f, out.data(), st.size) != zip_int64_t(st.size)) out.clear();
+      zip_fclose(f);
+    }
+  }
+  zip_close(z);
+  return out;
+}
+
+TEST(ClientClearance, BcfReadBackByAnIndependentReader) {
+  Server& s = shared_server();
+  if (std::system("python3 -c 'from bcf import bcfxml' 2>/dev/null") != 0)
+    GTEST_SKIP() << "python3 lacks bcf-client (scripts/install-deps.sh pip-installs it): BCF not checked";
+  for (const std::string version : {"2.1", "3.0"}) {
+    const fs::path out = work_dir() / ("bcf_" + version), file = out / "findings.bcfzip";
+    CmdResult r = sh(cli(s) + " clearance --threshold 350 --out " + out.string() + " --bcf " + file.string() +
+                     " --bcf-version " + version);
+    ASSERT_EQ(r.code, 0) << r.err;
+    r = sh("python3 " + std::string(SSDF_SOURCE_DIR) + "/tests/client/check_bcf.py " + file.string() + " " +
+           (out / "clearance.json").string() + " " + version);
+    EXPECT_EQ(r.code, 0) << r.out << r.err;
+    EXPECT_EQ(r.out.rfind("OK 1 topics, 1 pairs", 0), 0u) << r.out;
+    // The snapshot is the server's image of the view with the segment drawn
+    // (its end dots are magenta, a colour the colour map never makes).
+    const std::string topic = client::guid_from("group:box_a|box_b;");
+    const std::vector<uint8_t> png = zip_entry(file, topic + "/snapshot.png");
+    ASSERT_FALSE(png.empty()) << "no snapshot for topic " << topic;
+    int w = 0, h = 0;
+    const std::vector<uint8_t> rgba = vgr::decode_png(png, w, h);
+    EXPECT_EQ(w, 640);
+    EXPECT_GE(h, 480);
+    size_t magenta = 0, lit = 0;
+    for (size_t i = 0; i + 3 < rgba.size(); i += 4) {
+      magenta += rgba[i] == 255 && rgba[i + 1] == 0 && rgba[i + 2] == 220;
+      lit += rgba[i] + rgba[i + 1] + rgba[i + 2] > 60;
+    }
+    EXPECT_GT(magenta, 20u);
+    EXPECT_GT(lit, size_t(w) * size_t(h) / 20);  // not a blank image
+  }
+}
+
+TEST(ClientClearance, GuidsAreStableAndWellFormed) {
+  const std::string g = client::guid_from("group:a|b;");
+  EXPECT_EQ(g, client::guid_from("group:a|b;"));
+  EXPECT_NE(g, client::guid_from("group:a|c;"));
+  ASSERT_EQ(g.size(), 36u);
+  EXPECT_EQ(g[14], '4');  // version 4 layout
+  EXPECT_TRUE(g[19] == '8' || g[19] == '9' || g[19] == 'a' || g[19] == 'b');
 }
 
 TEST(ClientClearance, GroupsMergeNearbyFindings) {

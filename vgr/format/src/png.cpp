@@ -1,6 +1,6 @@
-// PNG to memory with stb_image_write: the project's one copy of it
-// (STB_IMAGE_WRITE_STATIC keeps its symbols local to this file, so other
-// libraries' stb copies, e.g. inside tinygltf, cannot clash).
+// PNG to memory with stb_image_write and back with stb_image: the project's
+// one copy of each (STB_*_STATIC keeps their symbols local to this file, so
+// other libraries' stb copies, e.g. inside tinygltf, cannot clash).
 #include <vgr/format/png.hpp>
 #include <vgr/format/render_files.hpp>
 
@@ -12,6 +12,11 @@
 #pragma GCC diagnostic ignored "-Wunused-function"
 #endif
 #include <stb/stb_image_write.h>
+#define STBI_STATIC
+#define STB_IMAGE_IMPLEMENTATION
+#define STBI_ONLY_PNG
+#define STBI_NO_STDIO
+#include <stb/stb_image.h>
 #if defined(__GNUC__)
 #pragma GCC diagnostic pop
 #endif
@@ -45,6 +50,18 @@ std::vector<uint8_t> encode_png(std::span<const uint8_t> rgba, int width, int he
   const int stride = order == RowOrder::TopDown ? width * 4 : -width * 4;
   if (!stbi_write_png_to_func(sink, &out, width, height, 4, first, stride) || out.empty())
     throw std::runtime_error("encode_png: stb_image_write failed");
+  return out;
+}
+
+std::vector<uint8_t> decode_png(std::span<const uint8_t> png, int& width, int& height) {
+  if (png.size() > size_t(1) << 30) throw std::runtime_error("decode_png: input over 1 GiB");
+  int w = 0, h = 0, channels = 0;
+  stbi_uc* px = stbi_load_from_memory(png.data(), int(png.size()), &w, &h, &channels, 4);
+  if (!px) throw std::runtime_error(std::string("decode_png: ") + stbi_failure_reason());
+  std::vector<uint8_t> out(px, px + size_t(w) * size_t(h) * 4);
+  stbi_image_free(px);
+  width = w;
+  height = h;
   return out;
 }
 

@@ -18,6 +18,9 @@ enum class RowOrder { TopDown, BottomUp /* GL read-backs */ };
 std::vector<uint8_t> encode_png(std::span<const uint8_t> rgba, int width, int height,
                                 RowOrder order = RowOrder::TopDown);
 
+// A PNG back to RGBA8, row 0 = top (snapshots drawn on after the server
+// encoded them). Throws std::runtime_error with the decoder's reason.
+std::vector<uint8_t> decode_png(std::span<const uint8_t> png, int& width, int& height);
 // encode_png, then published atomically at PATH (write_file_atomic). Throws
 // as encode_png, or vgr::RenderFilesError naming the file.
 void write_png(const std::filesystem::path& path, std::span<const uint8_t> rgba, int width, int height,
