@@ -64,7 +64,9 @@ int run_one(const std::string& scene, const vgr::ClearanceOptions& o, bool compa
     std::printf("|   unlimited cache | | | %.2f s | %zu | | %llu | %.0f MB | | | | | | %s |\n", ru.stats.total_ms / 1000.0,
                 ru.pairs.size(), (unsigned long long)ru.stats.chunks_decoded,
                 double(ru.stats.cache_peak_bytes) / 1048576.0, same ? "identical report" : "REPORT DIFFERS");
+    if (!same) return 1;
   }
+  std::fflush(stdout);  // the child leaves with _exit
   return 0;
 }
 
