@@ -164,6 +164,15 @@ RenderOutput to_output(protocol::RenderResult&& r) {
   if (r.outputs & protocol::kOutDistance) o.distance = {r.width, r.height, std::move(r.distance)};
   if (r.outputs & protocol::kOutNearestId) o.nearest_id = {r.width, r.height, std::move(r.nearest_id)};
   if (r.outputs & protocol::kOutColor) o.color = {r.width, r.color_height, std::move(r.color_png)};
+  // The decoder checked every table plane's size against width x height.
+  if (r.outputs & protocol::kOutVisibleId) o.visible_id = {r.width, r.height, std::move(r.visible_id)};
+  if (r.outputs & protocol::kOutDepth) o.depth = {r.width, r.height, std::move(r.depth)};
+  if (r.outputs & protocol::kOutWitness) {
+    o.witness = {r.width, r.height, std::vector<protocol::Vec3>(n)};
+    for (size_t i = 0; i < n; ++i) o.witness.pixels[i] = {r.witness[3 * i], r.witness[3 * i + 1], r.witness[3 * i + 2]};
+  }
+  if (r.outputs & protocol::kOutErrorBound) o.error_bound = {r.width, r.height, std::move(r.error_bound)};
+  o.error_bound_m = r.error_bound_m;
   o.stats_json = std::move(r.stats_json);
   o.complete = r.complete;
   o.refined = r.refined;

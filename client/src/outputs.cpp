@@ -71,6 +71,58 @@ ClearanceReport clearance_report(Client& client, const protocol::CameraMsg& came
     under.resize(opt.max_pixels);
   }
 
+  // Names, order by distance: the same for both paths.
+  auto finish = [&](std::map<std::pair<uint32_t, uint32_t>, ClearancePair>& pairs) {
+    for (auto& [key, p] : pairs) {
+      if (scene)
+        for (const auto& obj : scene->objects) {
+          if (obj.id == p.a) p.name_a = obj.name;
+          if (obj.id == p.b) p.name_b = obj.name;
+        }
+      rep.pairs.push_back(p);
+    }
+    std::stable_sort(rep.pairs.begin(), rep.pairs.end(),
+                     [](const ClearancePair& x, const ClearancePair& y) { return x.min_m < y.min_m; });
+  };
+  // Keeps the pixel if it is the pair's closest so far; v is the visible
+  // object, n the nearest other, pv the visible point, pn the witness on n.
+  std::map<std::pair<uint32_t, uint32_t>, ClearancePair> pairs;
+  auto add = [&](uint32_t pixel, uint32_t v, uint32_t n, const protocol::Vec3& pv, const protocol::Vec3& pn) {
+    const float d = o.distance.pixels[pixel];
+    const uint32_t a = std::min(v, n), b = std::max(v, n);
+    auto [it, fresh] = pairs.try_emplace({a, b});
+    ClearancePair& p = it->second;
+    if (fresh || d < p.min_m) {
+      p.a = a;
+      p.b = b;
+      p.min_m = d;
+      p.pixel_x = int(pixel % uint32_t(W));
+      p.pixel_y = int(pixel / uint32_t(W));
+      p.world = pv;
+      p.witness_a = v == a ? pv : pn;
+      p.witness_b = v == a ? pn : pv;
+    }
+    ++p.pixels;
+  };
+
+  const size_t npx = o.distance.pixels.size();
+  if (o.visible_id.pixels.size() == npx && o.depth.pixels.size() == npx && o.witness.pixels.size() == npx) {
+    // The per-pixel truth: one pass, no round trips.
+    for (uint32_t i : under) {
+      const uint32_t v = o.visible_id.pixels[i], n = o.nearest_id.pixels[i];
+      const protocol::Vec3& w = o.witness.pixels[i];
+      if (v == 0 || n == 0 || v == n || !std::isfinite(o.depth.pixels[i]) || !std::isfinite(w[0])) {
+        ++rep.pixels_unresolved;
+        continue;
+      }
+      const PixelRay ray = pixel_ray(camera, float(i % uint32_t(W)), float(i / uint32_t(W)));
+      const float z = o.depth.pixels[i];  // the ray's direction has unit length along the view axis
+      add(i, v, n, {ray.origin[0] + z * ray.dir[0], ray.origin[1] + z * ray.dir[1], ray.origin[2] + z * ray.dir[2]}, w);
+    }
+    finish(pairs);
+    return rep;
+  }
+
   // Sphere tracing, all active rays in one point query per step.
   struct Ray {
     uint32_t pixel;
@@ -118,7 +170,6 @@ ClearanceReport clearance_report(Client& client, const protocol::CameraMsg& came
   for (size_t k = 0; k < rays.size(); ++k)
     if (rays[k].hit) hits.push_back(k);
   rep.pixels_unresolved += rays.size() - hits.size();
-  std::map<std::pair<uint32_t, uint32_t>, ClearancePair> pairs;
   // Group by the excluded object: a point query excludes one object id.
   std::map<uint32_t, std::vector<size_t>> by_nearest;
   for (size_t k : hits) by_nearest[o.nearest_id.pixels[rays[k].pixel]].push_back(k);
@@ -127,6 +178,11 @@ ClearanceReport clearance_report(Client& client, const protocol::CameraMsg& came
     q.exclude_object = b;
     for (size_t k : ks) q.points.push_back(point_at(rays[k]));
     const protocol::PointQueryResult res = client.point_query(q);
+    // The witness on n(x): its closest point to the hit.
+    protocol::PointQuery qb;
+    qb.environment_set = {b};
+    qb.points = q.points;
+    const protocol::PointQueryResult on_b = client.point_query(qb);
     for (size_t j = 0; j < ks.size(); ++j) {
       const Ray& r = rays[ks[j]];
       const uint32_t a = res.object_id[j];
@@ -134,30 +190,10 @@ ClearanceReport clearance_report(Client& client, const protocol::CameraMsg& came
         ++rep.pixels_unresolved;
         continue;
       }
-      const float d = o.distance.pixels[r.pixel];
-      auto [it, fresh] = pairs.try_emplace({a, b});
-      ClearancePair& p = it->second;
-      if (fresh || d < p.min_m) {
-        p.a = a;
-        p.b = b;
-        p.min_m = d;
-        p.pixel_x = int(r.pixel % uint32_t(W));
-        p.pixel_y = int(r.pixel / uint32_t(W));
-        p.world = point_at(r);
-      }
-      ++p.pixels;
+      add(r.pixel, a, b, point_at(r), on_b.closest[j]);
     }
   }
-  for (auto& [key, p] : pairs) {
-    if (scene)
-      for (const auto& obj : scene->objects) {
-        if (obj.id == p.a) p.name_a = obj.name;
-        if (obj.id == p.b) p.name_b = obj.name;
-      }
-    rep.pairs.push_back(p);
-  }
-  std::stable_sort(rep.pairs.begin(), rep.pairs.end(),
-                   [](const ClearancePair& x, const ClearancePair& y) { return x.min_m < y.min_m; });
+  finish(pairs);
   return rep;
 }
 
@@ -167,6 +203,10 @@ std::string clearance_json(const ClearanceReport& r) {
     pairs.push_back({{"objects", {p.a, p.b}},
                      {"object_names", {p.name_a, p.name_b}},
                      {"min_distance_m", p.min_m},
+                     {"distance_m", p.min_m},
+                     {"witness_a", {p.witness_a[0], p.witness_a[1], p.witness_a[2]}},
+                     {"witness_b", {p.witness_b[0], p.witness_b[1], p.witness_b[2]}},
+                     {"kind", "clearance"},
                      {"pixel", {p.pixel_x, p.pixel_y}},
                      {"world", {p.world[0], p.world[1], p.world[2]}},
                      {"pixels", p.pixels}});
@@ -180,11 +220,16 @@ std::string clearance_json(const ClearanceReport& r) {
 std::string clearance_csv(const ClearanceReport& r) {
   std::ostringstream s;
   s.precision(9);
-  s << "object_a,object_b,name_a,name_b,min_distance_m,pixel_x,pixel_y,world_x,world_y,world_z,pixels\n";
+  s << "object_a,object_b,name_a,name_b,min_distance_m,pixel_x,pixel_y,world_x,world_y,world_z,pixels,"
+       "witness_a_x,witness_a_y,witness_a_z,witness_b_x,witness_b_y,witness_b_z\n";
   auto q = detail::csv_quote;
-  for (const auto& p : r.pairs)
+  for (const auto& p : r.pairs) {
     s << p.a << ',' << p.b << ',' << q(p.name_a) << ',' << q(p.name_b) << ',' << p.min_m << ',' << p.pixel_x << ','
-      << p.pixel_y << ',' << p.world[0] << ',' << p.world[1] << ',' << p.world[2] << ',' << p.pixels << '\n';
+      << p.pixel_y << ',' << p.world[0] << ',' << p.world[1] << ',' << p.world[2] << ',' << p.pixels;
+    for (const protocol::Vec3* v : {&p.witness_a, &p.witness_b})
+      for (int k = 0; k < 3; ++k) s << ',' << (*v)[k];
+    s << '\n';
+  }
   return s.str();
 }
 

@@ -54,4 +54,8 @@ protocol::Vec3 parse_triple(const std::string& flag, const std::string& s) {
   return p;
 }
 
+void ask_for_truth(protocol::RenderRequest& request, const client::Client& client) {
+  if (client.welcome().version >= 2) request.outputs |= protocol::kOutTruth;
+}
+
 }  // namespace ssdf_client

@@ -69,6 +69,10 @@ void write_text_atomic(const fs::path& p, const std::string& text);  // via p.pa
 std::string name_of(const protocol::SceneInfo& info, uint32_t id);   // object name, "#ID" or "none"
 // The scene's object `id`; throws UsageError naming `what` if it is not in the scene.
 const protocol::ObjectEntry& object_of(const protocol::SceneInfo& si, uint32_t id, const std::string& what);
+// Adds the per-pixel truth outputs (visible id, depth, witness) to a render
+// whose clearance report is wanted, when the server speaks protocol version 2
+// (the report then needs no point queries).
+void ask_for_truth(protocol::RenderRequest& request, const client::Client& client);
 // "A,B,C" -> three finite numbers (flag named in errors).
 protocol::Vec3 parse_triple(const std::string& flag, const std::string& s);
 

@@ -179,7 +179,8 @@ void render_frame_sequence(Context& ctx, const protocol::SceneInfo& si, const Re
     ctx.what = "flythrough frame";
     pose_scene(path[k]);
     const auto tf = Clock::now();
-    const protocol::RenderRequest req = make_request(run, path[k].camera);
+    protocol::RenderRequest req = make_request(run, path[k].camera);
+    if (clearance) ask_for_truth(req, c);
     const client::RenderOutput out = c.render(req, ctx.call);
     const double ms = ms_since(tf);
     if (clearance) {

@@ -87,7 +87,8 @@ Command add_move_command(CLI::App& app, CommonOptions&) {
     const auto t0 = Clock::now();
     const protocol::SceneInfo si = c.scene_info(ctx.call);
     const protocol::ObjectEntry& o = object_of(si, mo->object, "move --object");
-    const protocol::RenderRequest req = make_request(ro, resolve_camera(ro, si));
+    protocol::RenderRequest req = make_request(ro, resolve_camera(ro, si));
+    if (req.threshold_m > 0.0f && !ro.no_clearance) ask_for_truth(req, c);
     if (std::isfinite(mo->time)) c.set_animation_time(mo->time, ctx.call);
     if (mo->reset) {
       c.reset_object_transform(o.id, ctx.call);

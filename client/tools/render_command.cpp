@@ -20,7 +20,8 @@ Command add_render_command(CLI::App& app, CommonOptions& common) {
     client::Client& c = ctx.client;
     const auto t0 = Clock::now();
     const protocol::SceneInfo si = c.scene_info(ctx.call);
-    const protocol::RenderRequest req = make_request(*ro, resolve_camera(*ro, si));
+    protocol::RenderRequest req = make_request(*ro, resolve_camera(*ro, si));
+    if (req.threshold_m > 0.0f && !ro->no_clearance) ask_for_truth(req, c);
     const client::RenderOutput out = c.render(req, ctx.call);
     client::write_render_files(ro->out, out);
     if (req.threshold_m > 0.0f && !ro->no_clearance) {

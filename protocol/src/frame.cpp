@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <stdexcept>
 
 namespace protocol {
 
@@ -119,7 +120,7 @@ void encode_header(const FrameHeader& h, uint8_t out[kHeaderSize]) {
   put32(out + 12, h.payload_length);
   put64(out + 16, h.request_id);
   for (int i = 0; i < kMaxBlobs; ++i) put32(out + 24 + 4 * i, h.blob_length[i]);
-  put32(out + 36, h.reserved);
+  put32(out + 36, h.table_length);
 }
 
 FrameHeader decode_header(const uint8_t in[kHeaderSize]) {
@@ -131,12 +132,12 @@ FrameHeader decode_header(const uint8_t in[kHeaderSize]) {
   h.payload_length = get32(in + 12);
   h.request_id = get64(in + 16);
   for (int i = 0; i < kMaxBlobs; ++i) h.blob_length[i] = get32(in + 24 + 4 * i);
-  h.reserved = get32(in + 36);
+  h.table_length = get32(in + 36);
   return h;
 }
 
 std::vector<uint8_t> encode_frame(MessageType type, uint64_t request_id, std::span<const uint8_t> payload,
-                                  std::span<const std::span<const uint8_t>> blobs) {
+                                  std::span<const std::span<const uint8_t>> blobs, std::span<const TableBlobRef> table) {
   FrameHeader h;
   h.type = uint16_t(type);
   h.request_id = request_id;
@@ -145,6 +146,13 @@ std::vector<uint8_t> encode_frame(MessageType type, uint64_t request_id, std::sp
   for (size_t i = 0; i < blobs.size() && i < size_t(kMaxBlobs); ++i) {
     h.blob_length[i] = uint32_t(blobs[i].size());
     total += blobs[i].size();
+  }
+  if (!table.empty()) {
+    h.flags = kFlagBlobTable;
+    uint64_t t = 4 + 8 * uint64_t(table.size());
+    for (const TableBlobRef& b : table) t += b.bytes.size();
+    h.table_length = uint32_t(t);
+    total += size_t(t);
   }
   std::vector<uint8_t> out(total);
   encode_header(h, out.data());
@@ -155,7 +163,28 @@ std::vector<uint8_t> encode_frame(MessageType type, uint64_t request_id, std::sp
     if (!blobs[i].empty()) std::memcpy(out.data() + at, blobs[i].data(), blobs[i].size());
     at += blobs[i].size();
   }
+  if (!table.empty()) {
+    put32(out.data() + at, uint32_t(table.size()));
+    at += 4;
+    for (const TableBlobRef& b : table) {
+      put16(out.data() + at, uint16_t(b.kind));
+      put16(out.data() + at + 2, 0);
+      put32(out.data() + at + 4, uint32_t(b.bytes.size()));
+      at += 8;
+    }
+    for (const TableBlobRef& b : table) {
+      if (!b.bytes.empty()) std::memcpy(out.data() + at, b.bytes.data(), b.bytes.size());
+      at += b.bytes.size();
+    }
+  }
   return out;
+}
+
+void set_frame_version(std::vector<uint8_t>& frame, uint16_t version) {
+  if (frame.size() < kHeaderSize) throw std::logic_error("set_frame_version: not a frame");
+  if (version < 2 && get32(frame.data() + 8) != 0)
+    throw std::logic_error("set_frame_version: a frame with a blob table needs version 2");
+  put16(frame.data() + 4, version);
 }
 
 bool FrameDecoder::check_header(const FrameHeader& h) {
@@ -169,22 +198,27 @@ bool FrameDecoder::check_header(const FrameHeader& h) {
     std::snprintf(buf, sizeof buf, "bad magic 0x%08x (expected 0x%08x \"SSDF\")", h.magic, kMagic);
     return fail(ErrorCode::BadMagic, buf);
   }
-  if (h.version != kProtocolVersion)
+  if (h.version < kMinProtocolVersion || h.version > kProtocolVersion)
     return fail(ErrorCode::VersionMismatch, "protocol version mismatch: peer sent version " +
-                                                std::to_string(h.version) + ", this side speaks version " +
+                                                std::to_string(h.version) + ", this side speaks versions " +
+                                                std::to_string(kMinProtocolVersion) + " to " +
                                                 std::to_string(kProtocolVersion));
   if (!is_known(h.type)) return fail(ErrorCode::UnknownMessage, "unknown message type " + std::to_string(h.type));
-  if (h.flags != 0) {
+  const uint32_t allowed_flags = h.version >= 2 ? kFlagBlobTable : 0u;
+  if ((h.flags & ~allowed_flags) != 0) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "unknown header flags 0x%08x", h.flags);
     return fail(ErrorCode::BadFlags, buf);
   }
-  if (h.reserved != 0) return fail(ErrorCode::BadFlags, "reserved header field is not zero");
+  if (!(h.flags & kFlagBlobTable) && h.table_length != 0)
+    return fail(ErrorCode::BadFlags, "reserved header field is not zero (no blob table flagged)");
+  if ((h.flags & kFlagBlobTable) && h.table_length < 4)
+    return fail(ErrorCode::FrameTooLarge, "blob table of " + std::to_string(h.table_length) + " bytes is too short");
   if (h.payload_length > limits_.max_payload_bytes)
     return fail(ErrorCode::FrameTooLarge, "payload of " + std::to_string(h.payload_length) +
                                               " bytes exceeds the limit of " +
                                               std::to_string(limits_.max_payload_bytes));
-  const uint64_t blobs = uint64_t(h.blob_length[0]) + h.blob_length[1] + h.blob_length[2];
+  const uint64_t blobs = uint64_t(h.blob_length[0]) + h.blob_length[1] + h.blob_length[2] + h.table_length;
   if (blobs > 0 && (!limits_.accept_blobs || !may_carry_blobs(MessageType(h.type))))
     return fail(ErrorCode::FrameTooLarge, std::string("a ") + to_string(MessageType(h.type)) +
                                               " frame may not carry blobs (" + std::to_string(blobs) + " bytes)");
@@ -247,6 +281,33 @@ std::optional<Frame> FrameDecoder::next() {
   for (int i = 0; i < kMaxBlobs; ++i) {
     f.blobs[i].assign(p, p + header_->blob_length[i]);
     p += header_->blob_length[i];
+  }
+  if (header_->flags & kFlagBlobTable) {
+    // The table's own lengths are the peer's: each is checked against what
+    // the header announced before anything is copied.
+    const uint8_t* end = p + header_->table_length;
+    auto table_error = [&](const std::string& msg) {
+      error_ = ProtocolError{ErrorCode::FrameTooLarge, "blob table: " + msg};
+      error_request_id_ = header_->request_id;
+      header_.reset();
+      return std::nullopt;
+    };
+    const uint32_t count = get32(p);
+    p += 4;
+    if (count > kMaxTableBlobs) return table_error(std::to_string(count) + " entries exceed " + std::to_string(kMaxTableBlobs));
+    if (uint64_t(end - p) < uint64_t(count) * 8) return table_error("entries run past the table");
+    uint64_t sum = 0;
+    for (uint32_t i = 0; i < count; ++i) sum += get32(p + 8 * i + 4);
+    if (sum != uint64_t(end - p) - uint64_t(count) * 8) return table_error("lengths do not add up to the table");
+    const uint8_t* data = p + 8 * count;
+    for (uint32_t i = 0; i < count; ++i) {
+      TableBlob b;
+      b.kind = BlobKind(get16(p + 8 * i));
+      const uint32_t len = get32(p + 8 * i + 4);
+      b.bytes.assign(data, data + len);
+      data += len;
+      f.table.push_back(std::move(b));
+    }
   }
   consumed_ += size_t(need);
   header_.reset();

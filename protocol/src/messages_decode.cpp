@@ -121,7 +121,7 @@ Decoded<RenderRequest> decode_render_request(const Frame& f, const Limits& limit
   if (ProtocolError e = check_ids("render.environment_set", m.environment_set, limits); e.code != ErrorCode::None)
     return {e};
   m.outputs = h->outputs();
-  if (m.outputs & ~uint32_t(kOutAll)) return {invalid("render.outputs: unknown output bits")};
+  if (m.outputs & ~uint32_t(kOutKnown)) return {invalid("render.outputs: unknown output bits")};
   m.refine = h->refine();
   m.progressive = h->progressive();
   m.deadline_ms = h->deadline_ms();
@@ -166,7 +166,8 @@ Decoded<RenderResult> decode_render_result(const Frame& f, const Limits& limits)
   if (m.width < 1 || m.width > limits.max_width || m.height < 1 || m.height > limits.max_height)
     return {invalid("render_result: size " + std::to_string(m.width) + "x" + std::to_string(m.height) +
                     " is outside the limits")};
-  if (m.outputs & ~uint32_t(kOutAll)) return {invalid("render_result.outputs: unknown output bits")};
+  if (m.outputs & ~uint32_t(kOutKnown)) return {invalid("render_result.outputs: unknown output bits")};
+  m.error_bound_m = h->error_bound_m();
   const uint64_t plane = uint64_t(m.width) * uint64_t(m.height) * 4;
   auto check_plane = [&](int blob, uint32_t bit, const char* what) -> ProtocolError {
     const uint64_t want = (m.outputs & bit) ? plane : 0;
@@ -184,9 +185,47 @@ Decoded<RenderResult> decode_render_result(const Frame& f, const Limits& limits)
   if ((m.outputs & kOutColor) &&
       (f.blobs[kBlobColorPng].size() < 8 || std::memcmp(f.blobs[kBlobColorPng].data(), kPngSig, 8) != 0))
     return {invalid("render_result: colour blob is not a PNG")};
+  // The blob table: exactly the entries the output bits name, each a plane
+  // (three for the witness), no kind twice.
+  const struct {
+    uint32_t bit;
+    BlobKind kind;
+    uint64_t planes;
+    const char* what;
+  } table_outputs[] = {{kOutVisibleId, BlobKind::VisibleId, 1, "visible id"},
+                       {kOutDepth, BlobKind::Depth, 1, "depth"},
+                       {kOutWitness, BlobKind::Witness, 3, "witness"},
+                       {kOutErrorBound, BlobKind::ErrorBound, 1, "error bound"}};
+  size_t expected_entries = 0;
+  for (const auto& t : table_outputs) {
+    if (!(m.outputs & t.bit)) continue;
+    ++expected_entries;
+    size_t found = 0;
+    for (const TableBlob& b : f.table) {
+      if (b.kind != t.kind) continue;
+      ++found;
+      if (b.bytes.size() != plane * t.planes)
+        return {invalid(std::string("render_result: ") + t.what + " blob has " + std::to_string(b.bytes.size()) +
+                        " bytes, expected " + std::to_string(plane * t.planes))};
+    }
+    if (found != 1)
+      return {invalid(std::string("render_result: ") + std::to_string(found) + " " + t.what +
+                      " blobs for one requested")};
+  }
+  if (f.table.size() != expected_entries)
+    return {invalid("render_result: the blob table has " + std::to_string(f.table.size()) + " entries for " +
+                    std::to_string(expected_entries) + " requested outputs")};
   m.distance = from_le_bytes<float>(f.blobs[kBlobDistance]);
   m.nearest_id = from_le_bytes<uint32_t>(f.blobs[kBlobNearestId]);
   m.color_png = f.blobs[kBlobColorPng];
+  for (const TableBlob& b : f.table) {
+    switch (b.kind) {
+      case BlobKind::VisibleId: m.visible_id = from_le_bytes<uint32_t>(b.bytes); break;
+      case BlobKind::Depth: m.depth = from_le_bytes<float>(b.bytes); break;
+      case BlobKind::Witness: m.witness = from_le_bytes<float>(b.bytes); break;
+      case BlobKind::ErrorBound: m.error_bound = from_le_bytes<float>(b.bytes); break;
+    }
+  }
   out.v = std::move(m);
   return out;
 }

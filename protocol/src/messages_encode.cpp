@@ -73,14 +73,22 @@ std::vector<uint8_t> encode(uint64_t id, const RenderResult& m) {
   fb::FlatBufferBuilder b(1024 + m.stats_json.size());
   auto stats = b.CreateString(m.stats_json);
   b.Finish(w::CreateRenderResult(b, m.width, m.height, m.color_height, m.complete, m.refined, m.frames_accumulated,
-                                 m.accumulated_samples, m.queue_ms, m.render_ms, stats, m.outputs));
+                                 m.accumulated_samples, m.queue_ms, m.render_ms, stats, m.outputs, m.error_bound_m));
   std::vector<uint8_t> d, n;
   if (m.outputs & kOutDistance) d = to_le_bytes(m.distance);
   if (m.outputs & kOutNearestId) n = to_le_bytes(m.nearest_id);
   std::span<const uint8_t> c;
   if (m.outputs & kOutColor) c = m.color_png;
   const std::span<const uint8_t> blobs[kMaxBlobs] = {d, n, c};
-  return finish(b, MessageType::RenderResult, id, blobs);
+  // The per-pixel truth (version 2) in the blob table, in BlobKind order.
+  std::vector<uint8_t> vis, dep, wit, bnd;
+  std::vector<TableBlobRef> table;
+  if (m.outputs & kOutVisibleId) table.push_back({BlobKind::VisibleId, vis = to_le_bytes(m.visible_id)});
+  if (m.outputs & kOutDepth) table.push_back({BlobKind::Depth, dep = to_le_bytes(m.depth)});
+  if (m.outputs & kOutWitness) table.push_back({BlobKind::Witness, wit = to_le_bytes(m.witness)});
+  if (m.outputs & kOutErrorBound) table.push_back({BlobKind::ErrorBound, bnd = to_le_bytes(m.error_bound)});
+  return encode_frame(MessageType::RenderResult, id, std::span<const uint8_t>(b.GetBufferPointer(), b.GetSize()),
+                      blobs, table);
 }
 
 // ---- Dynamic scene state ---------------------------------------------------------

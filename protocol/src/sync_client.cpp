@@ -101,7 +101,7 @@ SyncClient SyncClient::connect_unix(const std::string& path) {
 SyncClient::~SyncClient() { close(); }
 
 SyncClient::SyncClient(SyncClient&& o) noexcept
-    : limits(o.limits), fd_(o.fd_), last_id_(o.last_id_), decoder_(std::move(o.decoder_)) {
+    : limits(o.limits), fd_(o.fd_), last_id_(o.last_id_), version_(o.version_), decoder_(std::move(o.decoder_)) {
   o.fd_ = -1;
 }
 
@@ -111,6 +111,7 @@ SyncClient& SyncClient::operator=(SyncClient&& o) noexcept {
     limits = o.limits;
     fd_ = o.fd_;
     last_id_ = o.last_id_;
+    version_ = o.version_;
     decoder_ = std::move(o.decoder_);
     o.fd_ = -1;
   }
@@ -199,7 +200,16 @@ std::variant<Welcome, ProtocolError> SyncClient::hello(const std::string& token,
                                                        uint16_t min_version, uint16_t max_version) {
   const uint64_t id = next_id();
   send(encode(id, Hello{min_version, max_version, token, name}));
-  return answer_as<Welcome>(expect(id, 30000), decode_welcome, limits);
+  auto w = answer_as<Welcome>(expect(id, 30000), decode_welcome, limits);
+  if (w.index() == 0) version_ = std::get<0>(w).version;
+  return w;
+}
+
+void SyncClient::send(const std::vector<uint8_t>& frame) {
+  if (version_ == 0 || version_ >= kProtocolVersion || frame.size() < kHeaderSize) return send_bytes(frame);
+  std::vector<uint8_t> stamped = frame;
+  set_frame_version(stamped, version_);
+  send_bytes(stamped);
 }
 
 std::variant<RenderResult, ProtocolError> SyncClient::render(const RenderRequest& request, int timeout_ms) {

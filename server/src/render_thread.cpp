@@ -8,6 +8,7 @@
 #include <server/log.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 
@@ -20,7 +21,7 @@ namespace {
 // Canonical bytes of everything that makes two renders "the same view"
 // (docs/architecture.md §4 refinement): camera, kernel parameters, A-buffer mode, guard
 // band, scene state (time and every transform the session set).
-// Not: refine/progressive/deadline/outputs/frames.
+// Not: refine/progressive/deadline/frames, nor the outputs but the witness.
 std::string refine_key(const protocol::RenderRequest& r, const SessionScene& scene) {
   std::string k;
   auto put = [&](const void* p, size_t n) { k.append(static_cast<const char*>(p), n); };
@@ -41,6 +42,9 @@ std::string refine_key(const protocol::RenderRequest& r, const SessionScene& sce
   put(&r.directed_cone, sizeof r.directed_cone);
   put(&r.cone_half_angle_deg, sizeof r.cone_half_angle_deg);
   put(&r.subpixel, sizeof r.subpixel);
+  // Frames with witness points combine only with frames that have them.
+  const bool witness = (r.outputs & protocol::kOutWitness) != 0;
+  put(&witness, sizeof witness);
   put(&scene.time_s, sizeof scene.time_s);
   for (const auto& [id, m] : scene.transforms) {
     put(&id, sizeof id);
@@ -123,6 +127,10 @@ std::vector<uint8_t> Server::Impl::run_render(const Job& job, RefineState& st, C
       img.nearest_id.size() != n || img.color_height < img.height ||
       img.color_rgba.size() != size_t(img.width) * size_t(img.color_height) * 4)
     throw std::runtime_error("backend returned an image of the wrong size");
+  const bool want_truth = r.outputs & ~uint32_t(protocol::kOutAll);
+  if (want_truth && (img.visible_id.size() != n || img.depth.size() != n || img.error_bound.size() != n ||
+                     ((r.outputs & protocol::kOutWitness) && img.witness.size() != 3 * n)))
+    throw BackendError{protocol::ErrorCode::Unsupported, "render: this backend has no per-pixel truth outputs"};
   if (refined) {
     // Min-combine (docs/architecture.md §4). The colour map is a pointwise function of
     // the distance, so taking the colour of the frame that won each pixel
@@ -134,10 +142,21 @@ std::vector<uint8_t> Server::Impl::run_render(const Job& job, RefineState& st, C
         acc.distance[i] = d;
         acc.nearest_id[i] = img.nearest_id[i];
         std::memcpy(&acc.color_rgba[4 * i], &img.color_rgba[4 * i], 4);
+        // The winning frame's witness and bound go with its distance.
+        if (acc.witness.size() == 3 * n && img.witness.size() == 3 * n)
+          std::memcpy(&acc.witness[3 * i], &img.witness[3 * i], 3 * sizeof(float));
+        if (acc.error_bound.size() == n && img.error_bound.size() == n) acc.error_bound[i] = img.error_bound[i];
       }
     }
     acc.stats_json = std::move(img.stats_json);
     acc.complete = acc.complete && img.complete;
+    if (acc.error_bound_m >= 0.0f && img.error_bound_m >= 0.0f) {
+      acc.error_bound_m = 0.0f;
+      for (float b : acc.error_bound)
+        if (std::isfinite(b)) acc.error_bound_m = std::max(acc.error_bound_m, b);
+    } else {
+      acc.error_bound_m = -1.0f;
+    }
     st.frames += r.frames;
   } else {
     st.valid = true;
@@ -158,6 +177,11 @@ std::vector<uint8_t> Server::Impl::run_render(const Job& job, RefineState& st, C
   if (r.outputs & protocol::kOutDistance) out.distance = a.distance;
   if (r.outputs & protocol::kOutNearestId) out.nearest_id = a.nearest_id;
   if (r.outputs & protocol::kOutColor) out.color_png = vgr::encode_png(a.color_rgba, a.width, a.color_height);
+  if (r.outputs & protocol::kOutVisibleId) out.visible_id = a.visible_id;
+  if (r.outputs & protocol::kOutDepth) out.depth = a.depth;
+  if (r.outputs & protocol::kOutWitness) out.witness = a.witness;
+  if (r.outputs & protocol::kOutErrorBound) out.error_bound = a.error_bound;
+  out.error_bound_m = a.error_bound_m;
   out.stats_json = a.stats_json;
   const auto t1 = Clock::now();
   out.queue_ms = ms_between(job.received, t0);

@@ -130,6 +130,13 @@ void Server::Impl::handle_render(const SessionPtr& s, const protocol::Frame& f) 
   auto d = protocol::decode_render_request(f, cfg.limits);
   if (!d.ok()) return send_error(s, rid, d.error().code, d.error().message);
   protocol::RenderRequest& r = d.value();
+  if (s->version < 2 && (r.outputs & ~uint32_t(protocol::kOutAll)))
+    return send_error(s, rid, ErrorCode::InvalidValue,
+                      "render.outputs: the per-pixel truth outputs (bits 8..64) need protocol version 2; this "
+                      "session speaks version " + std::to_string(s->version));
+  if (r.kernel == "groundtruth" && (r.outputs & protocol::kOutWitness))
+    return send_error(s, rid, ErrorCode::InvalidValue,
+                      "render.outputs: the witness output is not available for the groundtruth kernel");
   if (!check_known(s, rid, "render.query_set", r.query_set)) return;
   if (!check_known(s, rid, "render.environment_set", r.environment_set)) return;
   // Supersede: a session keeps at most one queued render.

@@ -98,6 +98,7 @@ class SceneBackend final : public RenderBackend {
     req.object_transforms = overrides_of(scene);
     req.progressive = r.progressive;
     req.deadline_ms = wait_ms;
+    req.witness = (r.outputs & protocol::kOutWitness) != 0;
     vgr::RenderResult res;
     try {
       res = renderer_->render(req);
@@ -109,6 +110,12 @@ class SceneBackend final : public RenderBackend {
     img.height = res.height;
     img.distance = std::move(res.distance);
     img.nearest_id = std::move(res.nearest_id);
+    img.visible_id = std::move(res.visible_id);
+    img.depth = std::move(res.depth);
+    img.witness.reserve(res.witness.size() * 3);
+    for (const glm::vec3& w : res.witness) img.witness.insert(img.witness.end(), {w.x, w.y, w.z});
+    img.error_bound = std::move(res.error_bound);
+    img.error_bound_m = res.error_bound_m;
     img.color_rgba = std::move(res.color);
     img.color_height = res.color_height;
     img.stats_json = std::move(res.stats_json);

@@ -50,6 +50,7 @@ struct Session {
   std::optional<protocol::FrameDecoder> decoder;
   std::array<uint8_t, 64 * 1024> rbuf{};
   bool authed = false;
+  uint16_t version = protocol::kMinProtocolVersion;  // of its Hello frame, then as negotiated: answers' headers
   bool closed = false;
   bool reading = false;
   bool paused = false;             // back-pressure: reads stopped

@@ -3,6 +3,8 @@
 // version range, token). See server.hpp for the semantics.
 #include "server_impl.hpp"
 
+#include <algorithm>
+
 #include <server/log.hpp>
 
 namespace server {
@@ -13,6 +15,7 @@ using protocol::ProtocolError;
 // ---- writing ---------------------------------------------------------------
 void Server::Impl::send(const SessionPtr& s, std::vector<uint8_t> frame) {
   if (s->closed) return;
+  if (s->version != protocol::kProtocolVersion) protocol::set_frame_version(frame, s->version);
   // The write-stall clock starts when there is something to write.
   if (s->wq.empty()) s->last_write_progress = Clock::now();
   s->wq_bytes += frame.size();
@@ -163,6 +166,7 @@ void Server::Impl::on_accept(Socket sock, const std::string& peer) {
 void Server::Impl::handle_hello(const SessionPtr& s, const protocol::Frame& f) {
   const uint64_t rid = f.request_id();
   if (s->authed) return send_error(s, rid, ErrorCode::InvalidValue, "hello: session is already authenticated");
+  s->version = f.header.version;  // the decoder accepted it: answer in the client's version
   auto d = protocol::decode_hello(f, cfg.limits);
   if (!d.ok()) {
     send_error(s, rid, d.error().code, d.error().message);
@@ -170,11 +174,14 @@ void Server::Impl::handle_hello(const SessionPtr& s, const protocol::Frame& f) {
     return;
   }
   const protocol::Hello& h = d.value();
-  if (protocol::kProtocolVersion < h.min_version || protocol::kProtocolVersion > h.max_version) {
+  // The highest version both speak.
+  const uint16_t agreed = std::min(protocol::kProtocolVersion, h.max_version);
+  if (agreed < h.min_version || agreed < protocol::kMinProtocolVersion) {
     send_error(s, rid, ErrorCode::VersionMismatch,
                "protocol version mismatch: client speaks [" + std::to_string(h.min_version) + ", " +
-                   std::to_string(h.max_version) + "], server speaks " +
-                   std::to_string(protocol::kProtocolVersion));
+                   std::to_string(h.max_version) + "], server speaks [" +
+                   std::to_string(protocol::kMinProtocolVersion) + ", " +
+                   std::to_string(protocol::kProtocolVersion) + "]");
     close_after_flush(s, "version mismatch");
     return;
   }
@@ -184,8 +191,9 @@ void Server::Impl::handle_hello(const SessionPtr& s, const protocol::Frame& f) {
     return;
   }
   s->authed = true;
+  s->version = agreed;
   protocol::Welcome w;
-  w.version = protocol::kProtocolVersion;
+  w.version = agreed;
   w.server_name = cfg.server_name;
   w.session_id = s->id;
   w.max_width = cfg.limits.max_width;

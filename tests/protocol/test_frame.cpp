@@ -113,7 +113,10 @@ TEST(Frame, WrongVersionNamesBothVersions) {
   ASSERT_TRUE(dec.error());
   EXPECT_EQ(dec.error()->code, ErrorCode::VersionMismatch);
   EXPECT_NE(dec.error()->message.find("version 7"), std::string::npos) << dec.error()->message;
-  EXPECT_NE(dec.error()->message.find("version " + std::to_string(kProtocolVersion)), std::string::npos);
+  EXPECT_NE(dec.error()->message.find("versions " + std::to_string(kMinProtocolVersion) + " to " +
+                                      std::to_string(kProtocolVersion)),
+            std::string::npos)
+      << dec.error()->message;
   EXPECT_EQ(dec.error_request_id(), 1u);
 }
 
@@ -167,7 +170,7 @@ TEST(Frame, UnknownTypeAndFlagsRejected) {
   }
   {
     auto f = encode(1, StatsRequest{});
-    f[8] = 1;
+    f[8] = 2;  // no such flag (1 is the blob table of version 2)
     FrameDecoder dec;
     decode_all(dec, f);
     ASSERT_TRUE(dec.error());
@@ -274,4 +277,67 @@ TEST(FrameMutation, EveryMutantDecodesOrFailsTyped) {
   EXPECT_GT(incomplete, 0);
   std::printf("mutation loop: %d iterations, %d valid, %d payload errors, %d framing errors, %d incomplete\n",
               kIterations, frames_ok, payload_errors, framing_errors, incomplete);
+}
+
+// The blob table of version 2: entries round-trip; a table whose entries
+// disagree with its length, one with too many entries, a table flag in a
+// version-1 header, and a table on a frame that may carry no blobs are
+// refused before anything is copied; a frame with a table cannot be
+// re-stamped as version 1.
+TEST(Frame, BlobTableRoundTripAndHostileTables) {
+  const std::vector<uint8_t> payload = {1, 2, 3, 4};
+  const std::vector<uint8_t> a = {9, 9, 9, 9, 9, 9, 9, 9}, b = {7, 7, 7, 7};
+  const TableBlobRef table[] = {{BlobKind::Depth, a}, {BlobKind::VisibleId, b}};
+  auto bytes = encode_frame(MessageType::RenderResult, 5, payload, {}, table);
+  FrameLimits lim;
+  lim.accept_blobs = true;
+  {
+    FrameDecoder dec(lim);
+    dec.feed(bytes);
+    auto f = dec.next();
+    ASSERT_TRUE(f) << (dec.error() ? dec.error()->message : "");
+    EXPECT_EQ(f->header.flags, kFlagBlobTable);
+    ASSERT_EQ(f->table.size(), 2u);
+    EXPECT_EQ(f->table[0].kind, BlobKind::Depth);
+    EXPECT_EQ(f->table[0].bytes, a);
+    EXPECT_EQ(f->table[1].kind, BlobKind::VisibleId);
+    EXPECT_EQ(f->table[1].bytes, b);
+    EXPECT_EQ(f->payload, payload);
+  }
+  auto refused = [&](std::vector<uint8_t> v, ErrorCode code) {
+    FrameDecoder dec(lim);
+    dec.feed(v);
+    EXPECT_FALSE(dec.next());
+    ASSERT_TRUE(dec.error());
+    EXPECT_EQ(dec.error()->code, code) << dec.error()->message;
+  };
+  {  // an entry longer than the table
+    auto v = bytes;
+    const size_t entry0_len = kHeaderSize + payload.size() + 4 + 4;
+    v[entry0_len] = 200;
+    refused(v, ErrorCode::FrameTooLarge);
+  }
+  {  // a count beyond kMaxTableBlobs
+    auto v = bytes;
+    v[kHeaderSize + payload.size()] = uint8_t(kMaxTableBlobs + 1);
+    refused(v, ErrorCode::FrameTooLarge);
+  }
+  {  // the flag in a version-1 header
+    auto v = bytes;
+    v[4] = 1;
+    refused(v, ErrorCode::BadFlags);
+  }
+  {  // a table length without the flag
+    auto v = encode_frame(MessageType::RenderResult, 5, payload);
+    v[36] = 8;
+    refused(v, ErrorCode::BadFlags);
+  }
+  {  // a table on a frame that may carry no blobs
+    auto v = encode_frame(MessageType::Stats, 5, payload, {}, table);
+    refused(v, ErrorCode::FrameTooLarge);
+  }
+  EXPECT_THROW(set_frame_version(bytes, 1), std::logic_error);
+  auto plain = encode_frame(MessageType::Ack, 1, payload);
+  set_frame_version(plain, 1);
+  EXPECT_EQ(plain[4], 1);
 }

@@ -170,7 +170,7 @@ TEST(Messages, RenderRequestValuesValidated) {
   r.query_set = {0};
   EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
   r = good_request();
-  r.outputs = 8;
+  r.outputs = 128;  // bits 8..64 are the version-2 outputs
   EXPECT_EQ(render_error(r), ErrorCode::InvalidValue);
   r = good_request();
   r.frames = 0;
@@ -255,6 +255,42 @@ TEST(Messages, RenderResultRoundTripWithBlobs) {
   EXPECT_EQ(b.frames_accumulated, 4);
   EXPECT_EQ(b.accumulated_samples, 512u);
   EXPECT_EQ(b.stats_json, r.stats_json);
+}
+
+TEST(Messages, RenderResultCarriesThePerPixelTruthInTheBlobTable) {
+  RenderResult r;
+  r.width = 2;
+  r.height = 1;
+  r.outputs = kOutDistance | kOutTruth | kOutErrorBound;
+  r.distance = {0.5f, INFINITY};
+  r.visible_id = {3, 0};
+  r.depth = {2.0f, INFINITY};
+  r.witness = {1, 2, 3, NAN, NAN, NAN};
+  r.error_bound = {0.01f, NAN};
+  r.error_bound_m = 0.01f;
+  const auto bytes = encode(6, r);
+  const Frame f = to_frame(bytes);
+  EXPECT_EQ(f.header.flags, kFlagBlobTable);
+  ASSERT_EQ(f.table.size(), 4u);
+  auto d = decode_render_result(f);
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  EXPECT_EQ(d.value().visible_id, r.visible_id);
+  EXPECT_EQ(d.value().depth[0], 2.0f);
+  EXPECT_EQ(d.value().witness[2], 3.0f);
+  EXPECT_TRUE(std::isnan(d.value().witness[3]));
+  EXPECT_EQ(d.value().error_bound[0], 0.01f);
+  EXPECT_EQ(d.value().error_bound_m, 0.01f);
+  // A plane of the wrong size, or an entry the outputs do not name, is refused.
+  RenderResult bad = r;
+  bad.witness.pop_back();
+  EXPECT_EQ(decode_render_result(to_frame(encode(6, bad))).error().code, ErrorCode::InvalidValue);
+  Frame extra = f;
+  extra.table.push_back({BlobKind::Depth, std::vector<uint8_t>(8, 0)});
+  EXPECT_EQ(decode_render_result(extra).error().code, ErrorCode::InvalidValue);
+  // Without the new bits nothing changes: no table, version-1 compatible.
+  RenderResult plain = r;
+  plain.outputs = kOutDistance;
+  EXPECT_EQ(to_frame(encode(6, plain)).header.flags, 0u);
 }
 
 TEST(Messages, RenderResultBlobSizesChecked) {

@@ -86,14 +86,52 @@ TEST(ServerLogic, NonLoopbackListenNeedsToken) {
   EXPECT_THROW(server::check_listen_policy(cfg), std::invalid_argument);
 }
 
+// A version-1 client is served in version 1: its Welcome and every answer
+// carry version-1 headers and no blob table; the version-2 outputs are
+// refused for it by name. A version-2 client gets them.
+TEST(ServerLogic, VersionOneClientsAreStillServed) {
+  Fixture fx;
+  SyncClient old = SyncClient::connect(fx.address);
+  auto hello = encode(1, Hello{1, 1, {}, "v1"});
+  set_frame_version(hello, 1);
+  old.send_bytes(hello);
+  Frame w = old.receive(5000);
+  ASSERT_EQ(w.type(), MessageType::Welcome);
+  EXPECT_EQ(w.header.version, 1);
+  EXPECT_EQ(decode_welcome(w).value().version, 1);
+  auto render = encode(2, small_render());
+  set_frame_version(render, 1);
+  old.send_bytes(render);
+  Frame r = old.receive(5000);
+  ASSERT_EQ(r.type(), MessageType::RenderResult) << to_string(code_of(r));
+  EXPECT_EQ(r.header.version, 1);
+  EXPECT_EQ(r.header.flags, 0u);
+  RenderRequest truth = small_render();
+  truth.outputs |= kOutVisibleId;
+  auto bad = encode(3, truth);
+  set_frame_version(bad, 1);
+  old.send_bytes(bad);
+  Frame e = old.receive(5000);
+  EXPECT_EQ(code_of(e), ErrorCode::InvalidValue);
+  EXPECT_EQ(e.header.version, 1);
+  // The same request from a version-2 client: the fake has no per-pixel
+  // truth, which the server says instead of sending a broken frame.
+  SyncClient now = fx.client();
+  EXPECT_EQ(now.protocol_version(), 2);
+  auto res = now.render(truth);
+  ASSERT_EQ(res.index(), 1u);
+  EXPECT_EQ(std::get<1>(res).code, ErrorCode::Unsupported) << std::get<1>(res).message;
+  expect_render_ok(now);
+}
+
 TEST(ServerLogic, VersionMismatchIsClear) {
   Fixture fx;
   {
     SyncClient c = SyncClient::connect(fx.address);
-    auto w = c.hello({}, "future", 2, 3);
+    auto w = c.hello({}, "future", 3, 4);
     ASSERT_EQ(w.index(), 1u);
     EXPECT_EQ(std::get<1>(w).code, ErrorCode::VersionMismatch);
-    EXPECT_NE(std::get<1>(w).message.find("server speaks 1"), std::string::npos) << std::get<1>(w).message;
+    EXPECT_NE(std::get<1>(w).message.find("server speaks [1, 2]"), std::string::npos) << std::get<1>(w).message;
     EXPECT_TRUE(c.wait_closed(2000));
   }
   {

@@ -289,7 +289,7 @@ TEST(Ssdfd, HostileInputsEachFollowedByAHealthyRequest) {
   healthy();
   {
     auto b = encode(1, Hello{1, 1, tok, "x"});
-    b[4] = 2;
+    b[4] = 3;  // a header version this server does not speak
     EXPECT_EQ(raw(b), ErrorCode::VersionMismatch);
   }
   healthy();

@@ -190,6 +190,19 @@ std::string render_stats_json(const RenderRequest& req, const RenderResult& r, c
       {"pixels_under_threshold", sum.under},
       {"pixels_with_surface", sum.surface},
       {"pixels_clear", sum.clear},
+      // docs/architecture.md §10: how far from the geometric truth any
+      // finite d(x) of this image may be.
+      {"error_bound", r.error_bound_m >= 0.0f
+                          ? json{{"stated", true},
+                                 {"above_m", r.error_bound_m},
+                                 {"below_m", 0.0},
+                                 {"basis", req.groundtruth ? "exact (Embree), float rounding"
+                                                           : "2 pixel footprints at the nearest point's depth "
+                                                             "(<= visible depth + d); holds where that point is "
+                                                             "inside the view (guard band)"}}
+                          : json{{"stated", false},
+                                 {"basis", "no bound for this kernel (sampling, directed and X-ray kernels are "
+                                           "upper bounds of exact-image only)"}}},
   };
   return stats.dump(2);
 }

@@ -25,10 +25,39 @@
 #include <ssdf/row_order.hpp>
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <thread>
 
 namespace vgr {
+
+namespace {
+
+// docs/architecture.md §10, from the evaluation (docs/eval/README.md "The
+// bound"): exact-image and grid are never below the truth and at most
+// 2 fp(z_q) above it, fp(z) = 2 z tan(fov/2) / H the pixel footprint at the
+// nearest point's view depth z_q <= z(x) + d(x). The groundtruth kernel is
+// exact; the other kernels' results carry no such bound.
+void set_error_bound(const RenderRequest& req, const ssdf::ViewParams& view, RenderResult& r) {
+  const size_t n = r.distance.size();
+  r.error_bound.assign(n, std::numeric_limits<float>::quiet_NaN());
+  r.error_bound_m = -1.0f;
+  const ssdf::KernelType k = req.params.kernel;
+  const bool bounded = req.groundtruth || k == ssdf::KernelType::ExactImage || k == ssdf::KernelType::Grid;
+  if (!bounded || r.depth.size() != n) return;
+  float worst = 0.0f;
+  const float fp_per_metre = 2.0f * view.tan_half_fov_y / float(view.height);
+  for (size_t i = 0; i < n; ++i) {
+    const float d = r.distance[i];
+    if (!std::isfinite(d)) continue;
+    const float b = req.groundtruth ? 0.0f : 2.0f * fp_per_metre * (r.depth[i] + d);
+    r.error_bound[i] = b;
+    worst = std::max(worst, b);
+  }
+  r.error_bound_m = worst;
+}
+
+}  // namespace
 
 struct SceneRenderer::Impl {
   const Package& package;
@@ -199,6 +228,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
     r.distance = std::move(g.distance);
     r.nearest_id = std::move(g.nearest_id);
     r.visible_id = std::move(g.visible_id);
+    r.depth = std::move(g.visible_depth);
     si.frames.push_back({0, si.kernel_ms, std::nullopt});
     si.accumulated_samples = 1;
     fs.triangles_drawn = s.truth.scene().triangle_count();
@@ -254,6 +284,14 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
     r.distance = s.kernels->read_distance();
     r.nearest_id = s.kernels->read_nearest_id();
     r.visible_id = ssdf::read_visible_ids(fragments, r.width, r.height, req.guard_px);
+    r.depth = ssdf::read_visible_depths(fragments, r.width, r.height, req.guard_px);
+    if (req.witness) {
+      // View-space witnesses to the world.
+      const glm::mat4 to_world = glm::inverse(view.view);
+      r.witness = s.kernels->read_nearest_point();
+      for (glm::vec3& w : r.witness)
+        if (std::isfinite(w.x)) w = glm::vec3(to_world * glm::vec4(w, 1.0f));
+    }
     si.read_ms = ms_since(t_read);
     s.prefetch(req, fs);
   }
@@ -271,6 +309,9 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   ssdf::flip_rows(r.distance, r.width, r.height);
   ssdf::flip_rows(r.nearest_id, r.width, r.height);
   ssdf::flip_rows(r.visible_id, r.width, r.height);
+  ssdf::flip_rows(r.depth, r.width, r.height);
+  if (!r.witness.empty()) ssdf::flip_rows(r.witness, r.width, r.height);
+  set_error_bound(req, view, r);
   // One CPU colour map for every kernel and the truth, plus the legend strip.
   r.color = ssdf::add_legend(ssdf::colorize(r.distance, req.params.radius_m, req.params.threshold_m), r.width,
                              r.height, req.params.radius_m, req.params.threshold_m, r.color_height);

@@ -76,6 +76,12 @@ struct RenderOutput {
   DistanceImage distance;                  // if requested (protocol::kOutDistance)
   IdImage nearest_id;                      // if requested (kOutNearestId)
   PngImage color;                          // if requested (kOutColor)
+  // The per-pixel truth of the view (protocol version 2, docs/architecture.md §10):
+  IdImage visible_id;                      // A(x), 0 = no surface (kOutVisibleId)
+  DistanceImage depth;                     // linear view depth of p(x), +inf none (kOutDepth)
+  Image<protocol::Vec3> witness;           // world point on n(x), NaN where d is not finite (kOutWitness)
+  DistanceImage error_bound;               // how far above the truth d(x) may be (kOutErrorBound)
+  float error_bound_m = -1.0f;             // over the image's finite pixels; -1 = not stated
   std::string stats_json;                  // the server's stats.json (docs/architecture.md §9)
   bool complete = true;                    // every relevant chunk was drawn
   bool refined = false;                    // accumulated onto the session's previous frames

@@ -22,25 +22,31 @@ void write_render_files(const std::filesystem::path& dir, const RenderOutput& ou
 // files, stats.json parses).
 bool render_files_complete(const std::filesystem::path& dir);
 
-// Clearance report of one view: every pair (A, B) of objects with a pixel x
-// whose visible object is A(x) = A, nearest other object n(x) = B and
-// d(x) < threshold, with the pair's minimum distance, the witness pixel
-// attaining it and the world point p(x) there.
+// Clearance report of one view: every unordered pair {A, B} of objects with a
+// pixel x whose visible object A(x) and nearest other object n(x) are A and
+// B (either way round) and d(x) < threshold, with the pair's minimum
+// distance, the witness pixel attaining it and both witness points — the
+// fields of the model-wide report (docs/architecture.md §10).
 //
-// The protocol carries d(x) and n(x) but not A(x) or depth, so A(x) and
+// With the per-pixel truth in the output (protocol version 2: visible id,
+// depth and witness images; render with protocol::kOutTruth) this is one
+// pass over the images: p(x) is the pixel's ray at the visible depth, the
+// witness on n(x) is the kernel's. Without it (a version-1 server), A(x) and
 // p(x) are recovered with the server's exact point queries by sphere tracing
 // the pixel's ray (Hart 1996: stepping by the unsigned distance to the
 // nearest surface never passes the first surface): the hit is where the
 // distance falls below `hit_epsilon_m`; A(x) is then the nearest object to
 // the hit *excluding n(x)* (A(x) != n(x) by definition), which keeps the
-// answer right where A and B nearly touch. Pixels whose trace does not
-// converge (grazing rays at silhouettes) are counted as unresolved.
+// answer right where A and B nearly touch, and the witness on n(x) is the
+// closest point of n(x) to the hit. Pixels whose trace does not converge
+// (grazing rays at silhouettes) are counted as unresolved.
 struct ClearancePair {
-  uint32_t a = 0, b = 0;              // visible object, nearest other object
+  uint32_t a = 0, b = 0;              // the pair's objects, a < b
   std::string name_a, name_b;
   float min_m = 0.0f;                 // metres
   int pixel_x = -1, pixel_y = -1;     // witness pixel, row 0 = top
-  protocol::Vec3 world{};             // p(x) at the witness pixel, world metres
+  protocol::Vec3 world{};             // p(x) at the witness pixel (on the visible object), world metres
+  protocol::Vec3 witness_a{}, witness_b{};  // the closest points on a and on b at that pixel
   uint64_t pixels = 0;                // pixels of this pair under the threshold
 };
 

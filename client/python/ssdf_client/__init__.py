@@ -31,9 +31,13 @@ import numpy as np
 from .wire import (Camera, Error as WError, Hello, PointQuery, PointQueryResult, RenderRequest,
                    RenderResult, SceneInfo, SetAnimationTime, SetObjectTransform, Vec3, Welcome)
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2      # spoken up to; version 2 adds the blob table (per-pixel truth)
+MIN_PROTOCOL_VERSION = 1
+FLAG_BLOB_TABLE = 1
+BLOB_VISIBLE_ID, BLOB_DEPTH, BLOB_WITNESS, BLOB_ERROR_BOUND = 1, 2, 3, 4
+OUT_VISIBLE_ID, OUT_DEPTH, OUT_WITNESS, OUT_ERROR_BOUND = 8, 16, 32, 64
 MAGIC = 0x46445353  # "SSDF"
-_HEADER = struct.Struct("<IHHIIQIIII")  # magic, version, type, flags, payload, request id, 3 blobs, reserved
+_HEADER = struct.Struct("<IHHIIQIIII")  # magic, version, type, flags, payload, request id, 3 blobs, table length
 assert _HEADER.size == 40
 
 # protocol::MessageType
@@ -66,6 +70,12 @@ class RenderResultData:
     complete: bool
     width: int
     height: int
+    # The per-pixel truth (render(truth=True), protocol version 2), else None:
+    visible_id: Optional[np.ndarray] = None    # uint32 (H, W): A(x), 0 = no surface
+    depth: Optional[np.ndarray] = None         # float32 (H, W): linear view depth of p(x), metres
+    witness: Optional[np.ndarray] = None       # float32 (H, W, 3): world point on n(x), NaN where d is not finite
+    error_bound: Optional[np.ndarray] = None   # float32 (H, W): how far above the truth d(x) may be
+    error_bound_m: float = -1.0                # over the image's finite pixels; -1 = not stated
 
     def save(self, out_dir: str) -> None:
         """Writes distance.npy, nearest_id.npy, color.png, stats.json like ssdf-render."""
@@ -98,6 +108,7 @@ class Client:
         self.address = address
         self.timeout = timeout
         self._next_id = 0
+        self.version = PROTOCOL_VERSION  # until the Welcome says what was agreed
         try:
             if address.startswith("unix:"):
                 self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
@@ -115,7 +126,7 @@ class Client:
         tok = b.CreateString(token or "")
         nm = b.CreateString(name)
         Hello.HelloStart(b)
-        Hello.HelloAddMinVersion(b, PROTOCOL_VERSION)
+        Hello.HelloAddMinVersion(b, MIN_PROTOCOL_VERSION)
         Hello.HelloAddMaxVersion(b, PROTOCOL_VERSION)
         Hello.HelloAddToken(b, tok)
         Hello.HelloAddClientName(b, nm)
@@ -129,6 +140,7 @@ class Client:
                                 10) from None
             raise
         w = Welcome.Welcome.GetRootAs(payload, 0)
+        self.version = w.Version()
         self.session_id = w.SessionId()
         self.server_name = (w.ServerName() or b"").decode()
 
@@ -159,19 +171,39 @@ class Client:
             raise SsdfError("client is closed")
         self._next_id += 1
         rid = self._next_id
-        self._sock.sendall(_HEADER.pack(MAGIC, PROTOCOL_VERSION, mtype, 0, len(payload), rid, 0, 0, 0, 0) + payload)
+        self._sock.sendall(_HEADER.pack(MAGIC, self.version, mtype, 0, len(payload), rid, 0, 0, 0, 0) + payload)
         try:
             head = self._recv_exact(40)
         except socket.timeout:
             raise SsdfError(f"request {rid} to {self.address}: no answer within {self.timeout} s") from None
-        magic, version, t, flags, plen, arid, b0, b1, b2, _ = _HEADER.unpack(head)
-        if magic != MAGIC or version != PROTOCOL_VERSION:
+        magic, version, t, flags, plen, arid, b0, b1, b2, tlen = _HEADER.unpack(head)
+        if magic != MAGIC or not MIN_PROTOCOL_VERSION <= version <= PROTOCOL_VERSION:
             raise SsdfError(f"bad frame from {self.address}: magic/version")
-        body = self._recv_exact(plen + b0 + b1 + b2)
-        if arid != rid:
-            raise SsdfError(f"expected the answer to request {rid}, got request {arid}")
+        if flags & ~FLAG_BLOB_TABLE or (tlen and not flags & FLAG_BLOB_TABLE):
+            raise SsdfError(f"bad frame from {self.address}: unknown header flags {flags:#x}")
+        body = self._recv_exact(plen + b0 + b1 + b2 + tlen)
         pl = bytearray(body[:plen])
-        blobs = (body[plen:plen + b0], body[plen + b0:plen + b0 + b1], body[plen + b0 + b1:])
+        if arid != rid:
+            if t == T_ERROR:  # a refusal not tied to this request (session limit, framing): say what the server said
+                e = WError.Error.GetRootAs(pl, 0)
+                raise SsdfError(f"server refused ({ERROR_NAMES.get(e.Code(), e.Code())}): "
+                                f"{(e.Message() or b'').decode()}", e.Code())
+            raise SsdfError(f"expected the answer to request {rid}, got request {arid}")
+        end = plen + b0 + b1 + b2
+        blobs = (body[plen:plen + b0], body[plen + b0:plen + b0 + b1], body[plen + b0 + b1:end])
+        self._table = {}
+        if flags & FLAG_BLOB_TABLE:
+            table = body[end:]
+            (count,) = struct.unpack_from("<I", table, 0)
+            if count > 16 or 4 + 8 * count > len(table):
+                raise SsdfError(f"bad frame from {self.address}: blob table of {count} entries")
+            at = 4 + 8 * count
+            for i in range(count):
+                kind, _, length = struct.unpack_from("<HHI", table, 4 + 8 * i)
+                if at + length > len(table):
+                    raise SsdfError(f"bad frame from {self.address}: blob table entry runs past the frame")
+                self._table[kind] = table[at:at + length]
+                at += length
         if t == T_ERROR:
             e = WError.Error.GetRootAs(pl, 0)
             code = e.Code()
@@ -203,10 +235,16 @@ class Client:
     def render(self, camera: dict, kernel: str = "grid", samples: int = 128, radius: float = 1.0,
                threshold: float = 0.0, abuffer: str = "", frames: int = 1, guard_px: int = 0,
                query: Sequence[int] = (), environment: Sequence[int] = (), refine: bool = False,
-               progressive: bool = False, deadline_ms: int = 0, subpixel: bool = True) -> RenderResultData:
+               progressive: bool = False, deadline_ms: int = 0, subpixel: bool = True,
+               truth: bool = False, error_bound: bool = False) -> RenderResultData:
         """One distance image. radius and threshold in metres (ssdf-render's --threshold is in mm);
         subpixel=False: exact-image / grid without the sub-pixel surface refinement; abuffer "" = the server's
-        choice for its driver (stencil | list | two-pass to force one)."""
+        choice for its driver (stencil | list | two-pass to force one). truth=True also returns, per pixel, the
+        visible object, its depth and the witness point on the nearest other object; error_bound=True the
+        per-pixel error bound (protocol version 2)."""
+        outputs = 7 | ((OUT_VISIBLE_ID | OUT_DEPTH | OUT_WITNESS) if truth else 0) | (OUT_ERROR_BOUND if error_bound else 0)
+        if outputs != 7 and self.version < 2:
+            raise SsdfError(f"server {self.address} speaks protocol version {self.version}: no per-pixel truth")
         c = _camera(camera)
         b = flatbuffers.Builder(256)
         k = b.CreateString(kernel)
@@ -239,7 +277,7 @@ class Client:
             RenderRequest.RenderRequestAddQuerySet(b, q)
         if e is not None:
             RenderRequest.RenderRequestAddEnvironmentSet(b, e)
-        RenderRequest.RenderRequestAddOutputs(b, 7)
+        RenderRequest.RenderRequestAddOutputs(b, outputs)
         RenderRequest.RenderRequestAddRefine(b, refine)
         RenderRequest.RenderRequestAddProgressive(b, progressive)
         RenderRequest.RenderRequestAddDeadlineMs(b, deadline_ms)
@@ -257,9 +295,20 @@ class Client:
         if dist.size != w * h or ids.size != w * h:
             raise SsdfError(f"render result: {dist.size} distances / {ids.size} ids for {w}x{h}")
         stats_text = (r.StatsJson() or b"{}").decode()
+
+        def plane(kind, dtype, channels=1):
+            if kind not in self._table:
+                return None
+            a = np.frombuffer(self._table[kind], dtype=dtype)
+            if a.size != w * h * channels:
+                raise SsdfError(f"render result: blob {kind} has {a.size} values for {w}x{h}x{channels}")
+            return a.reshape((h, w, channels) if channels > 1 else (h, w)).astype(np.dtype(dtype).newbyteorder("="))
+
         return RenderResultData(distance=dist.reshape(h, w).astype(np.float32), nearest_id=ids.reshape(h, w).astype(np.uint32),
                                 color_png=bytes(blobs[2]), stats=json.loads(stats_text), complete=r.Complete(),
-                                width=w, height=h)
+                                width=w, height=h, visible_id=plane(BLOB_VISIBLE_ID, "<u4"),
+                                depth=plane(BLOB_DEPTH, "<f4"), witness=plane(BLOB_WITNESS, "<f4", 3),
+                                error_bound=plane(BLOB_ERROR_BOUND, "<f4"), error_bound_m=r.ErrorBoundM())
 
     def point_query(self, points, max_distance: float = math.inf, exclude: int = 0,
                     environment: Sequence[int] = ()):

@@ -21,6 +21,39 @@ def test_info(server):
     assert info["triangles"] == 24
 
 
+def test_render_returns_the_per_pixel_truth(server):
+    """Protocol version 2: the visible object, its depth and the witness point per pixel as numpy arrays; the
+    witness lies d(x) from the visible point; the error bound is stated for the grid kernel."""
+    with Client(server.address) as c:
+        assert c.version == 2
+        plain = c.render(CAMERA, kernel="grid", radius=0.5)
+        r = c.render(CAMERA, kernel="grid", radius=0.5, truth=True, error_bound=True)
+    assert plain.visible_id is None and plain.witness is None
+    assert r.visible_id.shape == (40, 48) and r.visible_id.dtype == np.uint32
+    assert r.depth.shape == (40, 48) and r.witness.shape == (40, 48, 3) and r.error_bound.shape == (40, 48)
+    assert r.distance.tobytes() == plain.distance.tobytes()
+    finite = np.isfinite(r.distance)
+    assert finite.any()
+    assert set(np.unique(r.visible_id[finite])) <= {1, 2}
+    assert np.all(r.visible_id[finite] != r.nearest_id[finite])
+    # p(x) from the pixel ray at the visible depth; |p(x) - witness| = d(x) up to the refinement's rounding.
+    pos, tgt = (np.array(CAMERA[k], dtype=np.float64) for k in ("position", "target"))
+    up = np.array([0.0, 1.0, 0.0])
+    f = (tgt - pos) / np.linalg.norm(tgt - pos)
+    s_ = np.cross(f, up) / np.linalg.norm(np.cross(f, up))
+    u = np.cross(s_, f)
+    t = np.tan(np.radians(60.0) / 2)
+    ys, xs = np.nonzero(finite)
+    ndc_x = (xs + 0.5) / 48 * 2 - 1
+    ndc_y = 1 - (ys + 0.5) / 40 * 2
+    dirs = s_[None, :] * (ndc_x * t * 48 / 40)[:, None] + u[None, :] * (ndc_y * t)[:, None] + f[None, :]
+    p = pos[None, :] + dirs * r.depth[ys, xs][:, None]
+    sep = np.linalg.norm(p - r.witness[ys, xs], axis=1)
+    assert np.max(np.abs(sep - r.distance[ys, xs])) < 2e-3
+    assert r.error_bound_m > 0 and np.all(r.error_bound[finite] <= r.error_bound_m + 1e-7)
+    assert r.stats["error_bound"]["stated"] is True
+
+
 def test_render_equals_cpp_client(server, bin_dir, tmp_path):
     with Client(server.address) as c:
         r = c.render(CAMERA, kernel="grid", radius=0.5, threshold=0.4)

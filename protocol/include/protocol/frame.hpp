@@ -12,11 +12,15 @@
 //    0: magic          u32  'S' 'S' 'D' 'F' (0x46445353 read as LE u32)
 //    4: version        u16  protocol::kProtocolVersion
 //    6: type           u16  MessageType
-//    8: flags          u32  must be 0 in version 1 (reserved: compression)
+//    8: flags          u32  0, or (version >= 2) kFlagBlobTable
 //   12: payload_length u32  FlatBuffers bytes
 //   16: request_id     u64  chosen by the client, echoed in the answer
 //   24: blob_length[3] u32  distance (f32 LE, H x W), nearest id (u32 LE, H x W), colour (PNG)
-//   36: reserved       u32  must be 0
+//   36: table_length   u32  0, or with kFlagBlobTable the bytes of the blob table after blob 2
+//
+// The blob table (version 2): u32 count, count entries of {u16 kind, u16 0,
+// u32 length}, then the blobs in entry order. Kinds are BlobKind below; the
+// lengths must add up to table_length. Version-1 peers never see one.
 //
 // The header layout is frozen for all versions: a peer can always read the
 // version field and answer a mismatch with a clear error.
@@ -44,6 +48,15 @@ inline constexpr uint32_t kMagic = 0x46445353u;  // "SSDF" as bytes on the wire
 inline constexpr size_t kHeaderSize = 40;
 inline constexpr int kMaxBlobs = 3;
 enum Blob : int { kBlobDistance = 0, kBlobNearestId = 1, kBlobColorPng = 2 };
+inline constexpr uint32_t kFlagBlobTable = 1u;
+// Blob-table entries (version 2): per-pixel images, row 0 = top, LE.
+enum class BlobKind : uint16_t {
+  VisibleId = 1,   // u32 H x W: the visible object A(x), 0 = no surface
+  Depth = 2,       // f32 H x W: linear view depth of the visible surface, metres; +inf none
+  Witness = 3,     // f32 H x W x 3: world point on the nearest other object, NaN where d is not finite
+  ErrorBound = 4,  // f32 H x W: how far above the truth d(x) may be, metres; NaN where d is not finite
+};
+inline constexpr uint32_t kMaxTableBlobs = 16;
 
 enum class MessageType : uint16_t {
   Hello = 1,
@@ -86,10 +99,10 @@ struct PROTOCOL_PACKED FrameHeader {
   uint32_t payload_length = 0;     // bytes
   uint64_t request_id = 0;
   uint32_t blob_length[kMaxBlobs] = {0, 0, 0};  // bytes
-  uint32_t reserved = 0;
+  uint32_t table_length = 0;       // blob table bytes (kFlagBlobTable), else 0
 
-  uint64_t body_length() const {   // payload + blobs, computed in 64 bits (no overflow)
-    return uint64_t(payload_length) + blob_length[0] + blob_length[1] + blob_length[2];
+  uint64_t body_length() const {   // payload + blobs + table, computed in 64 bits (no overflow)
+    return uint64_t(payload_length) + blob_length[0] + blob_length[1] + blob_length[2] + table_length;
   }
 };
 #undef PROTOCOL_PACKED
@@ -99,18 +112,35 @@ static_assert(sizeof(FrameHeader) == kHeaderSize, "wire header is 40 bytes");
 void encode_header(const FrameHeader& header, uint8_t out[kHeaderSize]);
 FrameHeader decode_header(const uint8_t in[kHeaderSize]);
 
+struct TableBlob {
+  BlobKind kind{};
+  std::vector<uint8_t> bytes;
+};
+
 struct Frame {
   FrameHeader header;
   std::vector<uint8_t> payload;
   std::array<std::vector<uint8_t>, kMaxBlobs> blobs;
+  std::vector<TableBlob> table;    // the blob table's entries (version 2)
   MessageType type() const { return MessageType(header.type); }
   uint64_t request_id() const { return header.request_id; }
 };
 
 // Serialises a whole frame: header (lengths filled in from the spans) +
 // payload + blobs.
+// table: blob-table entries (version 2; kFlagBlobTable is set when any).
+struct TableBlobRef {
+  BlobKind kind;
+  std::span<const uint8_t> bytes;
+};
 std::vector<uint8_t> encode_frame(MessageType type, uint64_t request_id, std::span<const uint8_t> payload,
-                                  std::span<const std::span<const uint8_t>> blobs = {});
+                                  std::span<const std::span<const uint8_t>> blobs = {},
+                                  std::span<const TableBlobRef> table = {});
+
+// The version field of an encoded frame (answers to a version-1 session are
+// re-stamped; a frame with a blob table cannot be, and throws
+// std::logic_error).
+void set_frame_version(std::vector<uint8_t>& frame, uint16_t version);
 
 struct FrameLimits {
   uint32_t max_payload_bytes = 1u << 20;   // FlatBuffers part

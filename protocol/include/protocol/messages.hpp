@@ -36,7 +36,20 @@ struct Limits {
 };
 
 // Bits of RenderRequest::outputs / RenderResult::outputs.
-enum Output : uint32_t { kOutDistance = 1u, kOutNearestId = 2u, kOutColor = 4u, kOutAll = 7u };
+// Bits 8.. are the per-pixel truth of the view (protocol version 2, carried
+// in the blob table; a version-1 session asking for them gets InvalidValue).
+enum Output : uint32_t {
+  kOutDistance = 1u,
+  kOutNearestId = 2u,
+  kOutColor = 4u,
+  kOutAll = 7u,          // the version-1 outputs
+  kOutVisibleId = 8u,    // A(x)
+  kOutDepth = 16u,       // linear view depth of the visible surface
+  kOutWitness = 32u,     // world point on the nearest other object
+  kOutErrorBound = 64u,  // per-pixel bound: how far above the truth d(x) may be
+  kOutTruth = kOutVisibleId | kOutDepth | kOutWitness,
+  kOutKnown = 127u,
+};
 
 using Vec3 = std::array<float, 3>;
 
@@ -111,6 +124,11 @@ struct RenderResult {
   std::vector<float> distance;      // width*height, row 0 = top (if kOutDistance)
   std::vector<uint32_t> nearest_id; // width*height (if kOutNearestId)
   std::vector<uint8_t> color_png;   // PNG bytes (if kOutColor)
+  std::vector<uint32_t> visible_id; // width*height (if kOutVisibleId)
+  std::vector<float> depth;         // width*height (if kOutDepth)
+  std::vector<float> witness;       // 3*width*height, xyz per pixel (if kOutWitness)
+  std::vector<float> error_bound;   // width*height (if kOutErrorBound)
+  float error_bound_m = -1.0f;      // bound over the image's finite pixels; -1 = not stated
 };
 
 struct SetObjectTransform {

@@ -43,7 +43,9 @@ class SyncClient {
 
   // Raw bytes (hostile tests send anything). Throws ClientError.
   void send_bytes(std::span<const uint8_t> bytes);
-  void send(const std::vector<uint8_t>& frame) { send_bytes(frame); }
+  // A frame; after a Hello that agreed on an older version, its header is
+  // re-stamped with that version.
+  void send(const std::vector<uint8_t>& frame);
   // Next frame; throws ClientError on timeout, EOF or a framing error from the
   // peer's bytes.
   Frame receive(int timeout_ms = 30000);
@@ -62,8 +64,10 @@ class SyncClient {
 
   // Hello -> Welcome. Returns the welcome or the server's error.
   std::variant<Welcome, ProtocolError> hello(const std::string& token = {}, const std::string& name = "sync-client",
-                                             uint16_t min_version = kProtocolVersion,
+                                             uint16_t min_version = kMinProtocolVersion,
                                              uint16_t max_version = kProtocolVersion);
+  // The version the last successful hello agreed on (0 before).
+  uint16_t protocol_version() const { return version_; }
   // One request, one answer (waits for the frame with this request's id;
   // frames for other ids are an error here: use send/receive for pipelining).
   std::variant<RenderResult, ProtocolError> render(const RenderRequest& request, int timeout_ms = 60000);
@@ -87,6 +91,7 @@ class SyncClient {
   Frame expect(uint64_t id, int timeout_ms);
   int fd_ = -1;
   uint64_t last_id_ = 0;
+  uint16_t version_ = 0;
   FrameDecoder decoder_{frame_limits()};
 };
 

@@ -40,6 +40,11 @@ struct BackendImage {
   int width = 0, height = 0;        // camera pixels
   std::vector<float> distance;      // row 0 = top; metres; +inf clear; NaN no surface
   std::vector<uint32_t> nearest_id; // row 0 = top; 0 = none
+  std::vector<uint32_t> visible_id; // row 0 = top; A(x) (empty if the backend has none)
+  std::vector<float> depth;         // row 0 = top; linear view depth of p(x) (empty if none)
+  std::vector<float> witness;       // 3 per pixel, world; only when the request asked for kOutWitness
+  std::vector<float> error_bound;   // row 0 = top; NaN where not stated (empty if none)
+  float error_bound_m = -1.0f;      // -1 = not stated
   std::vector<uint8_t> color_rgba;  // RGBA8 row 0 = top, width x color_height (legend rows below)
   int color_height = 0;
   std::string stats_json;           // docs/architecture.md §9 stats.json

@@ -101,6 +101,9 @@ std::vector<float> download_triangles(const FragmentBuffer& buffer);
 // Visible object id per camera pixel (guard band cropped), GL row order
 // (row 0 = bottom), width*height values; 0 = no surface. (readback.cpp)
 std::vector<uint32_t> read_visible_ids(const FragmentBuffer& buffer, int width, int height, int guard_px);
+// Linear view depth of the visible surface per camera pixel, the same layout;
+// +inf = no surface.
+std::vector<float> read_visible_depths(const FragmentBuffer& buffer, int width, int height, int guard_px);
 
 // Fills the visible-surface fields of `data` from its fragments (nearest
 // fragment per pixel; normal left as (0,0,1,0) — tests set it themselves).

@@ -55,6 +55,7 @@ struct RenderRequest {
   ssdf::Camera camera;
   ssdf::KernelParams params;        // kernel, samples, D, query/environment sets, threshold
   bool groundtruth = false;         // Embree geometric exact (same params.kernel semantics) instead of GL
+  bool witness = false;             // also read back the witness points (RenderResult::witness; not for groundtruth)
   std::optional<ssdf::ABufferMode> abuffer;  // none: ssdf::preferred_abuffer_mode(context)
   int frames = 1;                   // refinement frames (min-combined)
   int guard_px = 0;                 // guard band (docs/architecture.md §4)
@@ -118,6 +119,16 @@ struct RenderResult {
   std::vector<float> distance;      // row 0 = top; metres; +inf clear; NaN no surface
   std::vector<uint32_t> nearest_id; // row 0 = top; 0 = none
   std::vector<uint32_t> visible_id; // row 0 = top; A(x), 0 = no surface
+  std::vector<float> depth;         // row 0 = top; linear view depth of p(x), metres; +inf no surface
+  std::vector<glm::vec3> witness;   // row 0 = top; world point on n(x) at distance d(x); NaN where d is not
+                                    // finite (RenderRequest::witness only)
+  // How far above the truth d(x) may be (docs/architecture.md §10): for
+  // exact-image and grid 2 pixel footprints at the witness depth, bounded by
+  // z(x) + d(x), where the nearest point lies in the view; 0 for groundtruth;
+  // not stated (NaN per pixel, -1 for the image) for the sampling, directed
+  // and X-ray kernels. Never below the truth beyond float rounding.
+  std::vector<float> error_bound;   // row 0 = top; NaN where d is not finite or no bound is stated
+  float error_bound_m = -1.0f;      // the largest over the finite pixels; -1 = not stated
   std::vector<uint8_t> color;       // RGBA8, row 0 = top, width x color_height (legend below the image)
   int color_height = 0;
   std::string stats_json;           // docs/architecture.md §9 stats.json

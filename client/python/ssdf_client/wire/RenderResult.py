@@ -101,7 +101,14 @@ class RenderResult(object):
             return self._tab.Get(flatbuffers.number_types.Uint32Flags, o + self._tab.Pos)
         return 0
 
-def RenderResultStart(builder): builder.StartObject(11)
+    # RenderResult
+    def ErrorBoundM(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(26))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Float32Flags, o + self._tab.Pos)
+        return -1.0
+
+def RenderResultStart(builder): builder.StartObject(12)
 def Start(builder):
     return RenderResultStart(builder)
 def RenderResultAddWidth(builder, width): builder.PrependInt32Slot(0, width, 0)
@@ -137,6 +144,9 @@ def AddStatsJson(builder, statsJson):
 def RenderResultAddOutputs(builder, outputs): builder.PrependUint32Slot(10, outputs, 0)
 def AddOutputs(builder, outputs):
     return RenderResultAddOutputs(builder, outputs)
+def RenderResultAddErrorBoundM(builder, errorBoundM): builder.PrependFloat32Slot(11, errorBoundM, -1.0)
+def AddErrorBoundM(builder, errorBoundM):
+    return RenderResultAddErrorBoundM(builder, errorBoundM)
 def RenderResultEnd(builder): return builder.EndObject()
 def End(builder):
     return RenderResultEnd(builder)
