@@ -1,12 +1,15 @@
 # Script mode of ssdf_validate_glsl (ValidateGlsl.cmake): writes OUT as the
 # runtime assembles a stage (ssdf/src/gl.cpp assemble()): the version line,
-# the #define lines, an empty line, then each source followed by a newline.
-# A #line directive before each source (GL_GOOGLE_cpp_style_line_directive,
-# glslang only) makes the validator name the shader file and its own line.
-# Inputs: OUT, DEFINES and FILES ("|"-separated).
+# the generated shader interface (INTERFACE, as is), the #define lines, an
+# empty line, then each source followed by a newline. A #line directive
+# before the interface and each source (GL_GOOGLE_cpp_style_line_directive,
+# glslang only) makes the validator name the file and its own line.
+# Inputs: OUT, INTERFACE, DEFINES and FILES ("|"-separated).
 string(REPLACE "|" ";" defines "${DEFINES}")
 string(REPLACE "|" ";" files "${FILES}")
 set(text "#version 450 core\n#extension GL_GOOGLE_cpp_style_line_directive : require\n")
+file(READ "${INTERFACE}" interface)
+string(APPEND text "#line 1 \"${INTERFACE}\"\n${interface}")
 foreach(d IN LISTS defines)
   if(NOT d STREQUAL "")
     string(APPEND text "#define ${d}\n")

@@ -9,6 +9,25 @@ file(GLOB SSDF_SHADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.c
      ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.vert ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.frag
      ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
 
+# The shader interface (include/ssdf/shader_interface.hpp: bindings, units,
+# status words, constants, std430 structs) as GLSL #defines, written at build
+# time by a host tool compiled from the same table, embedded with the
+# shaders and put after the #version line of every program, at run time
+# (src/gl.cpp) and by the validation below (ValidateGlsl.cmake).
+add_executable(ssdf-shader-interface tools/write_shader_interface_glsl.cpp src/shader_interface_glsl.cpp)
+target_include_directories(ssdf-shader-interface PRIVATE include)
+set_target_properties(ssdf-shader-interface PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set(SSDF_SHADER_INTERFACE_GLSL ${CMAKE_CURRENT_BINARY_DIR}/generated/shader_interface.glsl)
+add_custom_command(
+  OUTPUT ${SSDF_SHADER_INTERFACE_GLSL}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_CURRENT_BINARY_DIR}/generated
+  COMMAND ssdf-shader-interface ${SSDF_SHADER_INTERFACE_GLSL}
+  DEPENDS ssdf-shader-interface
+  COMMENT "Generating shader_interface.glsl"
+  VERBATIM)
+add_custom_target(ssdf_shader_interface_glsl DEPENDS ${SSDF_SHADER_INTERFACE_GLSL})
+set_property(GLOBAL PROPERTY SSDF_SHADER_INTERFACE_GLSL ${SSDF_SHADER_INTERFACE_GLSL})
+
 file(GLOB SSDF_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(ssdf ${SSDF_SOURCES})
 add_library(ssdf::ssdf ALIAS ssdf)
@@ -16,9 +35,7 @@ target_include_directories(ssdf PUBLIC include)
 target_link_libraries(ssdf
   PUBLIC glm::glm PkgConfig::EPOXY
   PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
-if(SSDF_SHADERS)
-  ssdf_embed_files(TARGET ssdf NAMESPACE ssdf::shaders FILES ${SSDF_SHADERS})
-endif()
+ssdf_embed_files(TARGET ssdf NAMESPACE ssdf::shaders FILES ${SSDF_SHADERS} ${SSDF_SHADER_INTERFACE_GLSL})
 
 # Every program the runtime builds from these files, stage by stage, with the
 # defines of each variant that changes the code (ValidateGlsl.cmake): a shader
@@ -58,8 +75,8 @@ _ssdf_kernel_glsl(kernel_subpixel POOL SOURCES ${_sh}/kernel_subpixel.comp)
 _ssdf_kernel_glsl(kernel_subpixel_triangles POOL DEFINES SUBPIXEL_TRIANGLES SOURCES ${_sh}/kernel_subpixel.comp)
 # A-buffer capture (abuffer_core.cpp GeometryProgram: visible.vert, then
 # abuffer_common.glsl + the fragment stage, ABUF_FRAGMENT_STAGE first), with
-# and without triangle references (CaptureCore::triangle_defines,
-# triangle_ref_defines: the kBinding*Refs0 of abuffer_internal.hpp).
+# and without triangle references (CaptureCore::triangle_defines;
+# abuffer_common.glsl picks the refs' bindings by CAPTURE_FILL).
 function(_ssdf_capture_glsl name frag)
   ssdf_validate_glsl(TARGET ssdf PROGRAM ${name} DEFINES ABUF_FRAGMENT_STAGE ${ARGN}
                      VERT ${_sh}/visible.vert FRAG ${_sh}/abuffer_common.glsl ${frag})
@@ -74,7 +91,7 @@ _ssdf_capture_glsl(abuffer_capture_list_tri ${_sh}/abuffer_capture.frag
                    CAPTURE_LIST ABUF_STATUS ABUF_POOL ABUF_TRIANGLES)
 _ssdf_capture_glsl(abuffer_capture_fill ${_sh}/abuffer_capture.frag CAPTURE_FILL ABUF_STATUS ABUF_WRITE_FRAGMENTS)
 _ssdf_capture_glsl(abuffer_capture_fill_tri ${_sh}/abuffer_capture.frag
-                   CAPTURE_FILL ABUF_STATUS ABUF_WRITE_FRAGMENTS ABUF_TRIANGLES "ABUF_REFS0 8")
+                   CAPTURE_FILL ABUF_STATUS ABUF_WRITE_FRAGMENTS ABUF_TRIANGLES)
 ssdf_validate_glsl(TARGET ssdf PROGRAM abuffer_fullscreen
                    VERT ${_sh}/abuffer_fullscreen.vert FRAG ${_sh}/abuffer_fullscreen.frag)
 # A-buffer compute passes (make_compute: abuffer_common.glsl + the stage)
@@ -94,7 +111,7 @@ foreach(tri IN ITEMS "" ABUF_TRIANGLES)
 endforeach()
 _ssdf_abuf_compute_glsl(abuffer_list_copy ${_sh}/abuffer_list_copy.comp ABUF_POOL ABUF_WRITE_FRAGMENTS)
 _ssdf_abuf_compute_glsl(abuffer_list_copy_tri ${_sh}/abuffer_list_copy.comp
-                        ABUF_POOL ABUF_WRITE_FRAGMENTS ABUF_TRIANGLES "ABUF_REFS0 12")
+                        ABUF_POOL ABUF_WRITE_FRAGMENTS ABUF_TRIANGLES)
 _ssdf_abuf_compute_glsl(abuffer_triangles ${_sh}/abuffer_triangles.comp)
 _ssdf_abuf_compute_glsl(prefix_sum_block ${_sh}/prefix_sum.comp ABUF_STATUS SCAN_BLOCK)
 _ssdf_abuf_compute_glsl(prefix_sum_add ${_sh}/prefix_sum.comp ABUF_STATUS SCAN_ADD)

@@ -12,16 +12,16 @@
 // refs array, the list node, or the routed sample's third channel.
 
 #if defined(CAPTURE_COUNT) || defined(CAPTURE_COUNT_HASH)
-layout(std430, binding = 5) buffer Counts { uint counts[]; };
+layout(std430, binding = SSBO_COUNTS) buffer Counts { uint counts[]; };
 #endif
 
 #ifdef CAPTURE_FILL
-layout(std430, binding = 0) readonly buffer FillOffsets { uint fill_offsets[]; };
-layout(std430, binding = 6) buffer Cursor { uint cursor[]; };  // starts as a copy of offsets
+layout(std430, binding = SSBO_FRAGMENT_OFFSETS) readonly buffer FillOffsets { uint fill_offsets[]; };
+layout(std430, binding = SSBO_FILL_CURSOR) buffer Cursor { uint cursor[]; };  // starts as a copy of offsets
 #endif
 
 #ifdef CAPTURE_LIST
-layout(r32ui, binding = 0) uniform coherent uimage2D u_heads;
+layout(r32ui, binding = IMAGE_HEADS) uniform coherent uimage2D u_heads;
 #endif
 
 #ifdef CAPTURE_STENCIL

@@ -1,20 +1,13 @@
 // abuffer_common.glsl — shared by the A-buffer's own shaders (ssdf/src/abuffer*.cpp).
-// Twins on the C++ side: ssdf/src/abuffer_internal.hpp (bindings, Node, Status).
-// The read side for the kernels is shaders/common.glsl; this file has the
-// *write* side of the same fragment layout plus the capture-time structures.
+// Bindings, status word indices (ST_*), constants and the structs Node /
+// NodeWithTriangle come from the shader interface (ssdf/shader_interface.hpp,
+// generated #defines ahead of this file). The read side for the kernels is
+// shaders/common.glsl; this file has the *write* side of the same fragment
+// layout plus the capture-time structures.
 
 // Guarded buffer size (pixels); pixel p = y * W + x (GL row order).
 uniform ivec2 u_abuf_size;
 uint abuf_pixel(ivec2 p) { return uint(p.y * u_abuf_size.x + p.x); }
-
-// Status words (C++ twin: struct StatusWords).
-#define ABUF_STATUS_BINDING 7
-#define ST_NODE_COUNTER 0   // list/stencil: nodes allocated (may exceed the pool: overflow)
-#define ST_OVERFLOW 1       // writes refused for lack of room (must stay 0)
-#define ST_MISROUTED 2      // stencil verify: pixels whose multiset differs from the exact count
-#define ST_DROPPED 3        // stencil verify: fragments beyond the 254 / pass cap
-#define ST_MAX_COUNT 4      // most fragments on one pixel
-#define ST_MISROUTED_FRAGS 5// stencil verify: |exact - captured| over misrouted pixels
 
 // Order-independent per-pixel checksum term: sum over a pixel's fragments of
 // hash(depth bits, id_flags) mod 2^32 detects a lost fragment that another
@@ -33,16 +26,17 @@ uint abuf_fragment_hash(uint depth_bits, uint id_flags) {
 }
 
 #ifdef ABUF_STATUS
-layout(std430, binding = ABUF_STATUS_BINDING) coherent buffer AbufStatus { uint abuf_status[]; };
+// Indexed by ST_* (ssdf::StatusWord).
+layout(std430, binding = SSBO_ABUF_STATUS) coherent buffer AbufStatus { uint abuf_status[]; };
 #endif
 
 #ifdef ABUF_WRITE_FRAGMENTS
 // The FragmentBuffer fragments, writable: same bindings and split rule as
 // common.glsl's load_fragment() (u_out_shift = log2 records per binding).
-layout(std430, binding = 1) writeonly buffer OutFragments0 { uvec2 out_frags0[]; };
-layout(std430, binding = 2) writeonly buffer OutFragments1 { uvec2 out_frags1[]; };
-layout(std430, binding = 3) writeonly buffer OutFragments2 { uvec2 out_frags2[]; };
-layout(std430, binding = 4) writeonly buffer OutFragments3 { uvec2 out_frags3[]; };
+layout(std430, binding = SSBO_FRAGMENTS0) writeonly buffer OutFragments0 { uvec2 out_frags0[]; };
+layout(std430, binding = SSBO_FRAGMENTS0 + 1) writeonly buffer OutFragments1 { uvec2 out_frags1[]; };
+layout(std430, binding = SSBO_FRAGMENTS0 + 2) writeonly buffer OutFragments2 { uvec2 out_frags2[]; };
+layout(std430, binding = SSBO_FRAGMENTS0 + 3) writeonly buffer OutFragments3 { uvec2 out_frags3[]; };
 uniform uint u_out_shift;
 void abuf_store_fragment(uint i, uvec2 f) {  // f = (depth bits, id_flags)
   uint b = i >> u_out_shift;
@@ -54,14 +48,22 @@ void abuf_store_fragment(uint i, uvec2 f) {  // f = (depth bits, id_flags)
 }
 #ifdef ABUF_TRIANGLES
 // FragmentBuffer::triangle_refs, writable: one uint per fragment, the same
-// split as the fragments (binding b <-> fragments binding b). The bindings
-// start at ABUF_REFS0 (defined by the C++ side per pass: 8 in the two-pass
-// fill, where the node pool is unused; 12 in the list copy, where 8..11 are
-// the pool; the kernels read them at 8, fragment_buffer.hpp).
-layout(std430, binding = ABUF_REFS0) writeonly buffer OutRefs0 { uint out_refs0[]; };
-layout(std430, binding = ABUF_REFS0 + 1) writeonly buffer OutRefs1 { uint out_refs1[]; };
-layout(std430, binding = ABUF_REFS0 + 2) writeonly buffer OutRefs2 { uint out_refs2[]; };
-layout(std430, binding = ABUF_REFS0 + 3) writeonly buffer OutRefs3 { uint out_refs3[]; };
+// split as the fragments (binding b <-> fragments binding b). Where they are
+// bound depends on the pass: the two-pass fill (CAPTURE_FILL) has the node
+// pool's bindings free (SSBO_FILL_REFS0); the list copy reads the pool there,
+// so they go after it (SSBO_COPY_REFS0). The kernels read them at
+// SSBO_TRIANGLE_REFS0 (kernel_subpixel.comp).
+#ifdef CAPTURE_FILL
+layout(std430, binding = SSBO_FILL_REFS0) writeonly buffer FillRefs0 { uint out_refs0[]; };
+layout(std430, binding = SSBO_FILL_REFS0 + 1) writeonly buffer FillRefs1 { uint out_refs1[]; };
+layout(std430, binding = SSBO_FILL_REFS0 + 2) writeonly buffer FillRefs2 { uint out_refs2[]; };
+layout(std430, binding = SSBO_FILL_REFS0 + 3) writeonly buffer FillRefs3 { uint out_refs3[]; };
+#else
+layout(std430, binding = SSBO_COPY_REFS0) writeonly buffer CopyRefs0 { uint out_refs0[]; };
+layout(std430, binding = SSBO_COPY_REFS0 + 1) writeonly buffer CopyRefs1 { uint out_refs1[]; };
+layout(std430, binding = SSBO_COPY_REFS0 + 2) writeonly buffer CopyRefs2 { uint out_refs2[]; };
+layout(std430, binding = SSBO_COPY_REFS0 + 3) writeonly buffer CopyRefs3 { uint out_refs3[]; };
+#endif
 void abuf_store_ref(uint i, uint tri) {
   uint b = i >> u_out_shift;
   uint k = i & ((1u << u_out_shift) - 1u);
@@ -75,37 +77,38 @@ void abuf_store_ref(uint i, uint tri) {
 
 #ifdef ABUF_POOL
 // Node pool of the linked lists (Yang et al. 2010), split over up to four
-// SSBOs like the fragment buffer: node i lives in binding 8 + (i >> shift).
-struct Node {
-  float depth;    // linear view depth
-  uint id_flags;  // id | front bit
-  uint next;      // next node index, 0xffffffff = end
+// SSBOs like the fragment buffer: node i lives in binding SSBO_NODE_POOL0 +
+// (i >> shift). A node is (linear view depth, id | front bit, next node
+// index or END_OF_LIST), plus the triangle table index with ABUF_TRIANGLES
+// (ABufferOptions::triangle_refs: 16-byte nodes); AbufNode names the struct
+// of this variant (both are declared by the shader interface).
 #ifdef ABUF_TRIANGLES
-  uint tri;       // triangle table index (ABufferOptions::triangle_refs): 16-byte nodes
-#endif
-};
-Node abuf_node(float depth, uint id_flags, uint next, uint tri) {
-#ifdef ABUF_TRIANGLES
-  return Node(depth, id_flags, next, tri);
+#define AbufNode NodeWithTriangle
 #else
-  return Node(depth, id_flags, next);
+#define AbufNode Node
+#endif
+AbufNode abuf_node(float depth, uint id_flags, uint next, uint tri) {
+#ifdef ABUF_TRIANGLES
+  return AbufNode(depth, id_flags, next, tri);
+#else
+  return AbufNode(depth, id_flags, next);
 #endif
 }
-uint abuf_node_tri(Node n) {
+uint abuf_node_tri(AbufNode n) {
 #ifdef ABUF_TRIANGLES
   return n.tri;
 #else
   return 0u;
 #endif
 }
-const uint kEndOfList = 0xffffffffu;
-layout(std430, binding = 8) coherent buffer Pool0 { Node pool0[]; };
-layout(std430, binding = 9) coherent buffer Pool1 { Node pool1[]; };
-layout(std430, binding = 10) coherent buffer Pool2 { Node pool2[]; };
-layout(std430, binding = 11) coherent buffer Pool3 { Node pool3[]; };
+const uint kEndOfList = END_OF_LIST;
+layout(std430, binding = SSBO_NODE_POOL0) coherent buffer Pool0 { AbufNode pool0[]; };
+layout(std430, binding = SSBO_NODE_POOL0 + 1) coherent buffer Pool1 { AbufNode pool1[]; };
+layout(std430, binding = SSBO_NODE_POOL0 + 2) coherent buffer Pool2 { AbufNode pool2[]; };
+layout(std430, binding = SSBO_NODE_POOL0 + 3) coherent buffer Pool3 { AbufNode pool3[]; };
 uniform uint u_pool_shift;
 uniform uint u_pool_capacity;  // nodes available in total
-void abuf_store_node(uint i, Node n) {
+void abuf_store_node(uint i, AbufNode n) {
   uint b = i >> u_pool_shift;
   uint k = i & ((1u << u_pool_shift) - 1u);
   if (b == 0u) pool0[k] = n;
@@ -113,7 +116,7 @@ void abuf_store_node(uint i, Node n) {
   else if (b == 2u) pool2[k] = n;
   else pool3[k] = n;
 }
-Node abuf_load_node(uint i) {
+AbufNode abuf_load_node(uint i) {
   uint b = i >> u_pool_shift;
   uint k = i & ((1u << u_pool_shift) - 1u);
   if (b == 0u) return pool0[k];
@@ -154,7 +157,7 @@ float abuf_fragment_depth() {
   return z;
 }
 uint abuf_fragment_id_flags() {
-  return (u_object_id & 0x7fffffffu) | (gl_FrontFacing ? 0x80000000u : 0u);
+  return (u_object_id & OBJECT_ID_MASK) | (gl_FrontFacing ? FRONT_FACING_BIT : 0u);
 }
 #ifdef ABUF_TRIANGLES
 // Index of this fragment's triangle in the per-frame table

@@ -1,12 +1,12 @@
 // abuffer_list_copy.comp — compaction step 3 (list and stencil modes): walk
 // each pixel's list again and write it contiguously at offsets[p] into the
 // FragmentBuffer layout (ssdf/fragment_buffer.hpp).
-// After abuffer_common.glsl with ABUF_POOL, ABUF_WRITE_FRAGMENTS (+ ABUF_TRIANGLES,
-// ABUF_REFS0 12: the triangle refs ride along).
+// After abuffer_common.glsl with ABUF_POOL, ABUF_WRITE_FRAGMENTS (+ ABUF_TRIANGLES:
+// the triangle refs ride along, at SSBO_COPY_REFS0).
 layout(local_size_x = 8, local_size_y = 8) in;
 
-layout(r32ui, binding = 0) uniform readonly uimage2D u_heads;
-layout(std430, binding = 0) readonly buffer Offsets { uint offsets[]; };
+layout(r32ui, binding = IMAGE_HEADS) uniform readonly uimage2D u_heads;
+layout(std430, binding = SSBO_FRAGMENT_OFFSETS) readonly buffer Offsets { uint offsets[]; };
 
 void main() {
   ivec2 px = ivec2(gl_GlobalInvocationID.xy);
@@ -15,7 +15,7 @@ void main() {
   uint o = offsets[p], end = offsets[p + 1u];
   uint node = imageLoad(u_heads, px).x;
   while (node != kEndOfList && o < end) {
-    Node n = abuf_load_node(node);
+    AbufNode n = abuf_load_node(node);
 #ifdef ABUF_TRIANGLES
     abuf_store_ref(o, n.tri);
 #endif

@@ -7,10 +7,10 @@
 // After abuffer_common.glsl with ABUF_POOL, ABUF_STATUS.
 layout(local_size_x = 8, local_size_y = 8) in;
 
-layout(r32ui, binding = 0) uniform readonly uimage2D u_heads;
-layout(std430, binding = 5) writeonly buffer Counts { uint counts[]; };  // W*H + 1
+layout(r32ui, binding = IMAGE_HEADS) uniform readonly uimage2D u_heads;
+layout(std430, binding = SSBO_COUNTS) writeonly buffer Counts { uint counts[]; };  // W*H + 1
 #ifdef VERIFY
-layout(std430, binding = 6) readonly buffer Exact { uint exact[]; };     // (count, hash) per pixel
+layout(std430, binding = SSBO_EXACT_COUNTS) readonly buffer Exact { uint exact[]; };  // (count, hash) per pixel
 uniform uint u_cap;  // fragments per pixel the passes could hold; 0xffffffff = no cap was hit
 #endif
 
@@ -22,7 +22,7 @@ void main() {
   uint node = imageLoad(u_heads, px).x;
   uint c = 0u, h = 0u;
   while (node != kEndOfList && c < u_pool_capacity) {
-    Node n = abuf_load_node(node);
+    AbufNode n = abuf_load_node(node);
     h += abuf_fragment_hash(floatBitsToUint(n.depth), n.id_flags);
     ++c;
     node = n.next;

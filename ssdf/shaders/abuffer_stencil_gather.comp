@@ -7,9 +7,10 @@
 // After abuffer_common.glsl with ABUF_POOL, ABUF_STATUS.
 layout(local_size_x = 8, local_size_y = 8) in;
 
-uniform usampler2DMS u_samples;  // RG32UI (depth bits, id_flags), K samples; RGBA32UI (+ triangle) with ABUF_TRIANGLES
-uniform int u_sample_count;      // K
-layout(r32ui, binding = 0) uniform uimage2D u_heads;
+// RG32UI (depth bits, id_flags), K samples; RGBA32UI (+ triangle) with ABUF_TRIANGLES.
+layout(binding = UNIT_STENCIL_SAMPLES) uniform usampler2DMS u_samples;
+uniform int u_sample_count;  // K
+layout(r32ui, binding = IMAGE_HEADS) uniform uimage2D u_heads;
 
 shared uint s_total;
 shared uint s_base;

@@ -15,12 +15,12 @@
 // * object), `precise`), so they are the corners the planes came from.
 layout(local_size_x = 64) in;
 
-layout(std430, binding = 14) readonly buffer MeshPositions { float mesh_positions[]; };  // xyz per vertex
-layout(std430, binding = 15) readonly buffer MeshIndices { uint mesh_indices[]; };       // 3 per triangle
-layout(std430, binding = 8) writeonly buffer Triangles0 { float tris0[]; };
-layout(std430, binding = 9) writeonly buffer Triangles1 { float tris1[]; };
-layout(std430, binding = 10) writeonly buffer Triangles2 { float tris2[]; };
-layout(std430, binding = 11) writeonly buffer Triangles3 { float tris3[]; };
+layout(std430, binding = SSBO_MESH_POSITIONS) readonly buffer MeshPositions { float mesh_positions[]; };  // xyz
+layout(std430, binding = SSBO_MESH_INDICES) readonly buffer MeshIndices { uint mesh_indices[]; };  // 3 per triangle
+layout(std430, binding = SSBO_TRIANGLE_TABLE_OUT0) writeonly buffer OutTriangles0 { float tris0[]; };
+layout(std430, binding = SSBO_TRIANGLE_TABLE_OUT0 + 1) writeonly buffer OutTriangles1 { float tris1[]; };
+layout(std430, binding = SSBO_TRIANGLE_TABLE_OUT0 + 2) writeonly buffer OutTriangles2 { float tris2[]; };
+layout(std430, binding = SSBO_TRIANGLE_TABLE_OUT0 + 3) writeonly buffer OutTriangles3 { float tris3[]; };
 
 uniform mat4 u_model;      // object -> world
 uniform mat4 u_view;       // world -> view
@@ -51,7 +51,7 @@ void main() {
   precise vec3 c = corner_view(3u * t + 2u);
   uint e = u_tri_base + t;
   uint bind = e >> u_tri_shift;
-  uint k = (e & ((1u << u_tri_shift) - 1u)) * 9u;
+  uint k = (e & ((1u << u_tri_shift) - 1u)) * TRIANGLE_FLOATS;
   store(bind, k + 0u, a.x);
   store(bind, k + 1u, a.y);
   store(bind, k + 2u, a.z);

@@ -1,27 +1,25 @@
-// common.glsl — shared by every A-buffer and kernel shader. Twins on the C++
-// side: ssdf/fragment_buffer.hpp (layout, bindings) and ssdf/camera.hpp
-// (ViewParams::view_position). No #version: gl::Program emits it.
+// common.glsl — the read side of the fragment buffer, shared by every kernel
+// shader. Twins on the C++ side: ssdf/fragment_buffer.hpp (layout) and
+// ssdf/camera.hpp (ViewParams::view_position). No #version: gl::Program
+// emits it, then the shader interface (ssdf/shader_interface.hpp as
+// #defines: the SSBO_*, UNIT_*, IMAGE_* bindings, the constants and struct
+// Fragment {depth, id_flags} used here).
 
-struct Fragment {
-  float depth;      // linear view depth (metres)
-  uint id_flags;    // id in bits 0..30, bit 31 front-facing
-};
+const uint kFrontFacingBit = FRONT_FACING_BIT;
+const uint kObjectIdMask = OBJECT_ID_MASK;
 
-const uint kFrontFacingBit = 0x80000000u;
-const uint kObjectIdMask = 0x7fffffffu;
-
-layout(std430, binding = 0) readonly buffer FragmentOffsets { uint frag_offsets[]; };
-layout(std430, binding = 1) readonly buffer Fragments0 { Fragment frags0[]; };
-layout(std430, binding = 2) readonly buffer Fragments1 { Fragment frags1[]; };
-layout(std430, binding = 3) readonly buffer Fragments2 { Fragment frags2[]; };
-layout(std430, binding = 4) readonly buffer Fragments3 { Fragment frags3[]; };
+layout(std430, binding = SSBO_FRAGMENT_OFFSETS) readonly buffer FragmentOffsets { uint frag_offsets[]; };
+layout(std430, binding = SSBO_FRAGMENTS0) readonly buffer Fragments0 { Fragment frags0[]; };
+layout(std430, binding = SSBO_FRAGMENTS0 + 1) readonly buffer Fragments1 { Fragment frags1[]; };
+layout(std430, binding = SSBO_FRAGMENTS0 + 2) readonly buffer Fragments2 { Fragment frags2[]; };
+layout(std430, binding = SSBO_FRAGMENTS0 + 3) readonly buffer Fragments3 { Fragment frags3[]; };
 
 // log2 of records per binding (FragmentBuffer::fragments_per_binding).
 uniform uint u_frag_binding_shift;
 
 // Reading the pool. FRAG_TEXTURES (the pool in one binding, kernels.cpp
 // picks that variant whenever it can): through texture-buffer views of the
-// same buffers, units 4 (offsets, R32UI) and 5 (fragments, RG32UI). Why:
+// same buffers, UNIT_POOL_OFFSETS (R32UI) and UNIT_POOL_FRAGMENTS (RG32UI). Why:
 // llvmpipe compiles an SSBO load with per-invocation addresses into a loop
 // over the SIMD lanes with a branch and a bounds check per lane and
 // component (gallivm emit_load_mem), and an if/else over the bindings runs
@@ -32,8 +30,8 @@ uniform uint u_frag_binding_shift;
 // GL_MAX_SHADER_STORAGE_BLOCK_SIZE); each branch names one block, which is
 // legal for non-uniform indices, unlike an array of blocks.
 #ifdef FRAG_TEXTURES
-layout(binding = 4) uniform usamplerBuffer u_pool_offsets;
-layout(binding = 5) uniform usamplerBuffer u_pool_fragments;
+layout(binding = UNIT_POOL_OFFSETS) uniform usamplerBuffer u_pool_offsets;
+layout(binding = UNIT_POOL_FRAGMENTS) uniform usamplerBuffer u_pool_fragments;
 #endif
 // frag_offset(p) .. frag_offset(p + 1): the fragments of buffer pixel p.
 uint frag_offset(uint p) {

@@ -1,17 +1,19 @@
 // kernel_common.glsl — shared by every distance kernel (listed after
 // common.glsl). Definitions: docs/architecture.md §2. C++ side: ssdf/src/kernels.cpp.
 //
-// Bindings used here (fragment pool: 0..4, common.glsl):
-//   SSBO 5   id sets: query bitset words [0, u_query_words), environment
-//            bitset words [u_env_base, u_env_base + u_env_words)
-//   image 0  distance R32F (camera pixels), image 1 nearest id R32UI
-//   texture units 0/1/2: visible depth R32F / id R32UI / normal RGBA32F
-//            (buffer pixels, guard band included)
-//   image 3  resume state RGBA32UI (camera pixels), SSBO 6 pass counters
-//   image 4  nearest point RGBA32F (camera pixels): view-space point P(f) of
-//            the minimising fragment (w = 1; NaN where none) — kept with the
-//            running minimum so that kernel_subpixel.comp can refine around it
-//            and clients get a witness point (DistanceKernels::nearest_point)
+// Bindings used here (the numbers: ssdf/shader_interface.hpp; the fragment
+// pool: common.glsl):
+//   SSBO_ID_SETS   query bitset words [0, u_query_words), environment
+//                  bitset words [u_env_base, u_env_base + u_env_words)
+//   IMAGE_DISTANCE R32F, IMAGE_NEAREST_ID R32UI (camera pixels)
+//   UNIT_VISIBLE_DEPTH / _ID / _NORMAL: R32F / R32UI / RGBA32F
+//                  (buffer pixels, guard band included)
+//   IMAGE_RESUME_STATE RGBA32UI (camera pixels), SSBO_PASS_COUNTERS
+//   IMAGE_NEAREST_POINT RGBA32F (camera pixels): view-space point P(f) of
+//                  the minimising fragment (w = 1; NaN where none) — kept with
+//                  the running minimum so that kernel_subpixel.comp can refine
+//                  around it and clients get a witness point
+//                  (DistanceKernels::nearest_point)
 //
 // Why passes (llvmpipe): gallivm caps the loop iterations of one shader
 // invocation at LP_MAX_TGSI_LOOP_ITERATIONS = 65535, "shared between every
@@ -26,18 +28,18 @@
 // hence u_budget = 4000 on llvmpipe. The canary below detects any loop that
 // still hit the cap (the C++ side then refuses the result).
 
-layout(std430, binding = 5) readonly buffer IdSets { uint id_sets[]; };
+layout(std430, binding = SSBO_ID_SETS) readonly buffer IdSets { uint id_sets[]; };
 uniform uint u_query_words;   // 0 = every visible object is queried
 uniform uint u_env_words;     // 0 = every other object is environment
 uniform uint u_env_base;
 
-layout(r32f, binding = 0) uniform image2D u_out_distance;
-layout(r32ui, binding = 1) uniform uimage2D u_out_nearest;
-layout(rgba32f, binding = 4) uniform image2D u_out_point;
+layout(r32f, binding = IMAGE_DISTANCE) uniform image2D u_out_distance;
+layout(r32ui, binding = IMAGE_NEAREST_ID) uniform uimage2D u_out_nearest;
+layout(rgba32f, binding = IMAGE_NEAREST_POINT) uniform image2D u_out_point;
 
-layout(binding = 0) uniform sampler2D u_vis_depth;
-layout(binding = 1) uniform usampler2D u_vis_id;
-layout(binding = 2) uniform sampler2D u_vis_normal;
+layout(binding = UNIT_VISIBLE_DEPTH) uniform sampler2D u_vis_depth;
+layout(binding = UNIT_VISIBLE_ID) uniform usampler2D u_vis_id;
+layout(binding = UNIT_VISIBLE_NORMAL) uniform sampler2D u_vis_normal;
 
 uniform float u_radius;   // D, metres
 uniform float u_near;     // near plane, metres
@@ -48,8 +50,8 @@ uniform int u_samples;    // samples (random, halton) or directions (cone)
 uniform uint u_budget;     // loop iterations per invocation per pass
 uniform bool u_resume;     // pass > 0: continue from u_state
 uniform int u_two;         // 2, unknown to the compiler: the canary's trip count
-layout(rgba32ui, binding = 3) uniform uimage2D u_state;  // w = 1: done (cleared to done before pass 0)
-layout(std430, binding = 6) buffer PassCounters {
+layout(rgba32ui, binding = IMAGE_RESUME_STATE) uniform uimage2D u_state;  // w = 1: done (cleared to done before pass 0)
+layout(std430, binding = SSBO_PASS_COUNTERS) buffer PassCounters {  // C++ twin: ssdf::PassCounters
   uint pass_unfinished;    // invocations that ran out of budget this pass
   uint pass_truncated;     // invocations whose loops hit the driver's cap
 };

@@ -12,8 +12,9 @@
 layout(local_size_x = 8, local_size_y = 8) in;
 
 #ifdef DIRECTED_CONE
-layout(binding = 3) uniform sampler2D u_dir_lut;  // RGBA32F, texel (i, j): phi = 2 pi (i+.5)/W, theta = pi (j+.5)/H
-uniform float u_cone_cos;                         // cos(half angle)
+// RGBA32F, texel (i, j): phi = 2 pi (i+.5)/W, theta = pi (j+.5)/H.
+layout(binding = UNIT_DIRECTION_LUT) uniform sampler2D u_dir_lut;
+uniform float u_cone_cos;  // cos(half angle)
 #endif
 
 // Fragments [i, min(i + 8, end)) of pixel q within tol of depth zq: each

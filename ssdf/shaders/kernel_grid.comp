@@ -35,7 +35,7 @@ void scan_entries(uint i, uint end, Visible v, inout Best b) {
 #ifndef GRID_NAIVE
 // Offsets (dx, dy, dz, floatBitsToInt(lower bound in metres)), ascending
 // bound (kernels.cpp, grid_order_table).
-layout(std430, binding = 14) readonly buffer GridOrder { ivec4 grid_order[]; };
+layout(std430, binding = SSBO_GRID_ORDER) readonly buffer GridOrder { ivec4 grid_order[]; };
 uniform uint u_order_count;
 // Slack on every "too far" test: cells are assigned by floor(P / cell) and
 // tested against boxes [c, c + 1] * cell, both rounded; visiting a few more

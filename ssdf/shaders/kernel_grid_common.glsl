@@ -9,22 +9,23 @@
 // the counting sort's key is bucket * kSlots + slot), so a query skips the
 // slot of its own object without reading it when that slot holds nothing
 // else: most fragments near p are p's own surface (docs/architecture.md §4, density).
-//   SSBO 7   grid_slot[M * kSlots]: (min id, max id, scatter cursor, -)
-//   SSBO 8   grid_offsets[M * kSlots + 1]: counts, then (after the scan)
-//            exclusive offsets: slot k holds [offsets[k], offsets[k + 1]),
+// (C++ twins: ssdf::GridSlot, GridMeta, GridEntry in shader_interface.hpp.)
+//   SSBO_GRID_SLOTS   grid_slot[M * kSlots]: (min id, max id, scatter cursor, -)
+//   SSBO_GRID_OFFSETS grid_offsets[M * kSlots + 1]: counts, then (after the
+//            scan) exclusive offsets: slot k holds [offsets[k], offsets[k + 1]),
 //            bucket b holds [offsets[b * kSlots], offsets[(b + 1) * kSlots])
-//   SSBO 9   grid_meta[M]: (min id, max id, id-hash mask, -) of the bucket
-//   SSBO 10..13 entries: vec4(P.xyz, uintBitsToFloat(id)), split over up to
-//            four bindings like the fragment pool (u_entry_shift)
+//   SSBO_GRID_META    grid_meta[M]: (min id, max id, id-hash mask, -) of the bucket
+//   SSBO_GRID_ENTRIES0 .. + 3: entries vec4(P.xyz, uintBitsToFloat(id)), split
+//            over up to four bindings like the fragment pool (u_entry_shift)
 
-const uint kSlots = 4u;  // kGridSlots in kernels.cpp (measured there)
-layout(std430, binding = 7) buffer GridSlots { uvec4 grid_slot[]; };
-layout(std430, binding = 8) buffer GridOffsets { uint grid_offsets[]; };
-layout(std430, binding = 9) buffer GridMeta { uvec4 grid_meta[]; };
-layout(std430, binding = 10) buffer GridEntries0 { vec4 entries0[]; };
-layout(std430, binding = 11) buffer GridEntries1 { vec4 entries1[]; };
-layout(std430, binding = 12) buffer GridEntries2 { vec4 entries2[]; };
-layout(std430, binding = 13) buffer GridEntries3 { vec4 entries3[]; };
+const uint kSlots = GRID_SLOTS;  // ssdf::kGridSlots (measured in kernel_grid.cpp)
+layout(std430, binding = SSBO_GRID_SLOTS) buffer GridSlots { uvec4 grid_slot[]; };
+layout(std430, binding = SSBO_GRID_OFFSETS) buffer GridOffsets { uint grid_offsets[]; };
+layout(std430, binding = SSBO_GRID_META) buffer GridMeta { uvec4 grid_meta[]; };
+layout(std430, binding = SSBO_GRID_ENTRIES0) buffer GridEntries0 { vec4 entries0[]; };
+layout(std430, binding = SSBO_GRID_ENTRIES0 + 1) buffer GridEntries1 { vec4 entries1[]; };
+layout(std430, binding = SSBO_GRID_ENTRIES0 + 2) buffer GridEntries2 { vec4 entries2[]; };
+layout(std430, binding = SSBO_GRID_ENTRIES0 + 3) buffer GridEntries3 { vec4 entries3[]; };
 
 uniform float u_cell;       // cell edge, metres
 uniform uint u_hash_mask;   // buckets - 1 (power of two)

@@ -13,7 +13,7 @@
 // cells (most fragments near p lie on surfaces a cell cannot separate), while
 // the octree reads ~90 and takes ~60 steps.
 //
-// The tree is one RGBA32UI texture buffer (unit 6, built on the CPU:
+// The tree is one RGBA32UI texture buffer (UNIT_OCTREE, built on the CPU:
 // kernels.cpp, build_octree / pack_tree), read with texel fetches — on
 // llvmpipe a fetch is a vector gather while an SSBO load with per-lane
 // addresses is a loop over the lanes (common.glsl) — in three regions:
@@ -24,7 +24,8 @@
 //                         needs at a node it did not reach from its parent
 //   entries [3 N, ...)    (P.xyz, id) of every point, leaves contiguous
 // meta = count (bits 0..7: children <= 8, entries <= 16) | kLeaf (bit 8) |
-// sole id << 9 (the node's only object, 0 = several or an id >= 2^23).
+// sole id << OCTREE_SOLE_ID_SHIFT (the node's only object, 0 = several or an
+// id >= 2^23). C++ twins: ssdf::OctreeRecord, OctreeLink (shader_interface.hpp).
 // Children of a node are contiguous. With an environment set only its
 // objects' points are in the tree, so every entry counts as environment.
 //
@@ -48,14 +49,14 @@
 // Sources: common.glsl, kernel_common.glsl, this file.
 layout(local_size_x = 8, local_size_y = 8) in;
 
-layout(binding = 6) uniform usamplerBuffer u_tree;
+layout(binding = UNIT_OCTREE) uniform usamplerBuffer u_tree;
 uniform uint u_tree_links;    // 2 N
 uniform uint u_tree_entries;  // 3 N
 
-const uint kLeaf = 0x100u;
+const uint kLeaf = OCTREE_META_LEAF;
 uint meta_count(uint m) { return m & 0xffu; }
 bool meta_leaf(uint m) { return (m & kLeaf) != 0u; }
-uint meta_sole(uint m) { return m >> 9u; }
+uint meta_sole(uint m) { return m >> OCTREE_SOLE_ID_SHIFT; }
 
 // Squared distances steer the search (no square root per entry or box):
 // they order and prune exactly as the distances would, and the entries that

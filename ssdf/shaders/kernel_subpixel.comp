@@ -71,8 +71,8 @@
 // upper bound) and is counted.
 layout(local_size_x = 8, local_size_y = 8) in;
 
-layout(rgba32f, binding = 5) uniform writeonly image2D u_out_witness;
-layout(std430, binding = 7) buffer SubpixelCounters {
+layout(rgba32f, binding = IMAGE_WITNESS) uniform writeonly image2D u_out_witness;
+layout(std430, binding = SSBO_SUBPIXEL_COUNTERS) buffer SubpixelCounters {  // C++ twin: ssdf::SubpixelCounters
   uint sp_examined;     // pixels with a finite distance
   uint sp_refined;      // ... whose distance the fragment mesh lowered
   uint sp_unmatched;    // ... whose winning fragment was not found again (must stay 0)
@@ -85,23 +85,22 @@ uniform float u_kink_tol;   // of (2), in footprints
 #ifdef SUBPIXEL_TRIANGLES
 // FragmentBuffer::triangle_refs (split like the fragments) and the table
 // (FragmentBuffer::triangles, u_tri_shift = log2 entries per binding).
-// Bindings: ssdf::kBindingTriangleRefs0 = 8, kBindingTriangles0 = 12.
-layout(std430, binding = 8) readonly buffer TriangleRefs0 { uint tri_refs0[]; };
-layout(std430, binding = 9) readonly buffer TriangleRefs1 { uint tri_refs1[]; };
-layout(std430, binding = 10) readonly buffer TriangleRefs2 { uint tri_refs2[]; };
-layout(std430, binding = 11) readonly buffer TriangleRefs3 { uint tri_refs3[]; };
-layout(std430, binding = 12) readonly buffer Triangles0 { float tris0[]; };
-layout(std430, binding = 13) readonly buffer Triangles1 { float tris1[]; };
-layout(std430, binding = 14) readonly buffer Triangles2 { float tris2[]; };
-layout(std430, binding = 15) readonly buffer Triangles3 { float tris3[]; };
+layout(std430, binding = SSBO_TRIANGLE_REFS0) readonly buffer TriangleRefs0 { uint tri_refs0[]; };
+layout(std430, binding = SSBO_TRIANGLE_REFS0 + 1) readonly buffer TriangleRefs1 { uint tri_refs1[]; };
+layout(std430, binding = SSBO_TRIANGLE_REFS0 + 2) readonly buffer TriangleRefs2 { uint tri_refs2[]; };
+layout(std430, binding = SSBO_TRIANGLE_REFS0 + 3) readonly buffer TriangleRefs3 { uint tri_refs3[]; };
+layout(std430, binding = SSBO_TRIANGLES0) readonly buffer Triangles0 { float tris0[]; };
+layout(std430, binding = SSBO_TRIANGLES0 + 1) readonly buffer Triangles1 { float tris1[]; };
+layout(std430, binding = SSBO_TRIANGLES0 + 2) readonly buffer Triangles2 { float tris2[]; };
+layout(std430, binding = SSBO_TRIANGLES0 + 3) readonly buffer Triangles3 { float tris3[]; };
 uniform uint u_tri_shift;
 uniform int u_tri_radius;   // r: (2r+1)^2 pixels
 
 #ifdef FRAG_TEXTURES
 // Texture-buffer views of the references and the table (both in one binding:
 // kernels.cpp picks this variant then; why: common.glsl, FRAG_TEXTURES).
-layout(binding = 6) uniform usamplerBuffer u_tri_refs_view;  // R32UI
-layout(binding = 7) uniform samplerBuffer u_tris_view;       // RGB32F, 3 texels per triangle
+layout(binding = UNIT_TRIANGLE_REFS) uniform usamplerBuffer u_tri_refs_view;  // R32UI
+layout(binding = UNIT_TRIANGLES) uniform samplerBuffer u_tris_view;  // RGB32F, 3 texels per triangle
 uint load_triangle_ref(uint i) { return texelFetch(u_tri_refs_view, int(i)).r; }
 void load_triangle(uint e, out vec3 a, out vec3 b, out vec3 c) {
   int t = int(e) * 3;
@@ -126,7 +125,7 @@ float tri_float(uint b, uint k) {
 }
 void load_triangle(uint e, out vec3 a, out vec3 b, out vec3 c) {
   uint bind = e >> u_tri_shift;
-  uint k = (e & ((1u << u_tri_shift) - 1u)) * 9u;
+  uint k = (e & ((1u << u_tri_shift) - 1u)) * TRIANGLE_FLOATS;
   a = vec3(tri_float(bind, k), tri_float(bind, k + 1u), tri_float(bind, k + 2u));
   b = vec3(tri_float(bind, k + 3u), tri_float(bind, k + 4u), tri_float(bind, k + 5u));
   c = vec3(tri_float(bind, k + 6u), tri_float(bind, k + 7u), tri_float(bind, k + 8u));

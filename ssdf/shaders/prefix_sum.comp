@@ -7,8 +7,8 @@
 // A-buffer's offsets and the grid kernel's bucket offsets (src/prefix_sum.hpp).
 layout(local_size_x = 256) in;
 
-layout(std430, binding = 12) buffer ScanData { uint data[]; };
-layout(std430, binding = 13) buffer ScanSums { uint sums[]; };
+layout(std430, binding = SSBO_SCAN_DATA) buffer ScanData { uint data[]; };
+layout(std430, binding = SSBO_SCAN_SUMS) buffer ScanSums { uint sums[]; };
 uniform uint u_count;       // elements in data
 uniform uint u_write_sums;  // SCAN_BLOCK: 1 = store group totals
 uniform uint u_track_max;   // SCAN_BLOCK: 1 = atomicMax of the inputs into ST_MAX_COUNT

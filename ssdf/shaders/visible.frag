@@ -15,7 +15,7 @@ layout(location = 2) out vec4 o_normal;
 void main() {
   float depth = abuf_fragment_depth();
   o_depth = depth;
-  o_id = u_object_id & 0x7fffffffu;
+  o_id = u_object_id & OBJECT_ID_MASK;
   // Face normal: the triangle's plane normal (visible.vert; the
   // exact value dFdx/dFdy of the view position would approximate), turned
   // to face the camera at the origin: dot(n, ray) < 0.

@@ -18,8 +18,8 @@
 // the same; pulling keeps the pipeline at two stages. Not timed against each
 // other under equal load.)
 
-layout(std430, binding = 14) readonly buffer MeshPositions { float mesh_positions[]; };  // xyz per vertex
-layout(std430, binding = 15) readonly buffer MeshIndices { uint mesh_indices[]; };       // 3 per triangle
+layout(std430, binding = SSBO_MESH_POSITIONS) readonly buffer MeshPositions { float mesh_positions[]; };  // xyz
+layout(std430, binding = SSBO_MESH_INDICES) readonly buffer MeshIndices { uint mesh_indices[]; };  // 3 per triangle
 
 uniform mat4 u_model;       // object -> world
 uniform mat4 u_view;        // world -> view

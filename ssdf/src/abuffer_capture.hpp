@@ -104,10 +104,10 @@ struct CaptureCore {
   CaptureCore(const GlContext& ctx, ABufferOptions opt);
   // ABUF_TRIANGLES where the capture keeps triangle references: it changes
   // the node layout, so every program touching nodes or writing fragments
-  // gets it; the count and visible passes do not.
+  // gets it; the count and visible passes do not. The programs writing
+  // FragmentBuffer::triangle_refs pick their bindings themselves
+  // (abuffer_common.glsl: SSBO_FILL_REFS0 in the fill, else SSBO_COPY_REFS0).
   std::string triangle_defines() const { return options.triangle_refs ? "#define ABUF_TRIANGLES\n" : ""; }
-  // The same plus the write-side binding of FragmentBuffer::triangle_refs.
-  std::string triangle_ref_defines(GLuint refs_binding) const;
   // The shared per-buffer resources; true when the size changed.
   bool resize(int w, int h);
   void visible_pass(const ViewParams& view, DrawList draws);

@@ -14,7 +14,7 @@ NodeListCapture::NodeListCapture(CaptureCore& core)
                               "#define ABUF_POOL\n#define ABUF_STATUS\n" + core.triangle_defines())),
       list_copy(make_compute("abuffer list copy", shaders::abuffer_list_copy_comp,
                              "#define ABUF_POOL\n#define ABUF_WRITE_FRAGMENTS\n" +
-                                 core.triangle_ref_defines(kBindingCopyRefs0))) {}
+                                 core.triangle_defines())) {}
 
 void NodeListCapture::resize(CaptureCore& core) { heads = make_texture_2d(GL_R32UI, core.width, core.height); }
 

@@ -144,10 +144,6 @@ CaptureCore::CaptureCore(const GlContext& ctx, ABufferOptions opt) : context(&ct
   empty_vao = gl::make_vertex_array();
 }
 
-std::string CaptureCore::triangle_ref_defines(GLuint refs_binding) const {
-  return options.triangle_refs ? triangle_defines() + "#define ABUF_REFS0 " + std::to_string(refs_binding) + "\n" : "";
-}
-
 bool CaptureCore::resize(int w, int h) {
   if (w == width && h == height) return false;
   width = w;

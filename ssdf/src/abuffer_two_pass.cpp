@@ -16,7 +16,7 @@ class TwoPassCapture final : public CaptureMode {
       : count("abuffer capture (count)", shaders::abuffer_capture_frag, "#define CAPTURE_COUNT\n"),
         fill("abuffer capture (fill)", shaders::abuffer_capture_frag,
              "#define CAPTURE_FILL\n#define ABUF_STATUS\n#define ABUF_WRITE_FRAGMENTS\n" +
-                 core.triangle_ref_defines(kBindingFillRefs0)) {}
+                 core.triangle_defines()) {}
   void resize(CaptureCore& core) override {
     cursor = gl::make_buffer(GLsizeiptr(uint64_t(core.width) * uint64_t(core.height) * 4), nullptr, 0);
   }

@@ -1,5 +1,7 @@
 #include <ssdf/gl.hpp>
 
+#include "ssdf_embedded.hpp"
+
 #include <cstdio>
 #include <vector>
 
@@ -59,8 +61,13 @@ const char* stage_name(GLenum type) {
   }
 }
 
+// The version line, the shader interface (ssdf/shader_interface.hpp as
+// generated #defines: every binding, unit and shared constant), the
+// program's own defines, then its sources. cmake/GlslAssembleScript.cmake
+// assembles the build-time validation's copy the same way.
 std::string assemble(const std::vector<std::string_view>& sources, std::string_view defines) {
   std::string s = "#version 450 core\n";
+  s += shaders::shader_interface_glsl;
   s += defines;
   s += "\n";
   for (std::string_view src : sources) {
