@@ -9,7 +9,7 @@
 namespace ssdf::detail {
 
 NodeListCapture::NodeListCapture(CaptureCore& core)
-    : pool(core.options.triangle_refs ? kNodeBytesWithTriangle : sizeof(Node)),
+    : pool(core.options.triangle_refs ? sizeof(NodeWithTriangle) : sizeof(Node)),
       list_count(make_compute("abuffer list count", shaders::abuffer_list_count_comp,
                               "#define ABUF_POOL\n#define ABUF_STATUS\n" + core.triangle_defines())),
       list_copy(make_compute("abuffer list copy", shaders::abuffer_list_copy_comp,
@@ -28,10 +28,10 @@ void NodeListCapture::compact(CaptureCore& core, const gl::Program& counter, boo
   set_size(counter, width, height);
   set_pool(counter, pool);
   if (verify) glProgramUniform1ui(counter.id(), counter.uniform("u_cap"), cap);
-  glBindImageTexture(0, heads.id(), 0, GL_FALSE, 0, GL_READ_ONLY, GL_R32UI);
+  glBindImageTexture(kImageHeads, heads.id(), 0, GL_FALSE, 0, GL_READ_ONLY, GL_R32UI);
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingCounts, result.offsets.id());
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingStatus, core.status.id());
-  if (verify) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingCursor, exact);
+  if (verify) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingExactCounts, exact);
   pool.bind();
   counter.use();
   glDispatchCompute(GLuint(div_up(width, 8)), GLuint(div_up(height, 8)), 1);
@@ -40,13 +40,13 @@ void NodeListCapture::compact(CaptureCore& core, const gl::Program& counter, boo
   uint32_t total = 0;
   read_u32(result.offsets.id(), n, 1, &total);
   auto st = core.read_status();
-  result.max_depth_complexity = st[kMaxCount];
+  result.max_depth_complexity = st[kStatusMaxCount];
   if (verify) {
-    stats.misrouted_pixels = st[kMisrouted];
-    stats.misrouted_fragments = st[kMisroutedFrags];
-    stats.dropped_fragments += st[kDropped];
+    stats.misrouted_pixels = st[kStatusMisrouted];
+    stats.misrouted_fragments = st[kStatusMisroutedFrags];
+    stats.dropped_fragments += st[kStatusDropped];
   }
-  stats.dropped_fragments += st[kOverflow];
+  stats.dropped_fragments += st[kStatusOverflow];
   core.allocate_fragments(total);
   set_size(list_copy, width, height);
   set_pool(list_copy, pool);

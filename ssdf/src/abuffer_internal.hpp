@@ -1,10 +1,12 @@
 // abuffer_internal.hpp — private pieces of ssdf::ABuffer (abuffer*.cpp):
-// binding points, the node pool split over several SSBOs, status words.
-// GLSL twins: shaders/abuffer_common.glsl (bindings, Node, status words).
+// the node pool split over several SSBOs and the block limits. The binding
+// points, struct Node and the status words are the shaders' too:
+// ssdf/shader_interface.hpp (GLSL: shaders/abuffer_common.glsl).
 #pragma once
 
 #include <ssdf/gl.hpp>
 #include <ssdf/gl_context.hpp>
+#include <ssdf/shader_interface.hpp>
 
 #include "prefix_sum.hpp"
 
@@ -13,46 +15,11 @@
 
 namespace ssdf::detail {
 
-// SSBO bindings used only while capturing (FragmentBuffer owns 0..4).
-inline constexpr GLuint kBindingCounts = 5;   // counts / exact (count, hash) pairs
-inline constexpr GLuint kBindingCursor = 6;   // fill cursor; verify: exact counts
-inline constexpr GLuint kBindingStatus = 7;   // status words (ABUF_STATUS, StatusWord below)
-inline constexpr GLuint kBindingPool0 = 8;    // .. +kMaxPoolBindings-1
-inline constexpr GLuint kBindingScanData = 12;  // prefix_sum.comp
-inline constexpr GLuint kBindingScanSums = 13;
-inline constexpr GLuint kBindingMeshPositions = 14;  // visible.vert vertex pulling
-inline constexpr GLuint kBindingMeshIndices = 15;
-inline constexpr int kMaxPoolBindings = 4;
-// Per stage at most 10 blocks: the list copy, the largest, declares 0..4
-// (offsets, fragments) and 8..11 (pool), 9 blocks; the count stays 10 as
-// before (binding 7, the status words, is not declared there).
+inline constexpr int kMaxPoolBindings = kSplitBlocks;  // node pool blocks from kBindingPool0
+// Per stage at most 10 blocks: the list copy, the largest, declares the
+// offsets and fragments (5) and the pool (4), 9 blocks; the count stays 10
+// as before (the status words are not declared there).
 inline constexpr int kSsboBlocksNeeded = 10;
-
-// std430 twin: struct Node in abuffer_common.glsl (array stride 12).
-struct Node {
-  float depth;
-  uint32_t id_flags;
-  uint32_t next;
-};
-static_assert(sizeof(Node) == 12);
-inline constexpr size_t kNodeBytesWithTriangle = 16;  // + uint tri (ABUF_TRIANGLES)
-// ABufferOptions::triangle_refs: write-side bindings of FragmentBuffer::triangle_refs
-// (abuffer_common.glsl ABUF_REFS0) and of the triangle table (abuffer_triangles.comp).
-inline constexpr GLuint kBindingFillRefs0 = 8;   // two-pass fill: the pool bindings are free
-inline constexpr GLuint kBindingCopyRefs0 = 12;  // list copy: 8..11 are the pool
-inline constexpr GLuint kBindingTableOut0 = 8;
-inline constexpr uint32_t kEndOfList = 0xffffffffu;
-
-// Status words (abuffer_common.glsl ST_*).
-enum StatusWord : int {
-  kNodeCounter = 0,
-  kOverflow = 1,
-  kMisrouted = 2,
-  kDropped = 3,
-  kMaxCount = 4,
-  kMisroutedFrags = 5,
-  kStatusWords = 8
-};
 
 // How `records` records of `record_bytes` are split over SSBOs: a power of
 // two per binding (so the shader splits an index with a shift), no binding
@@ -75,8 +42,8 @@ SplitPlan plan_split(uint64_t records, size_t record_bytes, long long max_bindin
 class NodePool {
  public:
   NodePool() = default;
-  // record_bytes: sizeof(Node) = 12, or 16 with the triangle reference
-  // (ABufferOptions::triangle_refs, Node.tri in abuffer_common.glsl).
+  // record_bytes: sizeof(Node), or sizeof(NodeWithTriangle) with the
+  // triangle reference (ABufferOptions::triangle_refs).
   explicit NodePool(size_t record_bytes) : record_bytes_(record_bytes) {}
   size_t record_bytes() const { return record_bytes_; }
   uint64_t capacity() const { return capacity_; }

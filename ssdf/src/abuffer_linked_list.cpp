@@ -36,7 +36,7 @@ void LinkedListCapture::capture(CaptureCore& core, const ViewParams& view, DrawL
     reset_state(width, height);
     glClearTexImage(heads.id(), 0, GL_RED_INTEGER, GL_UNSIGNED_INT, &end);
     zero_buffer(core.status.id());
-    glBindImageTexture(0, heads.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
+    glBindImageTexture(kImageHeads, heads.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingStatus, core.status.id());
     pool.bind();
     set_pool(list.program, pool);
@@ -45,7 +45,7 @@ void LinkedListCapture::capture(CaptureCore& core, const ViewParams& view, DrawL
     gl::check_error("A-buffer list: capture pass");
     stats.passes++;
     uint32_t used = 0;
-    read_u32(core.status.id(), kNodeCounter, 1, &used);
+    read_u32(core.status.id(), kStatusNodeCounter, 1, &used);
     pass_ms += t.ms();
     if (used <= pool.capacity()) break;
     // Overflow: the counter kept counting past the pool, so it is the exact

@@ -120,7 +120,6 @@ void StencilCapture::capture(CaptureCore& core, const ViewParams& view, DrawList
   zero_buffer(core.status.id());
   stencil.set_view(view);
   set_size(gather, width, height);
-  glProgramUniform1i(gather.id(), gather.uniform("u_samples"), 0);
   glProgramUniform1i(gather.id(), gather.uniform("u_sample_count"), K);
   gl::Query query = gl::make_query(GL_SAMPLES_PASSED);
   uint64_t used = 0;
@@ -186,21 +185,21 @@ void StencilCapture::capture(CaptureCore& core, const ViewParams& view, DrawList
     gl::check_error("A-buffer stencil: routed pass");
 
     // Copy the written samples into the per-pixel staging lists.
-    glBindTextureUnit(0, ms_color.id());
-    glBindImageTexture(0, heads.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
+    glBindTextureUnit(kUnitStencilSamples, ms_color.id());
+    glBindImageTexture(kImageHeads, heads.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingStatus, core.status.id());
     pool.bind();
     set_pool(gather, pool);
     gather.use();
     glDispatchCompute(GLuint(div_up(width, 8)), GLuint(div_up(height, 8)), 1);
     glMemoryBarrier(GL_ALL_BARRIER_BITS);
-    glBindTextureUnit(0, 0);
+    glBindTextureUnit(kUnitStencilSamples, 0);
     gl::check_error("A-buffer stencil: gather");
 
     GLuint64 overflowing = 0;
     glGetQueryObjectui64v(query.id(), GL_QUERY_RESULT, &overflowing);
     uint32_t counter = 0;
-    read_u32(core.status.id(), kNodeCounter, 1, &counter);
+    read_u32(core.status.id(), kStatusNodeCounter, 1, &counter);
     used = counter;
     stats.passes++;
     pass_ms += t.ms();

@@ -51,14 +51,14 @@ void TwoPassCapture::capture(CaptureCore& core, const ViewParams& view, DrawList
   uint32_t total = 0;
   read_u32(result.offsets.id(), n, 1, &total);
   auto st = core.read_status();
-  result.max_depth_complexity = st[kMaxCount];
+  result.max_depth_complexity = st[kStatusMaxCount];
   core.allocate_fragments(total);
   // Pass 2: fill, each fragment at offsets[p] + (per-pixel cursor)++.
   {
     FinishTimer t;
     glCopyNamedBufferSubData(result.offsets.id(), cursor.id(), 0, 0, GLsizeiptr(n * 4));
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingOffsets, result.offsets.id());
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingCursor, cursor.id());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingFillCursor, cursor.id());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingStatus, core.status.id());
     core.bind_fragments_for_write(fill.program, kBindingFillRefs0);
     fill.set_view(view);
@@ -71,7 +71,7 @@ void TwoPassCapture::capture(CaptureCore& core, const ViewParams& view, DrawList
   st = core.read_status();
   // The fill pass must see exactly the fragments the count pass saw; a
   // refusal means the rasteriser was not deterministic: flagged, not hidden.
-  stats.dropped_fragments = st[kOverflow];
+  stats.dropped_fragments = st[kStatusOverflow];
   stats.passes = 2;
   stats.ms_per_pass = pass_ms / 2;
 }

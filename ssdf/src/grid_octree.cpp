@@ -242,11 +242,15 @@ std::vector<std::array<uint32_t, 4>> pack_grid_octree(const std::vector<OctreeNo
     const OctreeNode& nd = nodes[k];
     const uint32_t first = std::bit_cast<uint32_t>(nd.hi[3]), count = nd.info[0] & ~kOctreeLeaf;
     const bool single = nd.info[1] == nd.info[2] && nd.info[1] < kOctreeSoleIdLimit;
-    const uint32_t meta = count | ((nd.info[0] & kOctreeLeaf) ? kOctreeMetaLeaf : 0u) | ((single ? nd.info[1] : 0u) << 9);
+    const uint32_t meta = count | ((nd.info[0] & kOctreeLeaf) ? kOctreeMetaLeaf : 0u) |
+                          ((single ? nd.info[1] : 0u) << kOctreeSoleIdShift);
     auto bits = [](float f) { return std::bit_cast<uint32_t>(f); };
-    tex[2 * k] = {bits(nd.lo[0]), bits(nd.lo[1]), bits(nd.lo[2]), first};
-    tex[2 * k + 1] = {bits(nd.hi[0]), bits(nd.hi[1]), bits(nd.hi[2]), meta};
-    tex[2 * n + k] = {bits(nd.lo[3]), first, meta, 0u};
+    const OctreeRecord record{{bits(nd.lo[0]), bits(nd.lo[1]), bits(nd.lo[2])}, first,
+                              {bits(nd.hi[0]), bits(nd.hi[1]), bits(nd.hi[2])}, meta};
+    const auto texels = std::bit_cast<std::array<std::array<uint32_t, 4>, 2>>(record);
+    tex[2 * k] = texels[0];
+    tex[2 * k + 1] = texels[1];
+    tex[2 * n + k] = std::bit_cast<std::array<uint32_t, 4>>(OctreeLink{bits(nd.lo[3]), first, meta, 0u});
   }
   for (size_t i = 0; i < sorted.size(); ++i) {
     const auto& p = sorted[i];

@@ -34,7 +34,7 @@ bool DistanceKernels::Impl::build_tree(const FragmentBuffer& fb, const ViewParam
   std::vector<OctreeNode> nodes = build_grid_octree(tree_points, tree_sorted, params.environment_set);
   std::vector<std::array<uint32_t, 4>> texels = pack_grid_octree(nodes, tree_sorted);
   if (texels.size() > uint64_t(max_texture_buffer_texels)) return false;
-  const size_t bytes = texels.size() * 16;
+  const size_t bytes = texels.size() * sizeof(OctreeTexel);
   if (bytes > tree_buf_bytes || !tree_buf) {
     tree_buf_bytes = bytes + bytes / 8;
     tree_buf = gl::make_buffer(GLsizeiptr(tree_buf_bytes), nullptr, GL_DYNAMIC_STORAGE_BIT);

@@ -111,8 +111,8 @@ DistanceKernels::Impl::Impl(const GlContext& context) {
   glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_S, GL_REPEAT);
   glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
   dummy = gl::make_buffer(16, nullptr);
-  counters = gl::make_buffer(8, nullptr);
-  subpixel_counters = gl::make_buffer(32, nullptr);
+  counters = gl::make_buffer(sizeof(PassCounters), nullptr);
+  subpixel_counters = gl::make_buffer(sizeof(SubpixelCounters), nullptr);
   gl::check_error("DistanceKernels: setup");
 }
 
@@ -139,10 +139,10 @@ void DistanceKernels::Impl::bind_pool(const FragmentBuffer& fb) {
   }
   glTextureBuffer(pool_offsets_view.id(), GL_R32UI, fb.offsets.id());
   glTextureBuffer(pool_fragments_view.id(), GL_RG32UI, fb.fragments[0].id());
-  glBindTextureUnit(4, pool_offsets_view.id());
-  glBindTextureUnit(5, pool_fragments_view.id());
-  glBindSampler(4, 0);
-  glBindSampler(5, 0);
+  glBindTextureUnit(kUnitPoolOffsets, pool_offsets_view.id());
+  glBindTextureUnit(kUnitPoolFragments, pool_fragments_view.id());
+  glBindSampler(kUnitPoolOffsets, 0);
+  glBindSampler(kUnitPoolFragments, 0);
 }
 
 }  // namespace ssdf

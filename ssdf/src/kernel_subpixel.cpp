@@ -69,10 +69,10 @@ void DistanceKernels::Impl::finish_witness(const FragmentBuffer& fb, const ViewP
     }
     glTextureBuffer(tri_refs_view.id(), GL_R32UI, fb.triangle_refs[0].id());
     glTextureBuffer(tris_view.id(), GL_RGB32F, fb.triangles[0].id());
-    glBindTextureUnit(6, tri_refs_view.id());
-    glBindTextureUnit(7, tris_view.id());
-    glBindSampler(6, 0);
-    glBindSampler(7, 0);
+    glBindTextureUnit(kUnitTriangleRefs, tri_refs_view.id());
+    glBindTextureUnit(kUnitTriangles, tris_view.id());
+    glBindSampler(kUnitTriangleRefs, 0);
+    glBindSampler(kUnitTriangles, 0);
   }
   set_common(prog, fb, view, params, false, query_words, env_words);
   if (tris) {
@@ -92,34 +92,36 @@ void DistanceKernels::Impl::finish_witness(const FragmentBuffer& fb, const ViewP
   // One pass, always the full budget: the result must not depend on
   // set_iteration_budget (which only splits the kernels into passes).
   glProgramUniform1ui(prog.id(), prog.uniform("u_budget"), 60000u);
-  const uint32_t zero[8] = {0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u};
-  glNamedBufferSubData(subpixel_counters.id(), 0, 32, zero);
-  glNamedBufferSubData(counters.id(), 0, 8, zero);
-  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, counters.id());
-  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 7, subpixel_counters.id());
-  glBindImageTexture(5, witness.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA32F);
+  const SubpixelCounters zero{};
+  const PassCounters zero_pass{};
+  glNamedBufferSubData(subpixel_counters.id(), 0, sizeof zero, &zero);
+  glNamedBufferSubData(counters.id(), 0, sizeof zero_pass, &zero_pass);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingPassCounters, counters.id());
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingSubpixelCounters, subpixel_counters.id());
+  glBindImageTexture(kImageWitness, witness.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA32F);
   prog.use();
   dispatch_pixels(out_w, out_h);
   glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT | GL_SHADER_STORAGE_BARRIER_BIT |
                   GL_TEXTURE_FETCH_BARRIER_BIT | GL_TEXTURE_UPDATE_BARRIER_BIT);
-  uint32_t c[5] = {0u, 0u, 0u, 0u, 0u}, pc[2] = {0u, 0u};
-  glGetNamedBufferSubData(subpixel_counters.id(), 0, 20, c);
-  glGetNamedBufferSubData(counters.id(), 0, 8, pc);
+  SubpixelCounters c{};
+  PassCounters pc{};
+  glGetNamedBufferSubData(subpixel_counters.id(), 0, sizeof c, &c);
+  glGetNamedBufferSubData(counters.id(), 0, sizeof pc, &pc);
   stats.subpixel_ms = ms_since(t0);
-  stats.subpixel_examined = c[0];
-  stats.subpixel_refined = c[1];
-  stats.subpixel_over_budget = c[3];
-  stats.subpixel_triangle_tests = c[4];
-  if (pc[1] > 0)
-    throw std::runtime_error("kernel_subpixel: " + std::to_string(pc[1]) +
+  stats.subpixel_examined = c.sp_examined;
+  stats.subpixel_refined = c.sp_refined;
+  stats.subpixel_over_budget = c.sp_over_budget;
+  stats.subpixel_triangle_tests = c.sp_triangle_tests;
+  if (pc.pass_truncated > 0)
+    throw std::runtime_error("kernel_subpixel: " + std::to_string(pc.pass_truncated) +
                              " invocations hit the driver's loop-iteration cap; the result would be truncated");
   // The winning fragment is always found again (same bits); a miss would
   // mean the kernel's point and the A-buffer disagree.
-  if (c[2] > 0)
-    throw std::logic_error("kernel_subpixel: " + std::to_string(c[2]) +
+  if (c.sp_unmatched > 0)
+    throw std::logic_error("kernel_subpixel: " + std::to_string(c.sp_unmatched) +
                            " pixels whose minimising fragment is not in the A-buffer");
-  // c[3] (subpixel_over_budget): pixels whose 3x3 fragment lists exceed
-  // the budget stay unrefined (still an upper bound); not an error.
+  // sp_over_budget: pixels whose 3x3 fragment lists exceed the budget stay
+  // unrefined (still an upper bound); not an error.
 }
 
 }  // namespace ssdf

@@ -27,6 +27,9 @@ uint32_t pcg_hash(uint32_t v) {
 }
 uint32_t id_bit(uint32_t id) { return 1u << (pcg_hash(id) & 31u); }
 
+// The visible-surface textures, sampled through the `nearest` sampler.
+constexpr GLuint kVisibleUnits[] = {kUnitVisibleDepth, kUnitVisibleId, kUnitVisibleNormal};
+
 // Id sets as bitsets (bit id of word id/32). Large ids would make the bitset
 // large: refuse beyond 2^27 (16 MiB) with a message rather than allocate.
 constexpr uint32_t kMaxSetId = 1u << 27;
@@ -73,8 +76,8 @@ void DistanceKernels::Impl::set_common(const gl::Program& p, const FragmentBuffe
 int DistanceKernels::Impl::dispatch_passes(const gl::Program& prog, int w, int h) {
   const uint32_t done[4] = {0u, 0u, 0u, 1u};
   glClearTexImage(state.id(), 0, GL_RGBA_INTEGER, GL_UNSIGNED_INT, done);
-  glBindImageTexture(3, state.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_RGBA32UI);
-  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, counters.id());
+  glBindImageTexture(kImageResumeState, state.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_RGBA32UI);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingPassCounters, counters.id());
   prog.use();
   // A pass advances every unfinished pixel by `budget` iterations; an
   // image of 800^2 pixels reading 10^9 fragments needs few passes. The cap
@@ -83,16 +86,16 @@ int DistanceKernels::Impl::dispatch_passes(const gl::Program& prog, int w, int h
   uint32_t unfinished = 0, truncated = 0;
   int pass = 0;
   do {
-    const uint32_t zero[2] = {0u, 0u};
-    glNamedBufferSubData(counters.id(), 0, 8, zero);
+    const PassCounters zero{};
+    glNamedBufferSubData(counters.id(), 0, sizeof zero, &zero);
     glProgramUniform1i(prog.id(), prog.uniform("u_resume"), pass > 0 ? 1 : 0);
     dispatch_pixels(w, h);
     glMemoryBarrier(GL_SHADER_IMAGE_ACCESS_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT |
                     GL_SHADER_STORAGE_BARRIER_BIT);
-    uint32_t c[2] = {0u, 0u};
-    glGetNamedBufferSubData(counters.id(), 0, 8, c);
-    unfinished = c[0];
-    truncated += c[1];
+    PassCounters c{};
+    glGetNamedBufferSubData(counters.id(), 0, sizeof c, &c);
+    unfinished = c.pass_unfinished;
+    truncated += c.pass_truncated;
     ++pass;
   } while (unfinished > 0 && truncated == 0 && pass < kMaxPasses);
   if (truncated > 0)
@@ -160,14 +163,14 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
   auto t0 = Clock::now();
   fb.bind();
   m.bind_pool(fb);
-  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, set_buf ? set_buf.id() : m.dummy.id());
-  glBindTextureUnit(0, fb.visible_depth.id());
-  glBindTextureUnit(1, fb.visible_id.id());
-  glBindTextureUnit(2, fb.visible_normal.id());
-  for (GLuint u = 0; u < 3; ++u) glBindSampler(u, m.nearest.id());
-  glBindImageTexture(0, m.distance.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32F);
-  glBindImageTexture(1, m.nearest_id.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
-  glBindImageTexture(4, m.point.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_RGBA32F);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingIdSets, set_buf ? set_buf.id() : m.dummy.id());
+  glBindTextureUnit(kUnitVisibleDepth, fb.visible_depth.id());
+  glBindTextureUnit(kUnitVisibleId, fb.visible_id.id());
+  glBindTextureUnit(kUnitVisibleNormal, fb.visible_normal.id());
+  for (GLuint u : kVisibleUnits) glBindSampler(u, m.nearest.id());
+  glBindImageTexture(kImageDistance, m.distance.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32F);
+  glBindImageTexture(kImageNearestId, m.nearest_id.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
+  glBindImageTexture(kImageNearestPoint, m.point.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_RGBA32F);
 
   const gl::Program* prog = nullptr;
   m.stats.build_ms = 0.0;
@@ -182,8 +185,8 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
     case KernelType::Directed:
       prog = &(params.directed_cone ? m.directed_cone : m.directed).pick(m.pool_textures);
       if (params.directed_cone) {
-        glBindTextureUnit(3, m.dir_lut.id());
-        glBindSampler(3, 0);
+        glBindTextureUnit(kUnitDirectionLut, m.dir_lut.id());
+        glBindSampler(kUnitDirectionLut, 0);
         glProgramUniform1f(prog->id(), prog->uniform("u_cone_cos"),
                            float(std::cos(params.cone_half_angle_deg * M_PI / 180.0)));
       }
@@ -199,8 +202,8 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
         prog = &m.grid_tree;
         glProgramUniform1ui(prog->id(), prog->uniform("u_tree_links"), 2u * m.tree_nodes);
         glProgramUniform1ui(prog->id(), prog->uniform("u_tree_entries"), 3u * m.tree_nodes);
-        glBindTextureUnit(6, m.tree_view.id());
-        glBindSampler(6, 0);
+        glBindTextureUnit(kUnitOctree, m.tree_view.id());
+        glBindSampler(kUnitOctree, 0);
         break;
       }
       float fraction = params.grid_naive ? 1.0f
@@ -214,7 +217,7 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
       m.set_grid_uniforms(*prog, cell, buckets);
       if (!params.grid_naive) {
         m.ensure_grid_order(params.radius_m, cell);
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 14, m.grid_order.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingGridOrder, m.grid_order.id());
         glProgramUniform1ui(prog->id(), prog->uniform("u_order_count"), m.grid_order_count);
       }
       glProgramUniform1ui(prog->id(), prog->uniform("u_env_mask"), env_mask);
@@ -231,7 +234,8 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
   glFinish();
   m.stats.ms = ms_since(t0);
 
-  for (GLuint u = 0; u < 4; ++u) glBindSampler(u, 0);
+  for (GLuint u : kVisibleUnits) glBindSampler(u, 0);
+  glBindSampler(kUnitDirectionLut, 0);
   glUseProgram(0);
   gl::check_error("DistanceKernels::run");
 

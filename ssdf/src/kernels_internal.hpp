@@ -14,6 +14,7 @@
 #include <ssdf/stopwatch.hpp>
 
 #include <ssdf/kernels.hpp>
+#include <ssdf/shader_interface.hpp>
 
 #include "prefix_sum.hpp"
 
@@ -32,6 +33,8 @@ using Sampler = gl::Handle<delete_sampler>;
 
 // The triangle variant of kernel_subpixel.comp binds 16 storage blocks.
 inline constexpr GLint kTriangleSubpixelBlocks = 16;
+// The grid entries' blocks from kBindingGridEntries0 (kernel_grid_common.glsl).
+inline constexpr int kGridEntryBindings = kSplitBlocks;
 
 // Default grid cell edge as a fraction of D. Measured (bench_kernels
 // --cell-sweep, 100^2 dense scene, llvmpipe): D 1492 ms, D/2 660, D/4 456,
@@ -67,17 +70,18 @@ struct DistanceKernels::Impl {
   PoolProgram subpixel, subpixel_tri;  // fragment mesh / true triangles (SUBPIXEL_TRIANGLES)
   gl::Program grid_tree;
   detail::PrefixSum prefix_sum;  // the hashed grid's bucket offsets
-  // Texture-buffer views of the current pool (units 4, 5: common.glsl) and
-  // whether this run reads through them (bind_pool).
+  // Texture-buffer views of the current pool (kUnitPoolOffsets,
+  // kUnitPoolFragments: common.glsl) and whether this run reads through
+  // them (bind_pool).
   gl::Texture pool_offsets_view, pool_fragments_view, tri_refs_view, tris_view;
   GLint max_texture_buffer_texels = 0;
   bool pool_textures = false;
-  gl::Texture point, witness;  // kernel_common.glsl image 4; kernel_subpixel.comp image 5
+  gl::Texture point, witness;  // kImageNearestPoint (kernel_common.glsl); kImageWitness (kernel_subpixel.comp)
   gl::Buffer subpixel_counters;
   detail::Sampler nearest;
   gl::Texture dir_lut;
   gl::Texture distance, nearest_id, state;
-  gl::Buffer counters;  // pass_unfinished, pass_truncated (kernel_common.glsl)
+  gl::Buffer counters;  // PassCounters (kernel_common.glsl)
   // Loop iterations per invocation per pass. gallivm's cap of 65535
   // (LP_MAX_TGSI_LOOP_ITERATIONS) is a counter initialised once per jitted
   // compute function, and llvmpipe runs all the SIMD batches of a work group
@@ -93,8 +97,9 @@ struct DistanceKernels::Impl {
   long long max_block_bytes = 1ll << 27;
 
   // Grid storage, grown on demand (immutable buffers are re-created).
-  gl::Buffer grid_offsets, grid_meta_buf, grid_slots, grid_entries[4], grid_order, dummy;
-  // The octree's texels (kernel_grid_tree.comp) and their texture view (unit 6).
+  gl::Buffer grid_offsets, grid_meta_buf, grid_slots, grid_entries[detail::kGridEntryBindings], grid_order,
+      dummy;
+  // The octree's texels (kernel_grid_tree.comp) and their texture view (kUnitOctree).
   gl::Buffer tree_buf;
   gl::Texture tree_view;
   size_t tree_buf_bytes = 0;
@@ -135,7 +140,7 @@ struct DistanceKernels::Impl {
   void set_grid_uniforms(const gl::Program& p, float cell, uint32_t buckets) const;
   uint32_t build_grid(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, float cell,
                       uint32_t query_words, uint32_t env_words);
-  // The visiting order of kernel_grid.comp for this radius and cell (bound at 14).
+  // The visiting order of kernel_grid.comp for this radius and cell (kBindingGridOrder).
   void ensure_grid_order(float radius, float cell);
   void transfer_entries(std::vector<std::array<float, 4>>& v, uint64_t n, bool upload) const;
 

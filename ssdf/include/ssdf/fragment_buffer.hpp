@@ -25,6 +25,7 @@
 #pragma once
 
 #include <ssdf/gl.hpp>
+#include <ssdf/shader_interface.hpp>
 
 #include <glm/glm.hpp>
 
@@ -33,24 +34,12 @@
 
 namespace ssdf {
 
-// std430 twin: struct Fragment in shaders/common.glsl.
-struct Fragment {
-  float depth;        // linear view depth, metres
-  uint32_t id_flags;  // object id in bits 0..30, bit 31 = front-facing
-};
-static_assert(sizeof(Fragment) == 8);
-inline constexpr uint32_t kFrontFacingBit = 0x80000000u;
-inline constexpr uint32_t kObjectIdMask = 0x7fffffffu;
-inline constexpr int kMaxFragmentBindings = 4;
-
-// SSBO binding points shared by all passes (GLSL twins in common.glsl).
-inline constexpr GLuint kBindingOffsets = 0;
-inline constexpr GLuint kBindingFragments0 = 1;  // .. +kMaxFragmentBindings-1
-// Read side of the optional triangle references (kernel_subpixel.comp only).
-inline constexpr GLuint kBindingTriangleRefs0 = 8;   // .. +kMaxFragmentBindings-1
-inline constexpr GLuint kBindingTriangles0 = 12;     // .. +kMaxFragmentBindings-1
-inline constexpr uint32_t kTriangleFloats = 9;       // a, b, c (view space)
-inline constexpr uint32_t kTriangleRefBytes = 4;     // extra bytes per fragment with triangle refs
+// The record (ssdf::Fragment), its id_flags bits (kFrontFacingBit,
+// kObjectIdMask), the binding points (kBindingOffsets, kBindingFragments0,
+// kBindingTriangleRefs0, kBindingTriangles0) and kTriangleFloats are the
+// shaders' too: ssdf/shader_interface.hpp.
+inline constexpr int kMaxFragmentBindings = kSplitBlocks;
+inline constexpr uint32_t kTriangleRefBytes = sizeof(uint32_t);  // extra bytes per fragment with triangle refs
 
 struct FragmentBuffer {
   int width = 0, height = 0;              // guarded buffer size

@@ -7,14 +7,18 @@
 // turns it into the texels kernel_grid_tree.comp reads.
 #pragma once
 
+#include <ssdf/shader_interface.hpp>
+
 #include <array>
 #include <cstdint>
 #include <vector>
 
 namespace ssdf {
 
-// A point: view-space xyz, w = object id bits (0 = no point).
+// A point: view-space xyz, w = object id bits (0 = no point): the bits of a
+// GridEntry, as the GPU writes them (kernel_grid_build.comp, GRID_POINTS).
 using OctreePoint = std::array<float, 4>;
+static_assert(sizeof(OctreePoint) == sizeof(GridEntry));
 
 // One node as the builder lays it out (pack_grid_octree turns it into the
 // query's records).
@@ -35,9 +39,10 @@ inline constexpr uint32_t kOctreeMaxChildren = 8;
 // the scene's extent; points that share one are split by count), so the
 // radix sort takes four 12-bit passes.
 inline constexpr int kOctreeMortonBits = 16;
-// The query's meta word (kernel_grid_tree.comp): count | leaf | sole id << 9.
-inline constexpr uint32_t kOctreeMetaLeaf = 0x100u;
-inline constexpr uint32_t kOctreeSoleIdLimit = 1u << 23;
+// The query's meta word (kernel_grid_tree.comp): count | kOctreeMetaLeaf |
+// sole id << kOctreeSoleIdShift (both in ssdf/shader_interface.hpp, with the
+// record layout, OctreeRecord / OctreeLink); a sole id must stay below this.
+inline constexpr uint32_t kOctreeSoleIdLimit = 1u << (32 - kOctreeSoleIdShift);
 
 // The Morton frame of a point set: its bounding cube, kOctreeMortonBits
 // cells per axis. code() interleaves the cell coordinates (x in bit 0).
@@ -63,8 +68,8 @@ std::vector<OctreeNode> build_grid_octree(const std::vector<OctreePoint>& points
                                           const std::vector<uint32_t>& environment_set);
 
 // The query's texels (kernel_grid_tree.comp): 2 record texels per node
-// (lo.xyz + first, hi.xyz + meta), then 1 link texel per node (parent,
-// first, meta, 0), then the sorted points (xyz, id bits).
+// (OctreeRecord: lo.xyz + first, hi.xyz + meta), then 1 link texel per node
+// (OctreeLink: parent, first, meta, 0), then the sorted points (xyz, id bits).
 std::vector<std::array<uint32_t, 4>> pack_grid_octree(const std::vector<OctreeNode>& nodes,
                                                       const std::vector<OctreePoint>& sorted);
 
