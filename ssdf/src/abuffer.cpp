@@ -4,6 +4,7 @@
 #include <ssdf/abuffer.hpp>
 
 #include "abuffer_capture.hpp"
+#include "program_catalog.hpp"
 
 #include <stdexcept>
 #include <string>
@@ -116,5 +117,12 @@ const FragmentBuffer& ABuffer::capture(const ViewParams& view, DrawList draws) {
 const FragmentBuffer& ABuffer::result() const { return impl_->core.result; }
 const ABufferStats& ABuffer::stats() const { return impl_->core.stats; }
 const std::string& ABuffer::self_test_report() const { return impl_->self_test; }
+
+std::vector<const gl::Program*> detail::ProgramCatalog::of(ABuffer& abuffer) {
+  std::vector<const gl::Program*> out;
+  abuffer.impl_->core.collect_programs(out);
+  abuffer.impl_->mode->collect_programs(out);
+  return out;
+}
 
 }  // namespace ssdf

@@ -114,6 +114,8 @@ struct CaptureCore {
   void build_triangle_table(const ViewParams& view, DrawList draws);
   void allocate_fragments(uint64_t total);
   void bind_fragments_for_write(const gl::Program& p, GLuint refs_binding) const;
+  // Its own programs: visible, triangles (triangle_refs only), the scan (ProgramCatalog).
+  void collect_programs(std::vector<const gl::Program*>& out) const;
   std::array<uint32_t, kStatusWords> read_status() const {
     std::array<uint32_t, kStatusWords> s{};
     read_u32(status.id(), 0, kStatusWords, s.data());
@@ -129,6 +131,8 @@ class CaptureMode {
   // The mode's own per-buffer resources, after core.resize() changed the size.
   virtual void resize(CaptureCore& core) = 0;
   virtual void capture(CaptureCore& core, const ViewParams& view, DrawList draws) = 0;
+  // Every program the mode compiled (ProgramCatalog).
+  virtual void collect_programs(std::vector<const gl::Program*>& out) const = 0;
   virtual uint32_t node_bytes() const { return 0; }       // ABufferStats::node_bytes
   virtual int samples_per_pass() const { return 0; }      // ABufferStats::samples_per_pass
   virtual bool exact() const { return true; }             // ABufferStats::stencil_exact
@@ -145,6 +149,10 @@ class NodeListCapture : public CaptureMode {
  public:
   explicit NodeListCapture(CaptureCore& core);
   void resize(CaptureCore& core) override;
+  void collect_programs(std::vector<const gl::Program*>& out) const override {
+    out.push_back(&list_count);
+    out.push_back(&list_copy);
+  }
   uint32_t node_bytes() const override { return uint32_t(pool.record_bytes()); }
 
  protected:

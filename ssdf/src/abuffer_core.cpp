@@ -144,6 +144,12 @@ CaptureCore::CaptureCore(const GlContext& ctx, ABufferOptions opt) : context(&ct
   empty_vao = gl::make_vertex_array();
 }
 
+void CaptureCore::collect_programs(std::vector<const gl::Program*>& out) const {
+  out.push_back(&visible.program);
+  if (triangles) out.push_back(&triangles);
+  scan.collect_programs(out);
+}
+
 bool CaptureCore::resize(int w, int h) {
   if (w == width && h == height) return false;
   width = w;

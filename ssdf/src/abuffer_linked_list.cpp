@@ -19,6 +19,10 @@ class LinkedListCapture final : public NodeListCapture {
         list("abuffer capture (list)", shaders::abuffer_capture_frag,
              "#define CAPTURE_LIST\n#define ABUF_STATUS\n#define ABUF_POOL\n" + core.triangle_defines()) {}
   void capture(CaptureCore& core, const ViewParams& view, DrawList draws) override;
+  void collect_programs(std::vector<const gl::Program*>& out) const override {
+    NodeListCapture::collect_programs(out);
+    out.push_back(&list.program);
+  }
 
  private:
   GeometryProgram list;

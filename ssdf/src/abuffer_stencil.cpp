@@ -24,6 +24,11 @@ class StencilCapture final : public NodeListCapture {
   explicit StencilCapture(CaptureCore& core);
   void resize(CaptureCore& core) override;
   void capture(CaptureCore& core, const ViewParams& view, DrawList draws) override;
+  void collect_programs(std::vector<const gl::Program*>& out) const override {
+    NodeListCapture::collect_programs(out);
+    for (const gl::Program* p : {&count_hash.program, &stencil.program, &fullscreen, &gather, &list_verify})
+      out.push_back(p);
+  }
   int samples_per_pass() const override { return samples; }
   bool exact() const override { return stencil_exact; }
   std::string self_test(CaptureCore& core,

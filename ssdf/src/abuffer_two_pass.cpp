@@ -21,6 +21,10 @@ class TwoPassCapture final : public CaptureMode {
     cursor = gl::make_buffer(GLsizeiptr(uint64_t(core.width) * uint64_t(core.height) * 4), nullptr, 0);
   }
   void capture(CaptureCore& core, const ViewParams& view, DrawList draws) override;
+  void collect_programs(std::vector<const gl::Program*>& out) const override {
+    out.push_back(&count.program);
+    out.push_back(&fill.program);
+  }
 
  private:
   GeometryProgram count, fill;

@@ -3,6 +3,7 @@
 // over the camera pixels; the sources are ssdf/shaders/kernel_*.comp on top
 // of common.glsl and kernel_common.glsl.
 #include "kernels_internal.hpp"
+#include "program_catalog.hpp"
 
 #include "ssdf_embedded.hpp"
 
@@ -114,6 +115,26 @@ DistanceKernels::Impl::Impl(const GlContext& context) {
   counters = gl::make_buffer(sizeof(PassCounters), nullptr);
   subpixel_counters = gl::make_buffer(sizeof(SubpixelCounters), nullptr);
   gl::check_error("DistanceKernels: setup");
+}
+
+void DistanceKernels::Impl::collect_programs(std::vector<const gl::Program*>& out) {
+  for (PoolProgram* p : {&random, &halton, &exact, &grid, &grid_points, &grid_naive, &directed, &directed_cone, &xray,
+                         &xray_back, &grid_count, &grid_scatter, &subpixel})
+    p->collect(out);
+  GLint blocks = 0;
+  glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &blocks);
+  if (blocks >= kTriangleSubpixelBlocks) {
+    ensure_subpixel_tri();
+    subpixel_tri.collect(out);
+  }
+  out.push_back(&grid_tree);
+  prefix_sum.collect_programs(out);
+}
+
+std::vector<const gl::Program*> detail::ProgramCatalog::of(DistanceKernels& kernels) {
+  std::vector<const gl::Program*> out;
+  kernels.impl_->collect_programs(out);
+  return out;
 }
 
 void DistanceKernels::Impl::ensure_outputs(int w, int h) {

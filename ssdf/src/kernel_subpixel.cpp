@@ -23,6 +23,20 @@ constexpr float kSubpixelKink = 0.5f;
 
 }  // namespace
 
+void DistanceKernels::Impl::ensure_subpixel_tri() {
+  if (subpixel_tri) return;
+  GLint blocks = 0;
+  glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &blocks);
+  if (blocks < kTriangleSubpixelBlocks)
+    throw std::runtime_error("kernel_subpixel(triangles): the sub-pixel refinement on the true triangles needs 16 "
+                             "compute SSBO blocks (fragments, references, triangle table), the driver allows " +
+                             std::to_string(blocks) + "; use subpixel_source = FragmentMesh");
+  namespace sh = ssdf::shaders;
+  subpixel_tri = PoolProgram("kernel_subpixel(triangles)",
+                             {sh::common_glsl, sh::kernel_common_glsl, sh::kernel_subpixel_comp},
+                             "#define SUBPIXEL_TRIANGLES\n");
+}
+
 // After the kernel: refines exact-image/grid distances on the fragment
 // mesh (kernel_subpixel.comp) and writes the witness points; otherwise
 // the witness is the minimising fragment's point. Expects the kernel's
@@ -44,18 +58,7 @@ void DistanceKernels::Impl::finish_witness(const FragmentBuffer& fb, const ViewP
     return;
   }
   auto t0 = Clock::now();
-  if (tris && !subpixel_tri) {
-    GLint blocks = 0;
-    glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &blocks);
-    if (blocks < kTriangleSubpixelBlocks)
-      throw std::runtime_error("kernel_subpixel(triangles): the sub-pixel refinement on the true triangles needs 16 "
-                               "compute SSBO blocks (fragments, references, triangle table), the driver allows " +
-                               std::to_string(blocks) + "; use subpixel_source = FragmentMesh");
-    namespace sh = ssdf::shaders;
-    subpixel_tri = PoolProgram("kernel_subpixel(triangles)",
-                                        {sh::common_glsl, sh::kernel_common_glsl, sh::kernel_subpixel_comp},
-                                        "#define SUBPIXEL_TRIANGLES\n");
-  }
+  if (tris) ensure_subpixel_tri();
   // Texture views of the references and the table too where each is one
   // binding (kernel_subpixel.comp), else the SSBO variant throughout.
   const bool views = pool_textures && (!tris || (fb.triangle_ref_bindings <= 1 && fb.triangle_bindings <= 1 &&

@@ -53,6 +53,11 @@ class PoolProgram {
   PoolProgram(std::string name, std::vector<std::string_view> sources, std::string defines = {});
   explicit operator bool() const { return bool(textures_); }
   const gl::Program& pick(bool textures);
+  // Both variants, compiling the SSBO one if needed (ProgramCatalog).
+  void collect(std::vector<const gl::Program*>& out) {
+    out.push_back(&pick(true));
+    out.push_back(&pick(false));
+  }
 
  private:
   std::string name_;
@@ -128,7 +133,12 @@ struct DistanceKernels::Impl {
   int dispatch_passes(const gl::Program& prog, int w, int h);
   static void dispatch_pixels(int w, int h) { glDispatchCompute(GLuint((w + 7) / 8), GLuint((h + 7) / 8), 1); }
 
+  // Every program, each variant compiled (ProgramCatalog; kernel_programs.cpp).
+  void collect_programs(std::vector<const gl::Program*>& out);
+
   // kernel_subpixel.cpp
+  // Compiles subpixel_tri on first use; throws where the driver lacks the blocks.
+  void ensure_subpixel_tri();
   void finish_witness(const FragmentBuffer& fb, const ViewParams& view, const KernelParams& params, bool applies,
                       uint32_t query_words, uint32_t env_words);
 

@@ -27,6 +27,10 @@ class PrefixSum {
   PrefixSum() = default;
   explicit PrefixSum(const GlLimits& limits);
   void run(GLuint data, uint64_t count, bool track_max, GLuint status);
+  void collect_programs(std::vector<const gl::Program*>& out) const {  // ProgramCatalog
+    out.push_back(&block_);
+    out.push_back(&add_);
+  }
 
  private:
   void dispatch(const gl::Program& program, uint64_t groups) const;

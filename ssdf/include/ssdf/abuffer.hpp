@@ -35,6 +35,10 @@
 
 namespace ssdf {
 
+namespace detail {
+class ProgramCatalog;  // src/program_catalog.hpp
+}  // namespace detail
+
 enum class ABufferMode { StencilRouted, LinkedList, TwoPass };
 const char* to_string(ABufferMode mode);
 ABufferMode abuffer_mode_from_string(const std::string& name);  // "stencil" | "list" | "two-pass"
@@ -107,6 +111,7 @@ class ABuffer {
   const std::string& self_test_report() const;
 
  private:
+  friend class detail::ProgramCatalog;  // the shader-interface test's list of programs
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -31,6 +31,10 @@
 
 namespace ssdf {
 
+namespace detail {
+class ProgramCatalog;  // src/program_catalog.hpp
+}  // namespace detail
+
 enum class KernelType { Random, Halton, ExactImage, Grid, Directed, XRay, XRayBack };
 const char* to_string(KernelType kernel);
 KernelType kernel_from_string(const std::string& name);  // random halton exact-image grid directed xray xray-back
@@ -136,6 +140,7 @@ class DistanceKernels {
   std::vector<glm::vec3> read_nearest_point() const;
 
  private:
+  friend class detail::ProgramCatalog;  // the shader-interface test's list of programs
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
