@@ -13,6 +13,19 @@ target_link_libraries(vgr
   PUBLIC glm::glm vgr::format ssdf::ssdf ssdf::reference
   PRIVATE nlohmann_json::nlohmann_json)
 
+# The visibility pass's shaders (src/gl/visibility_pass.cpp), embedded like
+# ssdf's (vgr::shaders) and validated at build time the way the runtime
+# assembles them: after the #version line, ssdf's generated shader interface
+# (ssdf/shader_interface.hpp), then the stages.
+file(GLOB VGR_SHADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.vert
+     ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.frag)
+ssdf_embed_files(TARGET vgr NAMESPACE vgr::shaders FILES ${VGR_SHADERS})
+include(ValidateGlsl)
+ssdf_validate_glsl(TARGET vgr PROGRAM vgr_visibility_mesh
+                   VERT shaders/visibility_mesh.vert FRAG shaders/visibility_empty.frag)
+ssdf_validate_glsl(TARGET vgr PROGRAM vgr_visibility_box
+                   VERT shaders/visibility_box.vert FRAG shaders/visibility_empty.frag)
+
 # Offline renderer (docs/architecture.md §9): a thin main over SceneRenderer.
 find_package(CLI11 CONFIG REQUIRED)
 add_executable(ssdf-render tools/ssdf_render_main.cpp)

@@ -1,71 +1,19 @@
 // The visibility / relevance passes (see visibility_pass.hpp).
 #include "visibility_pass.hpp"
 
+#include "vgr_embedded.hpp"
+
+#include <ssdf/shader_interface.hpp>
+
 #include <glm/gtc/type_ptr.hpp>
 
 #include <algorithm>
 #include <stdexcept>
 #include <string>
-#include <string_view>
 
 namespace vgr::glseam {
 
 namespace {
-
-// SSBO bindings of the vertex pulling; the same points as ssdf's
-// visible.vert (MeshPositions = 14, MeshIndices = 15).
-constexpr GLuint kBindingMeshPositions = 14;
-constexpr GLuint kBindingMeshIndices = 15;
-
-// Mesh vertex stage. corner_view() and the `precise` product are
-// ssdf/shaders/visible.vert's (its twin): same expressions on the same bits
-// give the same clip x, y, w, hence the same covered pixels. Only the z row of
-// the projection differs (reversed Z, see the header).
-constexpr std::string_view kMeshVert = R"(
-layout(std430, binding = 14) readonly buffer MeshPositions { float mesh_positions[]; };
-layout(std430, binding = 15) readonly buffer MeshIndices { uint mesh_indices[]; };
-uniform mat4 u_model;
-uniform mat4 u_view;
-uniform mat4 u_projection;
-uniform float u_far_clip;
-invariant gl_Position;
-out float gl_ClipDistance[1];
-vec4 corner_view(uint corner) {
-  uint v = mesh_indices[corner];
-  vec4 object = vec4(mesh_positions[3u * v], mesh_positions[3u * v + 1u], mesh_positions[3u * v + 2u], 1.0);
-  return u_view * (u_model * object);
-}
-void main() {
-  precise vec4 a = corner_view(uint(gl_VertexID));
-  gl_Position = u_projection * a;
-  gl_ClipDistance[0] = u_far_clip + a.z;  // linear depth is -a.z
-}
-)";
-
-// Box vertex stage: 12 front-or-back triangles of the world box [u_min,
-// u_max], counter-clockwise seen from outside (back faces culled).
-constexpr std::string_view kBoxVert = R"(
-uniform vec3 u_min;
-uniform vec3 u_max;
-uniform mat4 u_view;
-uniform mat4 u_projection;
-const uint kCorners[36] = uint[36](
-  0u, 4u, 6u, 0u, 6u, 2u,   // -x
-  1u, 3u, 7u, 1u, 7u, 5u,   // +x
-  0u, 1u, 5u, 0u, 5u, 4u,   // -y
-  2u, 6u, 7u, 2u, 7u, 3u,   // +y
-  0u, 2u, 3u, 0u, 3u, 1u,   // -z
-  4u, 5u, 7u, 4u, 7u, 6u);  // +z
-void main() {
-  uint c = kCorners[gl_VertexID];
-  vec3 p = mix(u_min, u_max, vec3(float(c & 1u), float((c >> 1) & 1u), float((c >> 2) & 1u)));
-  gl_Position = u_projection * (u_view * vec4(p, 1.0));
-}
-)";
-
-constexpr std::string_view kEmptyFrag = R"(
-void main() {}
-)";
 
 // The camera's projection with its z row replaced: clip z = near, so with
 // ZERO_TO_ONE clipping window z = near / w = near / linear depth (1 at the
@@ -82,8 +30,11 @@ glm::mat4 reversed_z(const ssdf::ViewParams& v) {
 }  // namespace
 
 VisibilityPass::VisibilityPass() {
-  mesh_program_ = ssdf::gl::Program::graphics("vgr visibility mesh", {kMeshVert}, {kEmptyFrag});
-  box_program_ = ssdf::gl::Program::graphics("vgr visibility box", {kBoxVert}, {kEmptyFrag});
+  // vgr/shaders/ (embedded at build time and validated there, vgr/CMakeLists.txt).
+  mesh_program_ = ssdf::gl::Program::graphics("vgr visibility mesh", {shaders::visibility_mesh_vert},
+                                              {shaders::visibility_empty_frag});
+  box_program_ = ssdf::gl::Program::graphics("vgr visibility box", {shaders::visibility_box_vert},
+                                             {shaders::visibility_empty_frag});
   mesh_model_ = mesh_program_.uniform("u_model");
   mesh_view_ = mesh_program_.uniform("u_view");
   mesh_proj_ = mesh_program_.uniform("u_projection");
@@ -164,8 +115,8 @@ std::vector<uint8_t> VisibilityPass::draw(std::span<const MeshDraw> draws, DrawM
     const MeshDraw& d = draws[i];
     if (!d.mesh || d.mesh->index_count() == 0) continue;
     glProgramUniformMatrix4fv(mesh_program_.id(), mesh_model_, 1, GL_FALSE, glm::value_ptr(d.model));
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingMeshPositions, d.mesh->position_buffer());
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingMeshIndices, d.mesh->index_buffer());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, ssdf::kBindingMeshPositions, d.mesh->position_buffer());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, ssdf::kBindingMeshIndices, d.mesh->index_buffer());
     if (query_each) glBeginQuery(GL_ANY_SAMPLES_PASSED, queries_pool_[i].id());
     glDrawArrays(GL_TRIANGLES, 0, GLsizei(d.mesh->index_count()));
     if (query_each) {

@@ -28,6 +28,7 @@
 
 #include <glm/glm.hpp>
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -68,6 +69,9 @@ class VisibilityPass {
 
   uint32_t queries_issued() const { return queries_; }
   void reset_counters() { queries_ = 0; }
+  // Its programs, for tests/vgr/test_vgr_shader_interface.cpp (bindings
+  // against ssdf/shader_interface.hpp).
+  std::array<const ssdf::gl::Program*, 2> programs() const { return {&mesh_program_, &box_program_}; }
 
  private:
   void ensure_target(int w, int h);
