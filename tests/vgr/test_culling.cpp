@@ -1,4 +1,6 @@
 // Frustum culling, LRU budgets and the chunk streamer: CPU only, no GL.
+#include "box_mesh.hpp"
+
 #include <data_tools/package_writer.hpp>
 #include <vgr/culling.hpp>
 #include <vgr/residency.hpp>
@@ -24,15 +26,8 @@ fs::path make_grid_package(const std::string& name) {
   data_tools::PackageWriter w(dir, {});
   for (int i = 0; i < 10; ++i)
     for (int k = 0; k < 10; ++k) {
-      glm::vec3 o(i * 3.0f, 0.0f, k * 3.0f);
-      std::vector<float> p;
-      for (int c = 0; c < 8; ++c) {
-        glm::vec3 v = o + glm::vec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-        p.insert(p.end(), {v.x, v.y, v.z});
-      }
-      std::vector<uint32_t> idx = {0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4,
-                                   2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5};
-      w.add_mesh(w.add_object("box_" + std::to_string(i) + "_" + std::to_string(k)), p, idx);
+      const vgr_test::BoxMesh m = vgr_test::unit_box_mesh(glm::vec3(i * 3.0f, 0.0f, k * 3.0f));
+      w.add_mesh(w.add_object("box_" + std::to_string(i) + "_" + std::to_string(k)), m.positions, m.indices);
     }
   w.commit();
   return dir;

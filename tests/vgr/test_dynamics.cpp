@@ -1,5 +1,7 @@
 // vgr/dynamics: motion and deformable file formats, rigid motion evaluation,
 // OpenSubdiv refinement (PrimvarRefiner vs StencilTable paths).
+#include "box_mesh.hpp"
+
 #include <vgr/format/dynamics.hpp>
 
 #include <ssdf/reference/groundtruth.hpp>
@@ -264,16 +266,12 @@ TEST(Deformable, BadFilesNameFileAndField) {
 // scenes, RTC_BUILD_QUALITY_REFIT): moving one mesh and re-committing answers
 // exactly as a scene built from scratch in the new pose; misuse is an error.
 TEST(GroundTruthRefit, UpdatedMeshAnswersLikeAFreshBuild) {
-  auto box = [](glm::vec3 lo, glm::vec3 hi, std::vector<float>& p, std::vector<uint32_t>& t) {
-    p.clear();
-    t.clear();
-    for (int i = 0; i < 8; ++i) p.insert(p.end(), {i & 1 ? hi.x : lo.x, i & 2 ? hi.y : lo.y, i & 4 ? hi.z : lo.z});
-    t = {0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5};
-  };
-  std::vector<float> pa, pb;
-  std::vector<uint32_t> ta, tb;
-  box({0, 0, 0}, {1, 1, 1}, pa, ta);
-  box({0, 0, 0}, {0.5f, 0.5f, 0.5f}, pb, tb);
+  const vgr_test::BoxMesh unit = vgr_test::box_mesh({0, 0, 0}, {1, 1, 1});
+  const vgr_test::BoxMesh half = vgr_test::box_mesh({0, 0, 0}, {0.5f, 0.5f, 0.5f});
+  const std::vector<float>& pa = unit.positions;
+  const std::vector<float>& pb = half.positions;
+  const std::vector<uint32_t>& ta = unit.indices;
+  const std::vector<uint32_t>& tb = half.indices;
   const glm::mat4 rest = glm::translate(glm::mat4(1.0f), glm::vec3(3, 0, 0));
   const glm::mat4 moved = glm::translate(glm::mat4(1.0f), glm::vec3(1.6f, 0.2f, 0.1f)) *
                           glm::rotate(glm::mat4(1.0f), 0.4f, glm::vec3(0, 1, 0));

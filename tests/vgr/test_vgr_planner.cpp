@@ -5,6 +5,7 @@
 #include "../../vgr/src/frame_planner.hpp"
 #include "../../vgr/src/prefetch.hpp"
 #include "../../vgr/src/render_units.hpp"
+#include "box_mesh.hpp"
 
 #include <data_tools/package_writer.hpp>
 #include <vgr/culling.hpp>
@@ -31,14 +32,8 @@ fs::path row_package(const std::string& name) {
   fs::remove_all(dir);
   data_tools::PackageWriter w(dir, {});
   auto box = [&](const std::string& object, glm::vec3 o) {
-    std::vector<float> p;
-    for (int c = 0; c < 8; ++c) {
-      glm::vec3 v = o + glm::vec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-      p.insert(p.end(), {v.x, v.y, v.z});
-    }
-    std::vector<uint32_t> idx = {0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4,
-                                 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5};
-    w.add_mesh(w.add_object(object), p, idx);
+    const vgr_test::BoxMesh m = vgr_test::unit_box_mesh(o);
+    w.add_mesh(w.add_object(object), m.positions, m.indices);
   };
   box("side", {8.0f, 0.0f, 0.0f});
   for (int k = 3; k >= 0; --k) box("front_" + std::to_string(k), {0.0f, 0.0f, -3.0f * k});
