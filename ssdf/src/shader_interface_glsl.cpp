@@ -55,7 +55,7 @@ std::string shader_interface_glsl() {
   std::string s =
       "// shader_interface.glsl: generated at build time from ssdf/include/ssdf/shader_interface.hpp\n"
       "// (kShaderInterface); do not edit. Every program gets it right after its #version line\n"
-      "// (docs/architecture.md 3).\n";
+      "// (docs/architecture.md section 3).\n";
   const ShaderSymbolKind order[] = {ShaderSymbolKind::StorageBlock, ShaderSymbolKind::Image,
                                     ShaderSymbolKind::TextureUnit, ShaderSymbolKind::StatusWord,
                                     ShaderSymbolKind::Constant};
