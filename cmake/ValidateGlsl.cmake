@@ -8,7 +8,7 @@
 # glslangValidator (OpenGL GLSL rules, no SPIR-V). The target depends on it,
 # so a shader error fails the build with glslang's message naming the shader
 # file and line. Files are relative to the calling directory; a define may
-# carry a value ("ABUF_REFS0 8"). Without glslangValidator: one warning,
+# carry a value ("NAME 8"). Without glslangValidator: one warning,
 # nothing checked. The shader interface is the file ssdf/CMakeLists.txt
 # generates (global property SSDF_SHADER_INTERFACE_GLSL, built by the target
 # ssdf_shader_interface_glsl), so this works from any directory after ssdf/.

@@ -139,7 +139,7 @@ CaptureCore::CaptureCore(const GlContext& ctx, ABufferOptions opt) : context(&ct
   }
   visible = GeometryProgram("visible", shaders::visible_frag, "");
   scan = PrefixSum(lim);
-  status = gl::make_buffer(kStatusWords * 4, nullptr, GL_DYNAMIC_STORAGE_BIT);
+  status = gl::make_buffer(kStatusWords * sizeof(uint32_t), nullptr, GL_DYNAMIC_STORAGE_BIT);
   empty_fbo = gl::make_framebuffer();
   empty_vao = gl::make_vertex_array();
 }
