@@ -139,13 +139,15 @@ CaptureCore::CaptureCore(const GlContext& ctx, ABufferOptions opt) : context(&ct
   }
   visible = GeometryProgram("visible", shaders::visible_frag, "");
   scan = PrefixSum(lim);
-  status = gl::make_buffer(kStatusWords * 4, nullptr, GL_DYNAMIC_STORAGE_BIT);
+  status = gl::make_buffer(kStatusWords * sizeof(uint32_t), nullptr, GL_DYNAMIC_STORAGE_BIT);
   empty_fbo = gl::make_framebuffer();
   empty_vao = gl::make_vertex_array();
 }
 
-std::string CaptureCore::triangle_ref_defines(GLuint refs_binding) const {
-  return options.triangle_refs ? triangle_defines() + "#define ABUF_REFS0 " + std::to_string(refs_binding) + "\n" : "";
+void CaptureCore::collect_programs(std::vector<const gl::Program*>& out) const {
+  out.push_back(&visible.program);
+  if (triangles) out.push_back(&triangles);
+  scan.collect_programs(out);
 }
 
 bool CaptureCore::resize(int w, int h) {

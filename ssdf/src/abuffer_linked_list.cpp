@@ -19,6 +19,10 @@ class LinkedListCapture final : public NodeListCapture {
         list("abuffer capture (list)", shaders::abuffer_capture_frag,
              "#define CAPTURE_LIST\n#define ABUF_STATUS\n#define ABUF_POOL\n" + core.triangle_defines()) {}
   void capture(CaptureCore& core, const ViewParams& view, DrawList draws) override;
+  void collect_programs(std::vector<const gl::Program*>& out) const override {
+    NodeListCapture::collect_programs(out);
+    out.push_back(&list.program);
+  }
 
  private:
   GeometryProgram list;
@@ -36,7 +40,7 @@ void LinkedListCapture::capture(CaptureCore& core, const ViewParams& view, DrawL
     reset_state(width, height);
     glClearTexImage(heads.id(), 0, GL_RED_INTEGER, GL_UNSIGNED_INT, &end);
     zero_buffer(core.status.id());
-    glBindImageTexture(0, heads.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
+    glBindImageTexture(kImageHeads, heads.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingStatus, core.status.id());
     pool.bind();
     set_pool(list.program, pool);
@@ -45,7 +49,7 @@ void LinkedListCapture::capture(CaptureCore& core, const ViewParams& view, DrawL
     gl::check_error("A-buffer list: capture pass");
     stats.passes++;
     uint32_t used = 0;
-    read_u32(core.status.id(), kNodeCounter, 1, &used);
+    read_u32(core.status.id(), kStatusNodeCounter, 1, &used);
     pass_ms += t.ms();
     if (used <= pool.capacity()) break;
     // Overflow: the counter kept counting past the pool, so it is the exact

@@ -16,11 +16,15 @@ class TwoPassCapture final : public CaptureMode {
       : count("abuffer capture (count)", shaders::abuffer_capture_frag, "#define CAPTURE_COUNT\n"),
         fill("abuffer capture (fill)", shaders::abuffer_capture_frag,
              "#define CAPTURE_FILL\n#define ABUF_STATUS\n#define ABUF_WRITE_FRAGMENTS\n" +
-                 core.triangle_ref_defines(kBindingFillRefs0)) {}
+                 core.triangle_defines()) {}
   void resize(CaptureCore& core) override {
     cursor = gl::make_buffer(GLsizeiptr(uint64_t(core.width) * uint64_t(core.height) * 4), nullptr, 0);
   }
   void capture(CaptureCore& core, const ViewParams& view, DrawList draws) override;
+  void collect_programs(std::vector<const gl::Program*>& out) const override {
+    out.push_back(&count.program);
+    out.push_back(&fill.program);
+  }
 
  private:
   GeometryProgram count, fill;
@@ -51,14 +55,14 @@ void TwoPassCapture::capture(CaptureCore& core, const ViewParams& view, DrawList
   uint32_t total = 0;
   read_u32(result.offsets.id(), n, 1, &total);
   auto st = core.read_status();
-  result.max_depth_complexity = st[kMaxCount];
+  result.max_depth_complexity = st[kStatusMaxCount];
   core.allocate_fragments(total);
   // Pass 2: fill, each fragment at offsets[p] + (per-pixel cursor)++.
   {
     FinishTimer t;
     glCopyNamedBufferSubData(result.offsets.id(), cursor.id(), 0, 0, GLsizeiptr(n * 4));
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingOffsets, result.offsets.id());
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingCursor, cursor.id());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingFillCursor, cursor.id());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, kBindingStatus, core.status.id());
     core.bind_fragments_for_write(fill.program, kBindingFillRefs0);
     fill.set_view(view);
@@ -71,7 +75,7 @@ void TwoPassCapture::capture(CaptureCore& core, const ViewParams& view, DrawList
   st = core.read_status();
   // The fill pass must see exactly the fragments the count pass saw; a
   // refusal means the rasteriser was not deterministic: flagged, not hidden.
-  stats.dropped_fragments = st[kOverflow];
+  stats.dropped_fragments = st[kStatusOverflow];
   stats.passes = 2;
   stats.ms_per_pass = pass_ms / 2;
 }

@@ -3,6 +3,7 @@
 // over the camera pixels; the sources are ssdf/shaders/kernel_*.comp on top
 // of common.glsl and kernel_common.glsl.
 #include "kernels_internal.hpp"
+#include "program_catalog.hpp"
 
 #include "ssdf_embedded.hpp"
 
@@ -111,9 +112,29 @@ DistanceKernels::Impl::Impl(const GlContext& context) {
   glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_S, GL_REPEAT);
   glTextureParameteri(dir_lut.id(), GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
   dummy = gl::make_buffer(16, nullptr);
-  counters = gl::make_buffer(8, nullptr);
-  subpixel_counters = gl::make_buffer(32, nullptr);
+  counters = gl::make_buffer(sizeof(PassCounters), nullptr);
+  subpixel_counters = gl::make_buffer(sizeof(SubpixelCounters), nullptr);
   gl::check_error("DistanceKernels: setup");
+}
+
+void DistanceKernels::Impl::collect_programs(std::vector<const gl::Program*>& out) {
+  for (PoolProgram* p : {&random, &halton, &exact, &grid, &grid_points, &grid_naive, &directed, &directed_cone, &xray,
+                         &xray_back, &grid_count, &grid_scatter, &subpixel})
+    p->collect(out);
+  GLint blocks = 0;
+  glGetIntegerv(GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS, &blocks);
+  if (blocks >= kTriangleSubpixelBlocks) {
+    ensure_subpixel_tri();
+    subpixel_tri.collect(out);
+  }
+  out.push_back(&grid_tree);
+  prefix_sum.collect_programs(out);
+}
+
+std::vector<const gl::Program*> detail::ProgramCatalog::of(DistanceKernels& kernels) {
+  std::vector<const gl::Program*> out;
+  kernels.impl_->collect_programs(out);
+  return out;
 }
 
 void DistanceKernels::Impl::ensure_outputs(int w, int h) {
@@ -139,10 +160,10 @@ void DistanceKernels::Impl::bind_pool(const FragmentBuffer& fb) {
   }
   glTextureBuffer(pool_offsets_view.id(), GL_R32UI, fb.offsets.id());
   glTextureBuffer(pool_fragments_view.id(), GL_RG32UI, fb.fragments[0].id());
-  glBindTextureUnit(4, pool_offsets_view.id());
-  glBindTextureUnit(5, pool_fragments_view.id());
-  glBindSampler(4, 0);
-  glBindSampler(5, 0);
+  glBindTextureUnit(kUnitPoolOffsets, pool_offsets_view.id());
+  glBindTextureUnit(kUnitPoolFragments, pool_fragments_view.id());
+  glBindSampler(kUnitPoolOffsets, 0);
+  glBindSampler(kUnitPoolFragments, 0);
 }
 
 }  // namespace ssdf
