@@ -25,3 +25,13 @@ if(TARGET bench_server)
     target_compile_definitions(bench_server PRIVATE SSDF_HAVE_SSDFD=1)
   endif()
 endif()
+# bench_narrow_phase compares the clearance narrow phase with FCL when FCL is
+# there (Debian: libfcl-dev; not a dependency of the project, CI lacks it).
+find_package(fcl CONFIG QUIET)
+if(TARGET bench_narrow_phase AND TARGET fcl)
+  target_link_libraries(bench_narrow_phase PRIVATE fcl)
+  target_compile_definitions(bench_narrow_phase PRIVATE SSDF_HAVE_FCL=1)
+  message(STATUS "bench_narrow_phase: with FCL ${fcl_VERSION}")
+elseif(TARGET bench_narrow_phase)
+  message(STATUS "bench_narrow_phase: FCL not found, our side only")
+endif()
