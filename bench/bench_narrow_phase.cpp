@@ -87,6 +87,7 @@ std::vector<ObjectMesh> load_objects(const vgr::Package& pkg) {
 
 struct Found {
   bool found = false;
+  uint64_t triangle_tests = 0;  // ours only
   double d = 0.0;
   glm::dvec3 pa{0.0}, pb{0.0};
 };
@@ -172,6 +173,7 @@ struct Variant {
   const char* name;
   double ms = 0.0;
   std::vector<Found> r;
+  std::vector<double> pair_ms;  // of the fastest repetition
 };
 
 void appendf(std::string& out, const char* f, ...) {
@@ -231,12 +233,18 @@ void run_scene(const std::string& scene, double threshold_mm_arg, const Options&
 
   std::vector<Variant> variants;
   auto time_variant = [&](const char* name, auto&& query) {
-    Variant v{name, 1e300, {}};
+    Variant v{name, 1e300, {}, {}};
     for (int rep = 0; rep < opt.reps; ++rep) {
       std::vector<Found> r(pairs.size());
+      std::vector<double> each(pairs.size());
       const auto t0 = Clock::now();
-      for (size_t k = 0; k < pairs.size(); ++k) r[k] = query(pairs[k].a, pairs[k].b);
-      v.ms = std::min(v.ms, ms_since(t0));
+      for (size_t k = 0; k < pairs.size(); ++k) {
+        const auto tk = Clock::now();
+        r[k] = query(pairs[k].a, pairs[k].b);
+        each[k] = ms_since(tk);
+      }
+      const double ms = ms_since(t0);
+      if (ms < v.ms) v.ms = ms, v.pair_ms = std::move(each);
       v.r = std::move(r);
     }
     variants.push_back(std::move(v));
@@ -246,7 +254,7 @@ void run_scene(const std::string& scene, double threshold_mm_arg, const Options&
       vgr::MeshDistance best;
       best.distance = thr;
       vgr::mesh_distance(ours[a], ours[b], depth, best);
-      return Found{best.found, best.distance, best.on_a, best.on_b};
+      return Found{best.found, best.triangle_pairs, best.distance, best.on_a, best.on_b};
     };
   };
   time_variant("ours", ours_query(-1.0));
@@ -256,6 +264,9 @@ void run_scene(const std::string& scene, double threshold_mm_arg, const Options&
   uint64_t fcl_bytes = 0;
   size_t fcl_zero = 0, fcl_negative = 0, fcl_signed_negative = 0, fcl_zero_gap = 0;
   double fcl_zero_worst_gap = 0.0;
+  double kernel_ours_ns = 0.0, kernel_fcl_ns = 0.0, kernel_worst = 0.0;
+  size_t kernel_pairs = 0, kernel_disagree = 0;
+  uint64_t fcl_tests[3] = {0, 0, 0};
 #ifdef SSDF_HAVE_FCL
   using Model = fcl::BVHModel<fcl::OBBRSS<double>>;
   std::vector<std::vector<fcl::Vector3d>> fv(objs.size());
@@ -321,6 +332,63 @@ void run_scene(const std::string& scene, double threshold_mm_arg, const Options&
     fcl::DistanceResultd res;
     fcl::distance(fm[pairs[k].a].get(), I, fm[pairs[k].b].get(), I, req, res);
     if (res.min_distance < 0.0) ++fcl_signed_negative;
+  }
+  // FCL's triangle tests (the bounded traversal again, untimed, with its
+  // statistics on), by the same classes as ours.
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    fcl::detail::MeshDistanceTraversalNodeOBBRSS<double> node;
+    fcl::DistanceRequestd req(true);
+    fcl::DistanceResultd res;
+    res.min_distance = thr;
+    fcl::detail::initialize(node, *fm[pairs[k].a], I, *fm[pairs[k].b], I, req, res);
+    node.enable_statistics = true;
+    fcl::detail::distance(&node);
+    const Found& f = variants[0].r[k];
+    fcl_tests[f.found ? (f.d == 0.0 ? 0 : 1) : 2] += uint64_t(node.num_leaf_tests) + 1;  // + the preprocess pair
+  }
+  // The two triangle kernels on the same triangle pairs: pairs of triangles of
+  // candidate object pairs whose boxes are within the threshold (what the
+  // descents test), up to 256 per object pair.
+  std::vector<std::array<glm::dvec3, 6>> kpairs;
+  {
+    uint64_t rng = 0x9e3779b97f4a7c15ull;
+    auto next = [&rng] { rng ^= rng << 13, rng ^= rng >> 7, rng ^= rng << 17; return rng; };
+    for (const PairIdx& p : pairs) {
+      const ObjectMesh &A = objs[p.a], &B = objs[p.b];
+      for (int s = 0, tries = 0; s < 256 && tries < 4096; ++tries) {
+        const size_t i = next() % A.triangles(), j = next() % B.triangles();
+        std::array<glm::dvec3, 6> t;
+        vgr::Aabb ba, bb;
+        for (int k = 0; k < 3; ++k) {
+          const uint32_t va = A.indices[i * 3 + size_t(k)], vb = B.indices[j * 3 + size_t(k)];
+          t[size_t(k)] = {A.positions[va * 3], A.positions[va * 3 + 1], A.positions[va * 3 + 2]};
+          t[size_t(k) + 3] = {B.positions[vb * 3], B.positions[vb * 3 + 1], B.positions[vb * 3 + 2]};
+          ba.add(glm::vec3(t[size_t(k)])), bb.add(glm::vec3(t[size_t(k) + 3]));
+        }
+        if (vgr::box_distance_squared(ba.min, ba.max, bb.min, bb.max) > thr * thr) continue;
+        kpairs.push_back(t);
+        ++s;
+      }
+    }
+  }
+  std::vector<double> kd_ours(kpairs.size()), kd_fcl(kpairs.size());
+  const auto tk0 = Clock::now();
+  for (size_t i = 0; i < kpairs.size(); ++i) kd_ours[i] = vgr::triangle_distance(&kpairs[i][0], &kpairs[i][3]).distance;
+  kernel_ours_ns = kpairs.empty() ? 0.0 : ms_since(tk0) * 1e6 / double(kpairs.size());
+  std::vector<std::array<fcl::Vector3d, 6>> kf(kpairs.size());
+  for (size_t i = 0; i < kpairs.size(); ++i)
+    for (int k = 0; k < 6; ++k) kf[i][size_t(k)] = {kpairs[i][size_t(k)].x, kpairs[i][size_t(k)].y, kpairs[i][size_t(k)].z};
+  const auto tk1 = Clock::now();
+  for (size_t i = 0; i < kf.size(); ++i) {
+    fcl::Vector3d P, Q;
+    kd_fcl[i] = fcl::detail::TriangleDistance<double>::triDistance(&kf[i][0], &kf[i][3], P, Q);
+  }
+  kernel_fcl_ns = kf.empty() ? 0.0 : ms_since(tk1) * 1e6 / double(kf.size());
+  kernel_pairs = kpairs.size();
+  for (size_t i = 0; i < kpairs.size(); ++i) {
+    const double dd = std::abs(kd_ours[i] - kd_fcl[i]);
+    kernel_worst = std::max(kernel_worst, dd);
+    kernel_disagree += dd > tol;
   }
 #endif
 
@@ -430,10 +498,41 @@ void run_scene(const std::string& scene, double threshold_mm_arg, const Options&
                   agree[vi].disagree, agree[vi].only_one, agree[vi].worst);
     appendf(details, "\n");
   }
+  // Where the time goes: pairs at distance 0 (touching or crossing), pairs
+  // within the threshold, pairs beyond it (by our answer).
+  {
+    size_t n[3] = {0, 0, 0};
+    for (const Found& f : variants[0].r) ++n[f.found ? (f.d == 0.0 ? 0 : 1) : 2];
+    appendf(details, "  time by class (pairs at d = 0: %zu, 0 < d <= thr: %zu, beyond thr: %zu):\n", n[0], n[1], n[2]);
+    for (const Variant& v : variants) {
+      double t[3] = {0, 0, 0};
+      for (size_t k = 0; k < pairs.size(); ++k) {
+        const Found& f = variants[0].r[k];
+        t[f.found ? (f.d == 0.0 ? 0 : 1) : 2] += v.pair_ms[k];
+      }
+      appendf(details, "    %-16s %9.1f / %9.1f / %9.1f ms\n", v.name, t[0], t[1], t[2]);
+    }
+    for (size_t vi = 0; vi < 2; ++vi) {
+      uint64_t tests[3] = {0, 0, 0};
+      for (size_t k = 0; k < pairs.size(); ++k) {
+        const Found& f = variants[0].r[k];
+        tests[f.found ? (f.d == 0.0 ? 0 : 1) : 2] += variants[vi].r[k].triangle_tests;
+      }
+      appendf(details, "    %-16s triangle tests %llu / %llu / %llu\n", variants[vi].name, (unsigned long long)tests[0],
+              (unsigned long long)tests[1], (unsigned long long)tests[2]);
+    }
+#ifdef SSDF_HAVE_FCL
+    appendf(details, "    %-16s triangle tests %llu / %llu / %llu\n", "FCL bounded", (unsigned long long)fcl_tests[0],
+            (unsigned long long)fcl_tests[1], (unsigned long long)fcl_tests[2]);
+#endif
+  }
 #ifdef SSDF_HAVE_FCL
   appendf(details, "  FCL on crossing pairs: %zu pairs at distance 0 (%zu negative without signed distance, %zu negative with "
               "enable_signed_distance); its two nearest points differ by > tol on %zu of them (worst %.3g m)\n",
               fcl_zero, fcl_negative, fcl_signed_negative, fcl_zero_gap, fcl_zero_worst_gap);
+  appendf(details, "  triangle kernels on %zu triangle pairs of the candidates within the threshold: ours %.0f ns, "
+          "FCL TriangleDistance::triDistance %.0f ns per pair; |Δd| > tol on %zu (worst %.3g m)\n",
+          kernel_pairs, kernel_ours_ns, kernel_fcl_ns, kernel_disagree, kernel_worst);
   appendf(details, "  brute force (pairs that disagree, or ≤ %.3g triangle-box tests): %zu pairs checked; off by > tol: ours %zu "
               "(worst %.3g m), FCL %zu (worst %.3g m)\n",
               opt.brute_max, brute_checked, brute_wrong_ours, brute_worst_ours, brute_wrong_fcl, brute_worst_fcl);
