@@ -262,11 +262,11 @@ void run_scene(const std::string& scene, double threshold_mm_arg, const Options&
 
   double fcl_build_ms = -1.0;
   uint64_t fcl_bytes = 0;
-  size_t fcl_zero = 0, fcl_negative = 0, fcl_signed_negative = 0, fcl_zero_gap = 0;
-  double fcl_zero_worst_gap = 0.0;
-  double kernel_ours_ns = 0.0, kernel_fcl_ns = 0.0, kernel_worst = 0.0;
-  size_t kernel_pairs = 0, kernel_disagree = 0;
-  uint64_t fcl_tests[3] = {0, 0, 0};
+  [[maybe_unused]] size_t fcl_zero = 0, fcl_negative = 0, fcl_signed_negative = 0, fcl_zero_gap = 0;
+  [[maybe_unused]] double fcl_zero_worst_gap = 0.0;
+  [[maybe_unused]] double kernel_ours_ns = 0.0, kernel_fcl_ns = 0.0, kernel_worst = 0.0;
+  [[maybe_unused]] size_t kernel_pairs = 0, kernel_disagree = 0;
+  [[maybe_unused]] uint64_t fcl_tests[3] = {0, 0, 0};
 #ifdef SSDF_HAVE_FCL
   using Model = fcl::BVHModel<fcl::OBBRSS<double>>;
   std::vector<std::vector<fcl::Vector3d>> fv(objs.size());
@@ -442,8 +442,7 @@ void run_scene(const std::string& scene, double threshold_mm_arg, const Options&
         if (thr - d > tol) ++g.only_one, disagreement = true;
       }
     }
-#ifdef SSDF_HAVE_FCL
-    const Found& fc = variants[2].r[k];
+    const Found* fc = variants.size() > 2 ? &variants[2].r[k] : nullptr;
     const ObjectMesh &A = objs[pairs[k].a], &B = objs[pairs[k].b];
     if (disagreement || double(A.triangles()) * double(B.triangles()) <= opt.brute_max) {
       const double bf = brute_force(A, B, thr, opt.brute_max);
@@ -455,20 +454,17 @@ void run_scene(const std::string& scene, double threshold_mm_arg, const Options&
           if (r.found) return std::isinf(bf) ? thr - r.d : std::abs(r.d - bf);
           return std::isinf(bf) ? 0.0 : thr - bf;
         };
-        const double eo2 = error(o), ef2 = error(fc);
+        const double eo2 = error(o), ef2 = fc ? error(*fc) : 0.0;
         brute_wrong_ours += eo2 > tol;
         brute_wrong_fcl += ef2 > tol;
         brute_worst_ours = std::max(brute_worst_ours, eo2);
         brute_worst_fcl = std::max(brute_worst_fcl, ef2);
-        if ((eo2 > tol || ef2 > tol) && disagreement)
+        if (eo2 > tol || ef2 > tol)
           std::fprintf(stderr, "  pair %u-%u (%zu x %zu tris): ours %s %.9g, FCL %s %.9g, brute force %.9g\n",
                        A.id, objs[pairs[k].b].id, A.triangles(), B.triangles(), o.found ? "found" : "-", o.d,
-                       fc.found ? "found" : "-", fc.d, bf);
+                       fc && fc->found ? "found" : "-", fc ? fc->d : 0.0, bf);
       }
     }
-#else
-    (void)disagreement;
-#endif
   }
 
   // ---- the tables ----------------------------------------------------------------------
@@ -533,10 +529,11 @@ void run_scene(const std::string& scene, double threshold_mm_arg, const Options&
   appendf(details, "  triangle kernels on %zu triangle pairs of the candidates within the threshold: ours %.0f ns, "
           "FCL TriangleDistance::triDistance %.0f ns per pair; |Δd| > tol on %zu (worst %.3g m)\n",
           kernel_pairs, kernel_ours_ns, kernel_fcl_ns, kernel_disagree, kernel_worst);
-  appendf(details, "  brute force (pairs that disagree, or ≤ %.3g triangle-box tests): %zu pairs checked; off by > tol: ours %zu "
-              "(worst %.3g m), FCL %zu (worst %.3g m)\n",
-              opt.brute_max, brute_checked, brute_wrong_ours, brute_worst_ours, brute_wrong_fcl, brute_worst_fcl);
 #endif
+  appendf(details, "  brute force (pairs that disagree or have ≤ %.3g triangle pairs): %zu pairs checked; off by > tol: "
+          "ours %zu (worst %.3g m)", opt.brute_max, brute_checked, brute_wrong_ours, brute_worst_ours);
+  if (variants.size() > 2) appendf(details, ", FCL %zu (worst %.3g m)", brute_wrong_fcl, brute_worst_fcl);
+  appendf(details, "\n");
   appendf(details, "\n");
 }
 
