@@ -2,6 +2,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdio>
+
 namespace data_tools {
 
 namespace fs = std::filesystem;
@@ -56,12 +58,19 @@ std::string info_json(const vgr::Manifest& m) {
     return json::array({json::array({b.min.x, b.min.y, b.min.z}), json::array({b.max.x, b.max.y, b.max.z})});
   };
   json objects = json::array();
-  for (const vgr::ObjectInfo& o : m.objects)
-    objects.push_back({{"id", o.id},
-                       {"name", o.name},
-                       {"kind", vgr::to_string(o.kind)},
-                       {"triangles", o.triangles},
-                       {"bounds", box(o.bounds)}});
+  for (const vgr::ObjectInfo& o : m.objects) {
+    json j = {{"id", o.id},
+              {"name", o.name},
+              {"kind", vgr::to_string(o.kind)},
+              {"triangles", o.triangles},
+              {"bounds", box(o.bounds)}};
+    // Source identifiers (vgr::ObjectSource), present only when known.
+    if (!o.source.id.empty()) j["source_id"] = o.source.id;
+    if (!o.source.name.empty()) j["source_name"] = o.source.name;
+    if (!o.source.cls.empty()) j["source_class"] = o.source.cls;
+    if (!o.source.path.empty()) j["source_path"] = o.source.path;
+    objects.push_back(std::move(j));
+  }
   json doc = {{"objects", std::move(objects)},
               {"chunks", m.chunks.size()},
               {"triangles", m.triangles},
@@ -69,8 +78,48 @@ std::string info_json(const vgr::Manifest& m) {
               {"format_version", m.format_version},
               {"generator", m.generator},
               {"max_error_m", m.max_error_m},
-              {"dropped_degenerate_triangles", m.dropped_degenerate_triangles}};
+              {"dropped_degenerate_triangles", m.dropped_degenerate_triangles},
+              {"tessellation_error_m", m.tessellation_error_m},
+              {"up_axis_conversion", vgr::to_string(m.up_axis_conversion)}};
+  if (!m.source_format.empty()) doc["source_format"] = m.source_format;
+  if (!m.source_units.empty()) doc["source_units"] = m.source_units;
   return doc.dump(2);
+}
+
+std::string info_text(const std::string& dir, const vgr::Manifest& m) {
+  std::string out;
+  char line[512];
+  std::snprintf(line, sizeof line, "%s: %zu objects, %zu chunks, %llu triangles, bounds [%.3f %.3f %.3f]..[%.3f %.3f %.3f] m\n",
+                dir.c_str(), m.objects.size(), m.chunks.size(), (unsigned long long)m.triangles, m.bounds.min.x,
+                m.bounds.min.y, m.bounds.min.z, m.bounds.max.x, m.bounds.max.y, m.bounds.max.z);
+  out += line;
+  if (!m.source_format.empty() || m.tessellation_error_m > 0 || m.up_axis_conversion != vgr::UpAxisConversion::None) {
+    out += "  source: " + (m.source_format.empty() ? std::string("?") : m.source_format);
+    if (!m.source_units.empty()) out += ", units " + m.source_units + " (converted to metres)";
+    out += m.up_axis_conversion == vgr::UpAxisConversion::ZUpToYUp ? ", +Z up turned to +Y up (x, y, z) -> (x, z, -y)"
+                                                                    : ", axes kept (+Y up)";
+    out += "\n";
+  }
+  std::snprintf(line, sizeof line, "  error: tessellation %.4g mm + quantisation %.4g mm\n",
+                double(m.tessellation_error_m) * 1e3, double(m.max_error_m) * 1e3);
+  out += line;
+  for (const vgr::ObjectInfo& o : m.objects) {
+    std::snprintf(line, sizeof line, "  %4u %-10s %10llu tris  ", o.id, vgr::to_string(o.kind),
+                  (unsigned long long)o.triangles);
+    out += line + o.name;
+    if (!o.source.empty()) {
+      out += "  [";
+      std::string sep;
+      for (const std::string* f : {&o.source.cls, &o.source.id, &o.source.path})
+        if (!f->empty()) {
+          out += sep + (f == &o.source.path ? "in " : "") + *f;
+          sep = " ";
+        }
+      out += "]";
+    }
+    out += "\n";
+  }
+  return out;
 }
 
 }  // namespace data_tools

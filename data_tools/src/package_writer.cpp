@@ -98,6 +98,61 @@ void PackageWriter::set_motion(uint32_t object_id, const std::string& relative_p
   manifest_.objects[object_id - 1].motion = relative_path;
 }
 
+namespace {
+std::string clean_source_text(std::string s) {
+  for (char& c : s)
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = ' ';
+  constexpr size_t kMax = 4096;  // vgr::parse_manifest's bound
+  if (s.size() > kMax) {
+    size_t cut = kMax;
+    while (cut > 0 && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;  // not inside a UTF-8 sequence
+    s.resize(cut);
+  }
+  return s;
+}
+}  // namespace
+
+void PackageWriter::set_source(uint32_t object_id, vgr::ObjectSource source) {
+  if (object_id == 0 || object_id > manifest_.objects.size()) throw std::invalid_argument("no such object");
+  for (std::string* f : {&source.id, &source.name, &source.cls, &source.path}) *f = clean_source_text(std::move(*f));
+  manifest_.objects[object_id - 1].source = std::move(source);
+}
+
+void PackageWriter::set_source_model(const std::string& format, const std::string& units, vgr::UpAxisConversion up,
+                                     float tessellation_error_m) {
+  if (!(tessellation_error_m >= 0.0f) || !std::isfinite(tessellation_error_m))
+    throw std::invalid_argument("tessellation error must be finite and >= 0");
+  manifest_.source_format = clean_source_text(format);
+  manifest_.source_units = clean_source_text(units);
+  manifest_.up_axis_conversion = up;
+  manifest_.tessellation_error_m = tessellation_error_m;
+}
+
+std::vector<uint32_t> PackageWriter::drop_empty_objects() {
+  if (committed_) throw std::logic_error("drop_empty_objects after commit");
+  std::vector<uint32_t> dropped;
+  std::vector<uint32_t> new_id(manifest_.objects.size() + 1, 0);
+  std::vector<vgr::ObjectInfo> kept;
+  kept.reserve(manifest_.objects.size());
+  for (vgr::ObjectInfo& o : manifest_.objects) {
+    if (o.chunks.empty()) {
+      dropped.push_back(o.id);
+      continue;
+    }
+    new_id[o.id] = static_cast<uint32_t>(kept.size() + 1);
+    o.id = new_id[o.id];
+    kept.push_back(std::move(o));
+  }
+  if (dropped.empty()) {
+    manifest_.objects = std::move(kept);
+    return dropped;
+  }
+  // Chunk files hold no object id; only the table does.
+  for (vgr::ChunkInfo& c : manifest_.chunks) c.object_id = new_id[c.object_id];
+  manifest_.objects = std::move(kept);
+  return dropped;
+}
+
 std::vector<std::vector<uint32_t>> split_spatially(std::span<const float> positions, std::span<const uint32_t> indices,
                                                    uint32_t max_triangles) {
   const uint32_t nt = static_cast<uint32_t>(indices.size() / 3);

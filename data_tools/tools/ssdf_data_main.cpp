@@ -159,12 +159,7 @@ int main(int argc, char** argv) {
       if (as_json) {
         std::cout << data_tools::info_json(m) << "\n";
       } else {
-        std::printf("%s: %zu objects, %zu chunks, %llu triangles, bounds [%.3f %.3f %.3f]..[%.3f %.3f %.3f] m\n",
-                    pkg_dir.c_str(), m.objects.size(), m.chunks.size(), (unsigned long long)m.triangles,
-                    m.bounds.min.x, m.bounds.min.y, m.bounds.min.z, m.bounds.max.x, m.bounds.max.y, m.bounds.max.z);
-        for (const vgr::ObjectInfo& o : m.objects)
-          std::printf("  %4u %-10s %10llu tris  %s\n", o.id, vgr::to_string(o.kind), (unsigned long long)o.triangles,
-                      o.name.c_str());
+        std::fputs(data_tools::info_text(pkg_dir, m).c_str(), stdout);
       }
     } else if (*bake_cmd) {
       data_tools::VdbBakeOptions opt;

@@ -55,6 +55,18 @@ class PackageWriter {
   void add_file(const std::string& relative_path, std::span<const uint8_t> bytes);
   void set_deformable(uint32_t object_id, const std::string& relative_path);
   void set_motion(uint32_t object_id, const std::string& relative_path);
+  // Source-model identifiers of an object (vgr::ObjectSource). Control
+  // characters become spaces and each field is cut to 4096 bytes at a UTF-8
+  // boundary, so whatever a CAD file holds, the manifest stays valid.
+  void set_source(uint32_t object_id, vgr::ObjectSource source);
+  // Package-level source facts (vgr::Manifest::source_format ...).
+  void set_source_model(const std::string& format, const std::string& units, vgr::UpAxisConversion up,
+                        float tessellation_error_m);
+  // Removes objects that received no triangles (declared before their
+  // geometry was known, e.g. a CAD part whose tessellation came out empty)
+  // and renumbers the rest 1..N in their order. Returns the ids removed
+  // (old numbering). Call before commit().
+  std::vector<uint32_t> drop_empty_objects();
 
   // Builds the hierarchy, writes scene.json, renames into place.
   const vgr::Manifest& commit();

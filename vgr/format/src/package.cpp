@@ -40,6 +40,20 @@ ObjectKind object_kind_from_string(const std::string& name) {
   throw std::invalid_argument("unknown object kind '" + name + "' (static|dynamic|deformable)");
 }
 
+const char* to_string(UpAxisConversion conversion) {
+  switch (conversion) {
+    case UpAxisConversion::None: return "none";
+    case UpAxisConversion::ZUpToYUp: return "z_up_to_y_up";
+  }
+  return "none";
+}
+
+UpAxisConversion up_axis_conversion_from_string(const std::string& name) {
+  if (name == "none") return UpAxisConversion::None;
+  if (name == "z_up_to_y_up") return UpAxisConversion::ZUpToYUp;
+  throw std::invalid_argument("unknown up-axis conversion '" + name + "' (none|z_up_to_y_up)");
+}
+
 const ObjectInfo* Manifest::find_object(uint32_t id) const {
   // Objects are validated to have ids 1..N in order.
   if (id == 0 || id > objects.size()) return nullptr;
@@ -72,6 +86,18 @@ struct Reader : detail::JsonFields {
     if (!v.is_string()) fail(where + "." + key, "expected a string");
     return v.get<std::string>();
   }
+  // An optional source-model string (ObjectSource, source_format, ...):
+  // bounded and free of control characters, so that `info`, reports and BCF
+  // can print it as it is.
+  std::string source_text(const json& obj, const char* key, const std::string& where) const {
+    std::string s = string(obj, key, where, false);
+    if (s.size() > kMaxSourceText)
+      fail(where + "." + key, "longer than " + std::to_string(kMaxSourceText) + " bytes");
+    for (unsigned char c : s)
+      if (c < 0x20 || c == 0x7f) fail(where + "." + key, "contains a control character");
+    return s;
+  }
+  static constexpr size_t kMaxSourceText = 4096;
   glm::vec3 vec3(const json& v, const std::string& where) const {
     if (!v.is_array() || v.size() != 3) fail(where, "expected [x,y,z]");
     glm::vec3 out;
@@ -129,6 +155,20 @@ Manifest parse_manifest(const std::string& json_text, const std::string& file_na
   m.dropped_degenerate_triangles = r.number<uint64_t>(doc, "dropped_degenerate_triangles", "(root)");
   m.max_error_m = r.number<float>(doc, "max_error_m", "(root)");
   m.distance_grid = r.string(doc, "distance_grid", "(root)", false);
+  // Source-model fields (optional; packages written before them lack them).
+  if (doc.contains("tessellation_error_m")) {
+    m.tessellation_error_m = r.number<float>(doc, "tessellation_error_m", "(root)");
+    if (m.tessellation_error_m < 0) r.fail("tessellation_error_m", "must not be negative");
+  }
+  m.source_format = r.source_text(doc, "source_format", "(root)");
+  m.source_units = r.source_text(doc, "source_units", "(root)");
+  if (doc.contains("up_axis_conversion")) {
+    try {
+      m.up_axis_conversion = up_axis_conversion_from_string(r.string(doc, "up_axis_conversion", "(root)"));
+    } catch (const std::invalid_argument& e) {
+      r.fail("up_axis_conversion", e.what());
+    }
+  }
   if (!m.distance_grid.empty() && !safe_relative_path(m.distance_grid))
     r.fail("distance_grid", "path must stay inside the package");
 
@@ -141,6 +181,10 @@ Manifest parse_manifest(const std::string& json_text, const std::string& file_na
     obj.id = r.number<uint32_t>(o, "id", w);
     if (obj.id != i + 1) r.fail(w + ".id", "expected " + std::to_string(i + 1) + " (ids are 1..N in order)");
     obj.name = r.string(o, "name", w);
+    obj.source.id = r.source_text(o, "source_id", w);
+    obj.source.name = r.source_text(o, "source_name", w);
+    obj.source.cls = r.source_text(o, "source_class", w);
+    obj.source.path = r.source_text(o, "source_path", w);
     try {
       obj.kind = object_kind_from_string(r.string(o, "kind", w));
     } catch (const std::invalid_argument& e) {
@@ -269,11 +313,19 @@ std::string serialize_manifest(const Manifest& m) {
   doc["dropped_degenerate_triangles"] = m.dropped_degenerate_triangles;
   doc["max_error_m"] = m.max_error_m;
   if (!m.distance_grid.empty()) doc["distance_grid"] = m.distance_grid;
+  if (m.tessellation_error_m > 0) doc["tessellation_error_m"] = m.tessellation_error_m;
+  if (!m.source_format.empty()) doc["source_format"] = m.source_format;
+  if (!m.source_units.empty()) doc["source_units"] = m.source_units;
+  if (m.up_axis_conversion != UpAxisConversion::None) doc["up_axis_conversion"] = to_string(m.up_axis_conversion);
   json objects = json::array();
   for (const ObjectInfo& o : m.objects) {
     json j;
     j["id"] = o.id;
     j["name"] = o.name;
+    if (!o.source.id.empty()) j["source_id"] = o.source.id;
+    if (!o.source.name.empty()) j["source_name"] = o.source.name;
+    if (!o.source.cls.empty()) j["source_class"] = o.source.cls;
+    if (!o.source.path.empty()) j["source_path"] = o.source.path;
     j["kind"] = to_string(o.kind);
     json t = json::array();
     for (int k = 0; k < 16; ++k) t.push_back(o.transform[k / 4][k % 4]);

@@ -59,9 +59,40 @@ const char* to_string(ObjectKind kind);
 // Throws std::invalid_argument for an unknown name.
 ObjectKind object_kind_from_string(const std::string& name);
 
+// Where an object came from in the source model, so that a finding points
+// back at the element (docs/architecture.md §6). Every field is optional
+// (empty = unknown) and printable UTF-8 without control characters:
+//   id     the stable identifier: IFC GlobalId, STEP product path
+//          ("Robot/Arm:2/Bracket", "#solid2" appended when a part holds
+//          several solids)
+//   name   the element's own name: IFC Name, STEP product name
+//   cls    what it is in the source: IFC class ("IfcWall"), "STEP solid",
+//          "STEP shell", "STEP faces"
+//   path   its place in the source hierarchy: IFC site/building/storey
+//          ("Site/Building A/Level 1"), STEP parent assembly path
+// JSON: "source_id", "source_name", "source_class", "source_path" on the
+// object, each written only when non-empty.
+struct ObjectSource {
+  std::string id;
+  std::string name;
+  std::string cls;
+  std::string path;
+  bool empty() const { return id.empty() && name.empty() && cls.empty() && path.empty(); }
+};
+
+// Up-axis conversion applied at import (Manifest::up_axis_conversion).
+enum class UpAxisConversion : uint8_t {
+  None,      // the source was +Y up (or has no convention and was kept as is)
+  ZUpToYUp,  // the source was +Z up: rotated -90 deg about +X, (x, y, z) -> (x, z, -y)
+};
+const char* to_string(UpAxisConversion conversion);  // "none", "z_up_to_y_up"
+// Throws std::invalid_argument for an unknown name.
+UpAxisConversion up_axis_conversion_from_string(const std::string& name);
+
 struct ObjectInfo {
   uint32_t id = 0;                 // >= 1; 0 means "no object" everywhere
   std::string name;
+  ObjectSource source;             // optional, see ObjectSource
   ObjectKind kind = ObjectKind::Static;
   glm::mat4 transform{1.0f};       // object -> world at rest
   Aabb bounds;                     // world-space at rest
@@ -99,6 +130,18 @@ struct Manifest {
   uint64_t triangles = 0;
   uint64_t dropped_degenerate_triangles = 0;  // removed at import (see data_tools)
   float max_error_m = 0.0f;        // worst per-chunk quantisation bound
+  // Source model facts (all optional, absent in older packages):
+  // tessellation_error_m is the chordal deviation bound of the tessellation
+  // that made the triangles from curved source geometry (STEP B-rep, IFC
+  // swept solids), 0 for mesh inputs; the total error of a stored vertex
+  // position against the source surface is tessellation_error_m +
+  // max_error_m. source_format names the input ("STEP AP214", "IFC4"),
+  // source_units its length unit ("millimetre"), up_axis_conversion what
+  // the importer did to make the world +Y up.
+  float tessellation_error_m = 0.0f;
+  std::string source_format;
+  std::string source_units;
+  UpAxisConversion up_axis_conversion = UpAxisConversion::None;
   std::vector<ObjectInfo> objects; // sorted by id, ids 1..N
   std::vector<ChunkInfo> chunks;   // chunk i has index i
   std::vector<HierarchyNode> hierarchy;  // node 0 is the root (empty if no chunks)
