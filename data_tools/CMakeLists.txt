@@ -14,22 +14,35 @@ ssdf_find_openvdb()
 # KHR_draco_mesh_compression in import_gltf_draco.cpp.
 find_package(draco REQUIRED)
 find_path(TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
+# STEP: OpenCASCADE 7.6 from Debian (libocct-data-exchange-dev,
+# libocct-modeling-algorithms-dev); only import_step*.cpp include it.
+# (Its version file accepts only an exact match, so the minimum is checked here.)
+find_package(OpenCASCADE REQUIRED CONFIG)
+if(OpenCASCADE_VERSION VERSION_LESS 7.6)
+  message(FATAL_ERROR "OpenCASCADE ${OpenCASCADE_VERSION} found, the STEP importer needs 7.6 or newer")
+endif()
+set(SSDF_OCCT_LIBS TKXDESTEP TKXCAF TKLCAF TKCAF TKSTEP TKXSBase TKMesh TKBRep TKTopAlgo TKG3d TKMath TKernel)
 add_library(data_tools_import
   src/import.cpp
   src/import_gltf.cpp
   src/import_gltf_container.cpp
   src/import_gltf_draco.cpp
   src/import_gltf_mesh.cpp
+  src/import_ifc.cpp
   src/import_obj.cpp
+  src/import_p21.cpp
   src/import_ply.cpp
+  src/import_step.cpp
+  src/import_step_mesh.cpp
   src/import_stl.cpp
   src/import_tinygltf.cpp
   src/package_writer.cpp)
 add_library(data_tools::import ALIAS data_tools_import)
 target_include_directories(data_tools_import PUBLIC include PRIVATE ${TINYGLTF_INCLUDE_DIR})
+target_include_directories(data_tools_import SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
 target_link_libraries(data_tools_import
   PUBLIC vgr::format
-  PRIVATE nlohmann_json::nlohmann_json draco::draco Threads::Threads)
+  PRIVATE nlohmann_json::nlohmann_json draco::draco Threads::Threads ${SSDF_OCCT_LIBS})
 ssdf_fuzz_instrument(data_tools_import)
 
 add_library(data_tools

@@ -119,6 +119,11 @@ file(GLOB DATA_TOOLS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data_to
 # ssdf::reference: the VDB grid and imported meshes are checked against Embree.
 ssdf_add_test(test_data_tools SOURCES ${DATA_TOOLS_TESTS} LIBS data_tools::data_tools ssdf::reference nlohmann_json::nlohmann_json)
 add_dependencies(test_data_tools ssdf-data)
+# The STEP tests author their assemblies with OpenCASCADE's own writer.
+find_package(OpenCASCADE REQUIRED CONFIG)
+target_include_directories(test_data_tools SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+target_link_libraries(test_data_tools PRIVATE TKXDESTEP TKXCAF TKLCAF TKCAF TKSTEP TKXSBase TKPrim TKMesh TKBRep
+                      TKTopAlgo TKG3d TKMath TKernel)
 file(GLOB SSDF_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/ssdf/test_*.cpp)
 ssdf_add_test(test_ssdf SOURCES ${SSDF_TESTS} LIBS ssdf::ssdf ssdf::reference)
 file(GLOB PROTOCOL_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/test_*.cpp)

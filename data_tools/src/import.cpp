@@ -6,15 +6,22 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <unordered_map>
+
+#include <sys/resource.h>
 
 namespace data_tools {
 
 namespace fs = std::filesystem;
 
 namespace import_detail {
+
+namespace {
+constexpr const char* kExtensions = ".gltf .glb .obj .ply .stl .step .stp .ifc";
+}
 
 std::vector<uint8_t> read_input(const fs::path& path) {
   std::error_code ec;
@@ -79,11 +86,33 @@ Format format_from_extension(const fs::path& path) {
   if (ext == ".obj") return Format::Obj;
   if (ext == ".ply") return Format::Ply;
   if (ext == ".stl") return Format::Stl;
+  if (ext == ".step" || ext == ".stp") return Format::Step;
+  if (ext == ".ifc") return Format::Ifc;
   return Format::Unknown;
+}
+
+std::string progress_bar(const std::string& file, uint64_t done, uint64_t total, const std::string& what,
+                         uint64_t triangles) {
+  constexpr int kWidth = 24;
+  const double f = total ? std::min(1.0, double(done) / double(total)) : 0.0;
+  const int filled = int(f * kWidth + 0.5);
+  char tail[160];
+  std::snprintf(tail, sizeof tail, "] %3d%% %s %llu/%llu, %.2f M triangles", int(f * 100 + 0.5), what.c_str(),
+                (unsigned long long)done, (unsigned long long)total, double(triangles) / 1e6);
+  return file + ": [" + std::string(size_t(filled), '#') + std::string(size_t(kWidth - filled), '.') + tail;
+}
+
+uint64_t peak_rss_bytes() {
+  struct rusage u {};
+  if (::getrusage(RUSAGE_SELF, &u) != 0) return 0;
+  return uint64_t(u.ru_maxrss) * 1024;  // kilobytes on Linux
 }
 
 void parse_file(const fs::path& path, Format format, ImportSink& sink) {
   const std::string file = path.string();
+  // CAD files are read by their libraries, from the path (never whole into memory here).
+  if (format == Format::Step) return parse_step(file, path, sink);
+  if (format == Format::Ifc) return parse_ifc(file, path, sink);
   const std::vector<uint8_t> bytes = read_input(path);
   const std::string stem = path.stem().string().empty() ? std::string("object") : path.stem().string();
   switch (format) {
@@ -91,7 +120,9 @@ void parse_file(const fs::path& path, Format format, ImportSink& sink) {
     case Format::Obj: parse_obj(file, stem, bytes, sink); break;
     case Format::Ply: parse_ply(file, stem, bytes, sink); break;
     case Format::Stl: parse_stl(file, stem, bytes, sink); break;
-    case Format::Unknown: fail(file, "unsupported file type (expected .gltf .glb .obj .ply .stl)");
+    case Format::Step:
+    case Format::Ifc: break;  // handled above
+    case Format::Unknown: fail(file, "unsupported file type (expected " + std::string(kExtensions) + ")");
   }
 }
 
@@ -104,7 +135,7 @@ ImportReport import_files(const std::vector<fs::path>& inputs, const fs::path& o
   // Reject unknown types before anything is created.
   for (const fs::path& p : inputs)
     if (format_from_extension(p) == Format::Unknown)
-      fail(p.string(), "unsupported file type '" + p.extension().string() + "' (expected .gltf .glb .obj .ply .stl)");
+      fail(p.string(), "unsupported file type '" + p.extension().string() + "' (expected " + kExtensions + ")");
 
   // The writer builds everything in a temporary sibling of `out` and removes
   // it in its destructor unless commit() ran: every exception below leaves
@@ -118,19 +149,43 @@ ImportReport import_files(const std::vector<fs::path>& inputs, const fs::path& o
     if (progress) progress(file + ": reading (" + std::to_string(i + 1) + "/" + std::to_string(inputs.size()) + ")");
     ImportSink sink;
     sink.progress = progress;
+    sink.options = &options;
     uint64_t file_triangles = 0;
-    sink.add_object = [&](const std::string& name, ParsedMesh& mesh) {
+    sink.declare_object = [&](const std::string& name, const vgr::ObjectSource& source) {
       const uint32_t id = writer.add_object(name);
+      if (!source.empty()) writer.set_source(id, source);
+      return id;
+    };
+    sink.add_mesh = [&](uint32_t id, ParsedMesh& mesh) {
       try {
         writer.add_mesh(id, mesh.positions, mesh.indices);
       } catch (const std::invalid_argument& e) {
         // The parsers validate first, so this is a parser bug; still a
         // message naming the file rather than a crash.
-        fail(file, "object '" + name + "': " + e.what());
+        fail(file, "object '" + writer.manifest().objects.at(id - 1).name + "': " + e.what());
       }
       file_triangles += mesh.triangle_count();
     };
+    sink.add_object = [&](const std::string& name, ParsedMesh& mesh) {
+      sink.add_mesh(sink.declare_object(name, {}), mesh);
+    };
+    sink.set_source_model = [&](const std::string& format, const std::string& units, vgr::UpAxisConversion up,
+                                float tessellation_error_m) {
+      const vgr::Manifest& m = writer.manifest();
+      if (!m.source_format.empty()) {
+        // Several CAD inputs: keep the first description, the worst error.
+        writer.set_source_model(m.source_format, m.source_units, m.up_axis_conversion,
+                                std::max(m.tessellation_error_m, tessellation_error_m));
+        if (m.source_format != format || m.up_axis_conversion != up)
+          report.notes.push_back(file + ": " + format + " (" + vgr::to_string(up) +
+                                 "): the package records the first input's source format and axis conversion");
+        return;
+      }
+      writer.set_source_model(format, units, up, tessellation_error_m);
+    };
     parse_file(path, format_from_extension(path), sink);
+    report.source_faces += sink.source_faces;
+    report.helper_peak_rss_bytes = std::max(report.helper_peak_rss_bytes, sink.helper_peak_rss_bytes);
     if (file_triangles == 0)
       fail(file, "no triangles to import" +
                      (sink.skipped_primitives
@@ -146,8 +201,14 @@ ImportReport import_files(const std::vector<fs::path>& inputs, const fs::path& o
     for (const fs::path& p : inputs) names += (names.empty() ? "" : ", ") + p.string();
     throw ImportError(names + ": every triangle is degenerate (zero area); nothing to write");
   }
+  // CAD objects declared before their tessellation was known (and allowed
+  // to come out empty by ImportOptions::skip_empty) leave no trace.
+  const std::vector<uint32_t> empty = writer.drop_empty_objects();
+  if (!empty.empty())
+    report.notes.push_back(std::to_string(empty.size()) + " declared objects had no triangles and were left out");
   if (progress) progress("writing " + out.string());
   const vgr::Manifest& m = writer.commit();
+  report.peak_rss_bytes = peak_rss_bytes();
   report.objects = static_cast<uint32_t>(m.objects.size());
   report.triangles_written = m.triangles;
   report.dropped_degenerate = m.dropped_degenerate_triangles;

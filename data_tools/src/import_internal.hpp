@@ -40,6 +40,20 @@ struct ParsedMesh {
 struct ImportSink {
   // Called once per object; the mesh may be moved from.
   std::function<void(const std::string& name, ParsedMesh& mesh)> add_object;
+  // CAD parsers give ids in source order but tessellate in another (a STEP
+  // part once for all its instances): declare_object() returns a handle
+  // (ids follow the declaration order), add_mesh() adds triangles to it,
+  // any number of times. Declared objects that got no triangles are
+  // dropped at the end (PackageWriter::drop_empty_objects).
+  std::function<uint32_t(const std::string& name, const vgr::ObjectSource& source)> declare_object;
+  std::function<void(uint32_t handle, ParsedMesh& mesh)> add_mesh;
+  // Package-level source facts (the first file that sets them wins).
+  std::function<void(const std::string& format, const std::string& units, vgr::UpAxisConversion up,
+                     float tessellation_error_m)>
+      set_source_model;
+  const ImportOptions* options = nullptr;  // never null inside import_files()
+  uint64_t source_faces = 0;               // STEP faces / IFC products read
+  uint64_t helper_peak_rss_bytes = 0;      // IFC helper process
   std::function<void(const std::string&)> progress;  // may be empty
   uint64_t skipped_primitives = 0;  // points/lines (glTF modes 0-3, OBJ l/p)
   std::vector<std::string> notes;   // one line each, for the report
@@ -56,7 +70,40 @@ void parse_ply(const std::string& file, const std::string& default_name, std::sp
 void parse_stl(const std::string& file, const std::string& default_name, std::span<const uint8_t> bytes,
                ImportSink& sink);
 
-enum class Format { Gltf, Obj, Ply, Stl, Unknown };
+// CAD parsers read the file themselves (OCCT, the IFC helper), never into
+// memory as a whole.
+void parse_step(const std::string& file, const std::filesystem::path& path, ImportSink& sink);
+void parse_ifc(const std::string& file, const std::filesystem::path& path, ImportSink& sink);
+
+// ISO 10303-21 (the STEP physical file; IFC uses it too): what the header
+// says, read from the first 64 KiB and the last bytes without a full parse.
+// Throws ImportError naming the file for a file that is not one (no
+// "ISO-10303-21;" start), is truncated (no "END-ISO-10303-21;" at the end)
+// or has no FILE_SCHEMA.
+struct P21Header {
+  std::string schema;       // first FILE_SCHEMA entry, upper case ("AUTOMOTIVE_DESIGN", "IFC4")
+  std::string description;  // FILE_DESCRIPTION's first string, for messages
+};
+P21Header read_p21_header(const std::string& file, const std::filesystem::path& path);
+
+// (x, y, z) -> (x, z, -y): a +Z-up source turned +Y up (rotation -90 deg
+// about +X; right-handed stays right-handed).
+inline void z_up_to_y_up(std::vector<float>& positions) {
+  for (size_t i = 0; i + 2 < positions.size(); i += 3) {
+    const float y = positions[i + 1];
+    positions[i + 1] = positions[i + 2];
+    positions[i + 2] = -y;
+  }
+}
+
+// A one-line progress bar: "file: [#####.....]  50% parts 5/10, 1.2 M triangles".
+std::string progress_bar(const std::string& file, uint64_t done, uint64_t total, const std::string& what,
+                         uint64_t triangles);
+
+// This process's peak resident set in bytes (getrusage).
+uint64_t peak_rss_bytes();
+
+enum class Format { Gltf, Obj, Ply, Stl, Step, Ifc, Unknown };
 Format format_from_extension(const std::filesystem::path& path);
 // Parses one file of the given format (reads it from disk).
 void parse_file(const std::filesystem::path& path, Format format, ImportSink& sink);

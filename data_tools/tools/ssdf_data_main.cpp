@@ -47,14 +47,33 @@ int main(int argc, char** argv) {
   uint32_t chunk_triangles = 32768;
   double max_error_mm = 0.1;
   bool force = false;
-  auto* import_cmd = app.add_subcommand("import", "Import glTF/GLB/OBJ/PLY/STL files into a package");
-  import_cmd->add_option("inputs", inputs, "Input files (.gltf .glb .obj .ply .stl)")->required()->check(CLI::ExistingFile);
+  bool skip_empty = false;
+  std::string step_up = "z";
+  std::string ifc_python;
+  auto* import_cmd = app.add_subcommand(
+      "import", "Import glTF/GLB/OBJ/PLY/STL meshes and STEP/IFC CAD models into a package. STEP (AP203/AP214/AP242, "
+                "OpenCASCADE) keeps the assembly tree: one object per solid or shell instance; IFC (IfcOpenShell) "
+                "gives one object per product with geometry. CAD geometry is tessellated with a chordal deviation of "
+                "--max-error-mm, converted from the file's unit to metres and from +Z up to +Y up; objects keep their "
+                "source ids (STEP product path, IFC GlobalId; see `info`)");
+  import_cmd->add_option("inputs", inputs, "Input files (.gltf .glb .obj .ply .stl .step .stp .ifc)")
+      ->required()->check(CLI::ExistingFile);
   import_cmd->add_option("--out", out_dir, "Package directory to create")->required();
   import_cmd->add_option("--chunk-triangles", chunk_triangles, "Target triangles per chunk")
       ->check(CLI::Range(256u, 1u << 20))->capture_default_str();
   import_cmd->add_option("--max-error-mm", max_error_mm, "Bound on Draco quantisation error (mm)")
       ->check(CLI::Range(1e-4, 1e4))->capture_default_str();
   import_cmd->add_flag("--force", force, "Replace an existing package at --out");
+  import_cmd->add_flag("--skip-empty", skip_empty,
+                       "STEP/IFC: leave out parts and products whose geometry yields no triangles (noted on stderr) "
+                       "instead of failing the import");
+  import_cmd->add_option("--step-up-axis", step_up,
+                         "STEP: the model's up axis (STEP files do not record one; CAD models are +Z up): z turns "
+                         "+Z up into +Y up, y keeps the axes")
+      ->check(CLI::IsMember({"z", "y"}))->capture_default_str();
+  import_cmd->add_option("--ifc-python", ifc_python,
+                         "IFC: Python interpreter with ifcopenshell (default: $SSDF_IFC_PYTHON, else the project's "
+                         "virtual environment made by scripts/install-deps.sh)");
 
   // generate-factory
   uint64_t triangles = 200000;
@@ -118,6 +137,9 @@ int main(int argc, char** argv) {
     if (*import_cmd) {
       data_tools::ImportOptions opt;
       opt.writer = writer;
+      opt.skip_empty = skip_empty;
+      opt.step_up = step_up == "y" ? data_tools::StepUpAxis::Y : data_tools::StepUpAxis::Z;
+      opt.ifc_python = ifc_python;
       std::vector<std::filesystem::path> paths(inputs.begin(), inputs.end());
       auto t0 = Clock::now();
       data_tools::ImportReport r =
@@ -132,6 +154,13 @@ int main(int argc, char** argv) {
                   r.objects, (unsigned long long)r.triangles_written, (unsigned long long)r.dropped_degenerate,
                   (unsigned long long)r.skipped_primitives, r.chunks, s, s > 0 ? double(r.triangles_in) / s : 0.0,
                   out_dir.c_str());
+      // Memory of the import (bounded by the largest part / product, not
+      // the model: docs/architecture.md §6), and the CAD work rate.
+      std::printf("peak memory %.1f MB", double(r.peak_rss_bytes) / 1e6);
+      if (r.helper_peak_rss_bytes) std::printf(" (IFC helper process %.1f MB)", double(r.helper_peak_rss_bytes) / 1e6);
+      if (r.source_faces) std::printf(", %llu source faces/products (%.0f per second)", (unsigned long long)r.source_faces,
+                                      s > 0 ? double(r.source_faces) / s : 0.0);
+      std::printf("\n");
     } else if (*gen_cmd) {
       data_tools::FactoryOptions opt;
       opt.target_triangles = triangles;
