@@ -44,6 +44,12 @@ target_link_libraries(data_tools_import
   PUBLIC vgr::format
   PRIVATE nlohmann_json::nlohmann_json draco::draco Threads::Threads ${SSDF_OCCT_LIBS})
 ssdf_fuzz_instrument(data_tools_import)
+# IFC: IfcOpenShell from PyPI in the project's virtual environment
+# (scripts/install-deps.sh makes ${SSDF_VENV_DIR}); the helper script is
+# embedded, so the built ssdf-data needs only that interpreter.
+set(SSDF_VENV_DIR "${PROJECT_SOURCE_DIR}/.venv" CACHE PATH "Python virtual environment with ifcopenshell")
+ssdf_embed_files(TARGET data_tools_import NAMESPACE data_tools::embedded FILES python/ifc_export.py)
+target_compile_definitions(data_tools_import PRIVATE SSDF_IFC_PYTHON_DEFAULT="${SSDF_VENV_DIR}/bin/python3")
 
 add_library(data_tools
   src/check.cpp

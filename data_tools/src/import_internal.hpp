@@ -18,7 +18,9 @@
 
 #include <data_tools/import.hpp>
 
+#include <algorithm>
 #include <charconv>
+#include <cmath>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -74,6 +76,23 @@ void parse_stl(const std::string& file, const std::string& default_name, std::sp
 // memory as a whole.
 void parse_step(const std::string& file, const std::filesystem::path& path, ImportSink& sink);
 void parse_ifc(const std::string& file, const std::filesystem::path& path, ImportSink& sink);
+
+// The IFC helper's record stream (data_tools/python/ifc_export.py documents
+// it): `read(buf, n)` returns the bytes it put in buf, 0 at the end. Every
+// length, count and index is checked before use; a defect throws ImportError
+// naming `file`. Returns the number of products added. Split from
+// parse_ifc() so that the fuzzer drives it without Python.
+using ReadFn = std::function<size_t(uint8_t* buf, size_t n)>;
+uint64_t parse_ifc_stream(const std::string& file, const ReadFn& read, ImportSink& sink);
+
+// The angular deflection that goes with a chordal one for CAD tessellation
+// (STEP and IFC alike): it follows the square root of the error, as the
+// chord angle of a circle of fixed radius does for a fixed sag
+// (s = r (1 - cos(a/2)) ~ r a^2 / 8): OCCT's default 0.5 rad at 0.1 mm, at
+// least 0.1 rad, at most 0.5 rad.
+inline double cad_angular_deflection(double max_error_m) {
+  return std::clamp(0.5 * std::sqrt(max_error_m / 1e-4), 0.1, 0.5);
+}
 
 // ISO 10303-21 (the STEP physical file; IFC uses it too): what the header
 // says, read from the first 64 KiB and the last bytes without a full parse.

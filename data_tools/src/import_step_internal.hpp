@@ -29,10 +29,8 @@ struct StepMeshParams {
   double model_unit_m = 1e-3;     // metres per model unit
   bool y_up = false;              // keep axes (else +Z up -> +Y up)
 };
-// Deflection = max_error_m (in model units); the angle follows the square
-// root of the error, as the chord angle of a circle of fixed radius does for
-// a fixed sag (s = r (1 - cos(a/2)) ~ r a^2 / 8): OCCT's default 0.5 rad at
-// 0.1 mm, at least 0.1 rad, at most 0.5 rad.
+// Deflection = max_error_m (in model units), the angle
+// cad_angular_deflection(max_error_m).
 StepMeshParams step_mesh_params(float max_error_m, double model_unit_m);
 
 // A piece's triangles in part coordinates (model units, double).

@@ -44,7 +44,7 @@ StepMeshParams step_mesh_params(float max_error_m, double model_unit_m) {
   StepMeshParams p;
   p.model_unit_m = model_unit_m;
   p.deflection_model = double(max_error_m) / model_unit_m;
-  p.angle_rad = std::clamp(0.5 * std::sqrt(double(max_error_m) / 1e-4), 0.1, 0.5);
+  p.angle_rad = cad_angular_deflection(max_error_m);
   return p;
 }
 
