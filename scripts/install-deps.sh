@@ -14,6 +14,8 @@ packages=(
   libembree-dev libglfw3-dev libglm-dev
   libegl-dev libegl1-mesa-dev libgl1-mesa-dri libepoxy-dev
   libdraco-dev libtinygltf-dev libstb-dev libmeshoptimizer-dev
+  # STEP import (data_tools/src/import_step*.cpp): OpenCASCADE 7.6
+  libocct-data-exchange-dev libocct-modeling-algorithms-dev
   # protocol / server / tools
   libflatbuffers-dev flatbuffers-compiler libasio-dev
   # GLSL validation at build time (ssdf/shaders)
@@ -27,6 +29,8 @@ packages=(
   time
   # Python client tests (client/python): pip for its PyPI packages below
   python3 python3-pip
+  # IFC import: the virtual environment with ifcopenshell (below)
+  python3-venv
 )
 
 SUDO=""
@@ -55,4 +59,18 @@ if ((${#py_missing[@]})); then
   echo "install-deps: pip installing ${py_missing[*]}"
   $SUDO python3 -m pip install -q --break-system-packages "${py_missing[@]}" ||
     $SUDO python3 -m pip install -q "${py_missing[@]}"
+fi
+
+# IFC import (data_tools/src/import_ifc.cpp): IfcOpenShell from PyPI in the
+# project's own virtual environment, the interpreter the build fixes as
+# SSDF_VENV_DIR (default: .venv at the repository root). Pinned: the helper
+# (data_tools/python/ifc_export.py) and the IFC tests were written against it.
+ifcopenshell_version=0.9.0.post1
+venv=${SSDF_VENV_DIR:-$(cd "$(dirname "$0")/.." && pwd)/.venv}
+if "$venv/bin/python3" -c "import importlib.metadata as m, sys; sys.exit(m.version('ifcopenshell') != '$ifcopenshell_version')" 2>/dev/null; then
+  echo "install-deps: $venv has ifcopenshell $ifcopenshell_version"
+else
+  echo "install-deps: making $venv with ifcopenshell $ifcopenshell_version"
+  [ -x "$venv/bin/python3" ] || /usr/bin/python3 -m venv "$venv"
+  "$venv/bin/python3" -m pip install -q --disable-pip-version-check "ifcopenshell==$ifcopenshell_version"
 fi

@@ -23,7 +23,7 @@ Coordinates stay as IFC has them (+Z up); the importer turns them +Y up.
 A fatal error prints one line "ifc_export: <reason>" on stderr and exits 3.
 """
 import json
-import os
+import re
 import struct
 import sys
 
@@ -77,6 +77,33 @@ def spatial_path(product, cache):
     return cache[key]
 
 
+def check_complete(path, model):
+    """IfcOpenShell stops parsing at a malformed entity and keeps what it got
+    before it, silently: compare with the entities the file declares."""
+    declared = []
+    entity = re.compile(rb"^\s*#(\d+)\s*=")
+    with open(path, "rb") as f:
+        for line in f:
+            m = entity.match(line)
+            if m:
+                declared.append(int(m.group(1)))
+    loaded = sum(1 for _ in model)
+    if loaded >= len(declared):
+        return
+    first = None
+    for i in declared:
+        try:
+            model.by_id(i)
+        except RuntimeError:
+            first = i
+            break
+    log = [ln for ln in (ifcopenshell.get_log() or "").splitlines() if "error" in ln.lower()]
+    why = (": " + re.sub(r"^\[error\]\s*(\[\w+\]\s*)?\[[^]]*\]\s*", "", log[0])[:160]) if log else ""
+    fail("%s: parsing stopped at entity #%s, the defect is there or just before it (IfcOpenShell read %d of %d "
+         "entities)%s"
+         % (path, first if first is not None else "?", loaded, len(declared), why))
+
+
 def has_body(product):
     rep = getattr(product, "Representation", None)
     if rep is None:
@@ -98,6 +125,7 @@ def main():
         model = ifcopenshell.open(path)
     except Exception as e:  # noqa: BLE001 - IfcOpenShell raises several types
         fail("%s: IfcOpenShell cannot read it: %s" % (path, e))
+    check_complete(path, model)
     schema = model.schema_identifier if hasattr(model, "schema_identifier") else model.schema
     unit = ifcopenshell.util.unit.get_project_unit(model, "LENGTHUNIT")
     try:
