@@ -12,12 +12,17 @@ one record per product to stdout, as it goes, so neither side ever holds the
 whole tessellated model:
 
     record  = uint32 LE n, n bytes of JSON header, payload
-    header  {"type":"header","schema","units","unit_scale","products"}
-    product {"type":"product","guid","name","class","path","step_id",
+    header  {"type":"header","schema","units","unit_scale","products":N}
+    declare {"type":"declare","step_id","guid","name","class","path"}, N of
+             them: every product with a body representation, in file order
+             (the object ids; the iterator runs on several threads and
+             delivers in no fixed order)
+    product {"type":"product","step_id","guid","name","class","path",
              "verts":V,"tris":T} + V*3 float32 LE + T*3 uint32 LE
-    missing {"type":"missing","guid","name","class","step_id"}: a product with a
-             body representation that gave no geometry
-    end     {"type":"end","products":N}
+    end     {"type":"end","products":count of product records}
+
+A declared product without a product record has no geometry (the importer
+names it).
 
 Coordinates stay as IFC has them (+Z up); the importer turns them +Y up.
 A fatal error prints one line "ifc_export: <reason>" on stderr and exits 3.
@@ -137,17 +142,23 @@ def main():
         prefix = getattr(unit, "Prefix", None)
         units = ((prefix.lower() if prefix else "") + (getattr(unit, "Name", None) or "unit").lower()) \
             if unit.is_a("IfcSIUnit") else (getattr(unit, "Name", None) or "unit").lower()
-    expected = {p.id(): p for p in model.by_type("IfcProduct")
-                if not any(p.is_a(c) for c in NOT_SOLID) and has_body(p)}
+    expected = sorted((p for p in model.by_type("IfcProduct") if not any(p.is_a(c) for c in NOT_SOLID) and has_body(p)),
+                      key=lambda p: p.id())
     emit({"type": "header", "schema": schema, "units": units, "unit_scale": scale, "products": len(expected)})
+    paths = {}
+
+    def describe(product):
+        return {"step_id": product.id(), "guid": product.GlobalId, "name": product.Name or "",
+                "class": product.is_a(), "path": spatial_path(product, paths)}
+
+    for product in expected:
+        emit(dict(describe(product), type="declare"))
 
     settings = ifcopenshell.geom.settings()
     settings.set("use-world-coords", True)
     settings.set("weld-vertices", True)
     settings.set("mesher-linear-deflection", linear)
     settings.set("mesher-angular-deflection", angular)
-    seen = set()
-    paths = {}
     count = 0
     it = ifcopenshell.geom.iterator(settings, model, max(1, threads))
     if it.initialize():
@@ -156,21 +167,12 @@ def main():
             product = model.by_id(shape.id)
             verts = np.asarray(shape.geometry.verts, dtype="<f4")
             faces = np.asarray(shape.geometry.faces, dtype="<u4")
-            seen.add(shape.id)
-            header = {"guid": product.GlobalId, "name": product.Name or "", "class": product.is_a(),
-                      "path": spatial_path(product, paths), "step_id": shape.id}
-            if faces.size == 0:
-                emit(dict(header, type="missing"))
-            else:
-                emit(dict(header, type="product", verts=verts.size // 3, tris=faces.size // 3),
+            if faces.size:
+                emit(dict(describe(product), type="product", verts=verts.size // 3, tris=faces.size // 3),
                      verts.tobytes(), faces.tobytes())
                 count += 1
             if not it.next():
                 break
-    for pid, product in expected.items():
-        if pid not in seen:
-            emit({"type": "missing", "guid": product.GlobalId, "name": product.Name or "",
-                  "class": product.is_a(), "path": spatial_path(product, paths), "step_id": pid})
     emit({"type": "end", "products": count})
     out.flush()
 

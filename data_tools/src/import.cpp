@@ -202,10 +202,9 @@ ImportReport import_files(const std::vector<fs::path>& inputs, const fs::path& o
     throw ImportError(names + ": every triangle is degenerate (zero area); nothing to write");
   }
   // CAD objects declared before their tessellation was known (and allowed
-  // to come out empty by ImportOptions::skip_empty) leave no trace.
-  const std::vector<uint32_t> empty = writer.drop_empty_objects();
-  if (!empty.empty())
-    report.notes.push_back(std::to_string(empty.size()) + " declared objects had no triangles and were left out");
+  // to come out empty by ImportOptions::skip_empty; the parser noted each)
+  // leave no trace.
+  (void)writer.drop_empty_objects();
   if (progress) progress("writing " + out.string());
   const vgr::Manifest& m = writer.commit();
   report.peak_rss_bytes = peak_rss_bytes();

@@ -31,6 +31,7 @@
 #include <cstring>
 #include <fstream>
 #include <thread>
+#include <unordered_map>
 
 extern char** environ;
 
@@ -87,6 +88,26 @@ uint64_t parse_ifc_stream(const std::string& file, const ReadFn& read, ImportSin
   const bool skip_empty = sink.options && sink.options->skip_empty;
   uint64_t total = 0, done = 0, triangles = 0, added = 0;
   bool have_header = false, ended = false;
+  // Declared products by STEP id: object handle, whether geometry came,
+  // the label for messages. Object ids follow the declarations (file order).
+  struct Declared {
+    uint32_t handle;
+    bool has_mesh = false;
+    std::string label;
+  };
+  std::unordered_map<int64_t, Declared> declared;
+  std::vector<int64_t> order;
+  auto declare = [&](const nlohmann::json& j) -> Declared& {
+    const int64_t id = j.value("step_id", int64_t(-1));
+    if (id < 0) fail(file, "IFC helper stream: record without a step id at byte " + std::to_string(in.offset));
+    if (auto it = declared.find(id); it != declared.end()) return it->second;
+    const std::string guid = text_field(j, "guid"), name = text_field(j, "name"), cls = text_field(j, "class");
+    const std::string object_name = (name.empty() ? cls : name) + (guid.empty() ? "" : " [" + guid + "]");
+    order.push_back(id);
+    return declared.emplace(id, Declared{sink.declare_object(object_name, {guid, name, cls, text_field(j, "path")}),
+                                         false, entity_label(j)})
+        .first->second;
+  };
   std::string json_text;
   while (!ended) {
     uint8_t len_bytes[4];
@@ -103,27 +124,25 @@ uint64_t parse_ifc_stream(const std::string& file, const ReadFn& read, ImportSin
       fail(file, "IFC helper stream: malformed record header at byte " + std::to_string(in.offset - len));
     const std::string type = j["type"].get<std::string>();
     if (type == "header") {
+      if (have_header) fail(file, "IFC helper stream: a second header");
       have_header = true;
-      total = j.value("products", uint64_t(0));
-      std::string schema = text_field(j, "schema");
-      if (sink.set_source_model)
-        sink.set_source_model(schema.empty() ? "IFC" : schema, text_field(j, "units"), vgr::UpAxisConversion::ZUpToYUp,
-                              sink.options ? sink.options->writer.max_error_m : 0.0f);
+      if (j.contains("products") && j["products"].is_number_unsigned()) total = j["products"].get<uint64_t>();
+      const std::string schema = text_field(j, "schema");
+      sink.set_source_model(schema.empty() ? "IFC" : schema, text_field(j, "units"), vgr::UpAxisConversion::ZUpToYUp,
+                            sink.options ? sink.options->writer.max_error_m : 0.0f);
       progress(progress_bar(file, 0, total, "products", 0), true);
       continue;
     }
-    if (!have_header) fail(file, "IFC helper stream: '" + quote_token(type) + "' record before the header");
+    if (!have_header) fail(file, "IFC helper stream: " + quote_token(type) + " record before the header");
     if (type == "end") {
       ended = true;
-    } else if (type == "missing") {
-      const std::string what = "product " + entity_label(j) + ": no geometry";
-      if (!skip_empty) fail(file, what + "; pass --skip-empty to leave such products out");
-      sink.notes.push_back(what + ", left out");
-      ++done;
+    } else if (type == "declare") {
+      declare(j);
     } else if (type == "product") {
-      const auto nv = j.value("verts", int64_t(-1)), nt = j.value("tris", int64_t(-1));
+      const int64_t nv = j.value("verts", int64_t(-1)), nt = j.value("tris", int64_t(-1));
+      Declared& d = declare(j);
       if (nv < 0 || nt < 0 || uint64_t(nv) > kMaxElements || uint64_t(nt) > kMaxElements)
-        fail(file, "IFC helper stream: product " + entity_label(j) + ": bad vertex/triangle counts");
+        fail(file, "IFC helper stream: product " + d.label + ": bad vertex/triangle counts");
       ParsedMesh mesh;
       mesh.positions.resize(size_t(nv) * 3);
       mesh.indices.resize(size_t(nt) * 3);
@@ -131,20 +150,17 @@ uint64_t parse_ifc_stream(const std::string& file, const ReadFn& read, ImportSin
       in.exact(reinterpret_cast<uint8_t*>(mesh.indices.data()), mesh.indices.size() * 4, "triangle data");
       for (size_t i = 0; i < mesh.positions.size(); ++i)
         if (!std::isfinite(mesh.positions[i]))
-          fail(file, "product " + entity_label(j) + ": vertex " + std::to_string(i / 3) + " is not finite");
+          fail(file, "product " + d.label + ": vertex " + std::to_string(i / 3) + " is not finite");
       for (uint32_t idx : mesh.indices)
         if (idx >= uint64_t(nv))
-          fail(file, "product " + entity_label(j) + ": triangle index " + std::to_string(idx) + " out of range");
+          fail(file, "product " + d.label + ": triangle index " + std::to_string(idx) + " out of range");
       z_up_to_y_up(mesh.positions);
-      const std::string guid = text_field(j, "guid"), name = text_field(j, "name"), cls = text_field(j, "class");
-      const std::string object_name = (name.empty() ? cls : name) + (guid.empty() ? "" : " [" + guid + "]");
       triangles += mesh.triangle_count();
-      if (sink.declare_object) {
-        sink.add_mesh(sink.declare_object(object_name, {guid, name, cls, text_field(j, "path")}), mesh);
-      } else {
-        sink.add_object(object_name, mesh);
+      if (mesh.triangle_count()) {
+        sink.add_mesh(d.handle, mesh);
+        if (!d.has_mesh) ++added;
+        d.has_mesh = true;
       }
-      ++added;
       ++done;
       ++sink.source_faces;
     } else {
@@ -154,6 +170,14 @@ uint64_t parse_ifc_stream(const std::string& file, const ReadFn& read, ImportSin
   }
   if (!have_header) fail(file, "IFC helper produced no output");
   if (!ended) fail(file, "IFC helper stream ended without its end record (the helper died?)");
+  // Declared products the iterator gave nothing for: no geometry.
+  for (int64_t id : order) {
+    const Declared& d = declared.at(id);
+    if (d.has_mesh) continue;
+    const std::string what = "product " + d.label + ": no geometry";
+    if (!skip_empty) fail(file, what + "; pass --skip-empty to leave such products out");
+    sink.notes.push_back(what + ", left out");
+  }
   progress(progress_bar(file, done, total, "products", triangles), true);
   return added;
 }
