@@ -24,6 +24,7 @@ endif()
 set(SSDF_OCCT_LIBS TKXDESTEP TKXCAF TKLCAF TKCAF TKSTEP TKXSBase TKMesh TKBRep TKTopAlgo TKG3d TKMath TKernel)
 add_library(data_tools_import
   src/import.cpp
+  src/import_cad_stream.cpp
   src/import_gltf.cpp
   src/import_gltf_container.cpp
   src/import_gltf_draco.cpp

@@ -3,7 +3,9 @@
 # runs each for a bounded time: fuzz_frame (frame decoder + every payload
 # verifier and value check) from a seed corpus of valid frames, fuzz_import
 # (glTF/GLB, OBJ, PLY, STL parsers) from small real models of
-# assimp-testmodels. A crash, leak, UB report or timeout fails the script and
+# assimp-testmodels, fuzz_import_cad (the STEP path through OpenCASCADE and
+# the IFC helper's record stream) from STEP files written by OCCT and a
+# stream recorded from the IFC helper. A crash, leak, UB report or timeout fails the script and
 # leaves the reproducer in BUILD/fuzz-artifacts/ (replay: BUILD/bin/fuzz_X FILE).
 #
 # usage: scripts/run-fuzz.sh [BUILD_DIR]     (default: build-fuzz)
@@ -21,7 +23,7 @@ if [ -z "$cxx" ] || [ -z "$cc" ]; then
 fi
 cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER="$cc" \
   -DCMAKE_CXX_COMPILER="$cxx" -DSSDF_FUZZ=ON -DSSDF_BUILD_BENCH=OFF >/dev/null
-ninja -C "$build" fuzz_frame fuzz_frame_seeds fuzz_import
+ninja -C "$build" fuzz_frame fuzz_frame_seeds fuzz_import fuzz_import_cad fuzz_import_cad_seeds
 
 art="$build/fuzz-artifacts"
 mkdir -p "$art"
@@ -50,4 +52,20 @@ for spec in "0:glb" "1:gltf" "2:obj" "3:ply" "4:stl"; do
 done
 echo "run-fuzz.sh: fuzz_import for ${seconds}s from $n seeds"
 "$build/bin/fuzz_import" "${common[@]}" -max_len=65536 "$corpus"
+corpus="$build/fuzz-corpus/import_cad"
+rm -rf "$corpus" && mkdir -p "$corpus"
+"$build/bin/fuzz_import_cad_seeds" "$corpus"
+# IFC stream seeds: the helper's own output for the test model (byte 1 = the
+# stream entry), when the virtual environment exists (scripts/install-deps.sh).
+venv_python=${SSDF_VENV_DIR:-$root/.venv}/bin/python3
+if [ -x "$venv_python" ]; then
+  "$venv_python" "$root/tests/data_tools/ifc_author.py" "$corpus/model.ifc"
+  { printf "\x01"; "$venv_python" "$root/data_tools/python/ifc_export.py" "$corpus/model.ifc" 0.001 0.5 1; } \
+    >"$corpus/seed_ifc_stream"
+  rm -f "$corpus/model.ifc"
+else
+  echo "run-fuzz.sh: $venv_python missing: no IFC stream seed (scripts/install-deps.sh makes it)" >&2
+fi
+echo "run-fuzz.sh: fuzz_import_cad for ${seconds}s"
+"$build/bin/fuzz_import_cad" "${common[@]}" -max_len=65536 "$corpus"
 echo "run-fuzz.sh: no crash, leak, UB or timeout in ${seconds}s per target"

@@ -119,11 +119,13 @@ file(GLOB DATA_TOOLS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data_to
 # ssdf::reference: the VDB grid and imported meshes are checked against Embree.
 ssdf_add_test(test_data_tools SOURCES ${DATA_TOOLS_TESTS} LIBS data_tools::data_tools ssdf::reference nlohmann_json::nlohmann_json)
 add_dependencies(test_data_tools ssdf-data)
-# The STEP tests author their assemblies with OpenCASCADE's own writer.
+# The STEP tests author their assemblies with OpenCASCADE's own writer
+# (data_tools/step_author.hpp; the CAD fuzz seeds and bench_import_cad too).
 find_package(OpenCASCADE REQUIRED CONFIG)
+set(SSDF_OCCT_TEST_LIBS TKXDESTEP TKXCAF TKLCAF TKCAF TKSTEP TKXSBase TKPrim TKMesh TKBRep TKTopAlgo TKG3d TKMath
+    TKernel)
 target_include_directories(test_data_tools SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
-target_link_libraries(test_data_tools PRIVATE TKXDESTEP TKXCAF TKLCAF TKCAF TKSTEP TKXSBase TKPrim TKMesh TKBRep
-                      TKTopAlgo TKG3d TKMath TKernel)
+target_link_libraries(test_data_tools PRIVATE ${SSDF_OCCT_TEST_LIBS})
 file(GLOB SSDF_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/ssdf/test_*.cpp)
 ssdf_add_test(test_ssdf SOURCES ${SSDF_TESTS} LIBS ssdf::ssdf ssdf::reference)
 file(GLOB PROTOCOL_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/test_*.cpp)
@@ -150,6 +152,15 @@ if(SSDF_FUZZ AND CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   target_compile_options(fuzz_import PRIVATE ${SSDF_FUZZ_LINK_FLAGS})
   target_link_options(fuzz_import PRIVATE ${SSDF_FUZZ_LINK_FLAGS})
   target_link_libraries(fuzz_import PRIVATE data_tools::import vgr::format nlohmann_json::nlohmann_json)
+  # The CAD importers: STEP through OpenCASCADE (not instrumented: Debian's
+  # build) and the IFC helper's record stream; seeds written by OCCT.
+  add_executable(fuzz_import_cad fuzz/fuzz_import_cad.cpp)
+  target_compile_options(fuzz_import_cad PRIVATE ${SSDF_FUZZ_LINK_FLAGS})
+  target_link_options(fuzz_import_cad PRIVATE ${SSDF_FUZZ_LINK_FLAGS})
+  target_link_libraries(fuzz_import_cad PRIVATE data_tools::import vgr::format nlohmann_json::nlohmann_json)
+  add_executable(fuzz_import_cad_seeds fuzz/fuzz_import_cad_seeds.cpp)
+  target_include_directories(fuzz_import_cad_seeds SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+  target_link_libraries(fuzz_import_cad_seeds PRIVATE ${SSDF_OCCT_TEST_LIBS})
 elseif(SSDF_FUZZ)
   message(WARNING "SSDF_FUZZ needs clang (libFuzzer); ${CMAKE_CXX_COMPILER_ID} found, fuzz targets not built")
 endif()

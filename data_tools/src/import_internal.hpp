@@ -18,6 +18,8 @@
 
 #include <data_tools/import.hpp>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -49,6 +51,9 @@ struct ImportSink {
   // dropped at the end (PackageWriter::drop_empty_objects).
   std::function<uint32_t(const std::string& name, const vgr::ObjectSource& source)> declare_object;
   std::function<void(uint32_t handle, ParsedMesh& mesh)> add_mesh;
+  // Called once all objects are declared, with how many there are (the
+  // STEP reader's stream sends its header then); may be empty.
+  std::function<void(uint64_t objects)> begin_objects;
   // Package-level source facts (the first file that sets them wins).
   std::function<void(const std::string& format, const std::string& units, vgr::UpAxisConversion up,
                      float tessellation_error_m)>
@@ -77,13 +82,34 @@ void parse_stl(const std::string& file, const std::string& default_name, std::sp
 void parse_step(const std::string& file, const std::filesystem::path& path, ImportSink& sink);
 void parse_ifc(const std::string& file, const std::filesystem::path& path, ImportSink& sink);
 
-// The IFC helper's record stream (data_tools/python/ifc_export.py documents
-// it): `read(buf, n)` returns the bytes it put in buf, 0 at the end. Every
-// length, count and index is checked before use; a defect throws ImportError
-// naming `file`. Returns the number of products added. Split from
-// parse_ifc() so that the fuzzer drives it without Python.
+// The CAD record stream (import_cad_stream.cpp; the records are documented
+// in data_tools/python/ifc_export.py): how the IFC helper and the forked
+// STEP reader hand objects over. `read(buf, n)` returns the bytes it put in
+// buf, 0 at the end. Every length, count and index is checked before use; a
+// defect throws ImportError naming `file`. Calls sink.set_source_model()
+// at the end. Returns the number of objects added. The fuzzer drives it
+// directly.
 using ReadFn = std::function<size_t(uint8_t* buf, size_t n)>;
-uint64_t parse_ifc_stream(const std::string& file, const ReadFn& read, ImportSink& sink);
+uint64_t parse_cad_stream(const std::string& file, const ReadFn& read, ImportSink& sink);
+
+// The writing side, for a reader process: buffered records on a file
+// descriptor; a vanished reader (EPIPE) makes further records no-ops.
+class CadStreamWriter {
+ public:
+  explicit CadStreamWriter(int fd);
+  ~CadStreamWriter();
+  CadStreamWriter(const CadStreamWriter&) = delete;
+  CadStreamWriter& operator=(const CadStreamWriter&) = delete;
+  void record(const nlohmann::json& header, std::span<const float> positions = {},
+              std::span<const uint32_t> indices = {});
+  void flush();
+
+ private:
+  void write_bytes(const void* data, size_t n);
+  int fd_;
+  bool ok_ = true;
+  std::vector<uint8_t> buffer_;
+};
 
 // The angular deflection that goes with a chordal one for CAD tessellation
 // (STEP and IFC alike): it follows the square root of the error, as the

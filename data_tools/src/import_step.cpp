@@ -44,8 +44,18 @@
 #include <XCAFDoc_ShapeTool.hxx>
 #include <XSControl_WorkSession.hxx>
 
+#include <nlohmann/json.hpp>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <cstring>
 #include <map>
 #include <mutex>
 
@@ -225,16 +235,16 @@ class AssemblyWalker {
 
 }  // namespace
 
-void parse_step(const std::string& file, const std::filesystem::path& path, ImportSink& sink) {
-  const P21Header header = read_p21_header(file, path);
-  const std::string protocol = step_protocol(header.schema);
-  if (protocol.empty())
-    fail(file, "unsupported schema '" + header.schema + "' (expected STEP AP203, AP214 or AP242" +
-                   (header.schema.rfind("IFC", 0) == 0 ? "; IFC files need the .ifc extension)" : ")"));
+namespace {
+
+// Runs in the forked reader process (parse_step below): reads, walks,
+// tessellates and hands everything to `sink`, which writes records.
+void read_step(const std::string& file, const std::filesystem::path& path, const std::string& protocol,
+               ImportSink& sink) {
   silence_occt();
   const ImportOptions& options = *sink.options;
-  ProgressThrottle progress(sink);
-  progress(file + ": reading " + protocol + " (OpenCASCADE)", true);
+  const vgr::UpAxisConversion up =
+      options.step_up == StepUpAxis::Y ? vgr::UpAxisConversion::None : vgr::UpAxisConversion::ZUpToYUp;
   try {
     XcafDocument doc;
     STEPCAFControl_Reader reader;
@@ -255,8 +265,8 @@ void parse_step(const std::string& file, const std::filesystem::path& path, Impo
     reader.ChangeReader().FileUnits(lengths, angles, solid_angles);
     std::string units = lengths.IsEmpty() ? std::string("unknown") : lengths.First().ToCString();
     std::transform(units.begin(), units.end(), units.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    sink.set_source_model(protocol, units, up, options.writer.max_error_m);
 
-    progress(file + ": transferring the assembly tree", true);
     if (!reader.Transfer(doc.get())) {
       std::string why = first_load_failure(reader.ChangeReader());
       fail(file, "no shape could be transferred from it" + (why.empty() ? std::string() : ": " + why));
@@ -267,10 +277,10 @@ void parse_step(const std::string& file, const std::filesystem::path& path, Impo
     AssemblyWalker walker(file, sink);
     walker.walk(tool);
     if (walker.parts().empty()) fail(file, "the file holds no part with geometry");
+    if (sink.begin_objects) sink.begin_objects(walker.piece_instances());
 
     StepMeshParams mp = step_mesh_params(options.writer.max_error_m, model_unit_m);
-    mp.y_up = options.step_up == StepUpAxis::Y;
-    uint64_t done = 0, triangles = 0;
+    mp.y_up = true;  // the importer turns the axes (the stream's header says "up")
     double worst_deflection_m = 0;
     for (Part& part : walker.parts()) {
       if (part.instances.empty()) continue;
@@ -293,23 +303,149 @@ void parse_step(const std::string& file, const std::filesystem::path& path, Impo
       for (const Part::Instance& inst : part.instances) {
         for (size_t k = 0; k < part.pieces.size(); ++k) {
           ParsedMesh world = place_piece(mesh.pieces[k], inst.placement, mp);
-          triangles += world.triangle_count();
-          if (world.triangle_count()) sink.add_mesh(inst.objects[k], world);
-          ++done;
-          if (progress.due()) progress(progress_bar(file, done, walker.piece_instances(), "objects", triangles));
+          sink.add_mesh(inst.objects[k], world);
         }
       }
       release_tessellation(part.shape);  // the next part's tessellation replaces this one
     }
-    progress(progress_bar(file, done, walker.piece_instances(), "objects", triangles), true);
     // The recorded bound: the requested deflection, or what BRepMesh stored
     // on a face if that is larger (it relaxes it on tiny faces).
     const float tess = float(std::max(double(options.writer.max_error_m), worst_deflection_m));
-    sink.set_source_model(protocol, units, mp.y_up ? vgr::UpAxisConversion::None : vgr::UpAxisConversion::ZUpToYUp,
-                          tess);
+    sink.set_source_model(protocol, units, up, tess);
   } catch (const Standard_Failure& e) {
     fail(file, std::string("OpenCASCADE: ") + e.DynamicType()->Name() + ": " + e.GetMessageString());
   }
+}
+
+// The forked child: the sink writes declare / product records; the header
+// goes out once the walk knows how many objects come. Ends with _exit: no
+// destructor or atexit handler of the parent's state runs twice.
+[[noreturn]] void run_step_reader(const std::string& file, const std::filesystem::path& path,
+                                  const std::string& protocol, const ImportOptions& options, int out_fd, int in_fd) {
+  ::close(in_fd);
+  ::signal(SIGPIPE, SIG_DFL);
+  int rc = 0;
+  {
+    CadStreamWriter out(out_fd);
+    ImportSink sink;
+    sink.options = &options;
+    std::string units;
+    vgr::UpAxisConversion up = vgr::UpAxisConversion::None;
+    float tessellation = 0;
+    std::vector<nlohmann::json> pending;  // declarations before the header
+    bool header_sent = false;
+    uint32_t next = 0;
+    sink.set_source_model = [&](const std::string&, const std::string& u, vgr::UpAxisConversion a, float t) {
+      units = u;
+      up = a;
+      tessellation = t;
+    };
+    sink.declare_object = [&](const std::string& name, const vgr::ObjectSource& src) {
+      pending.push_back({{"type", "declare"}, {"step_id", ++next}, {"object_name", name}, {"source_id", src.id},
+                         {"name", src.name}, {"class", src.cls}, {"path", src.path}});
+      return next;
+    };
+    sink.begin_objects = [&](uint64_t total) {
+      header_sent = true;
+      out.record({{"type", "header"}, {"schema", protocol}, {"units", units}, {"products", total},
+                  {"up", up == vgr::UpAxisConversion::ZUpToYUp ? "z" : "y"}, {"counting", "objects"},
+                  {"check_missing", false}, {"tessellation_error_m", tessellation}});
+      for (const nlohmann::json& d : pending) out.record(d);
+      pending.clear();
+    };
+    sink.add_mesh = [&](uint32_t handle, ParsedMesh& mesh) {
+      out.record({{"type", "product"}, {"step_id", handle}, {"verts", mesh.vertex_count()},
+                  {"tris", mesh.triangle_count()}},
+                 mesh.positions, mesh.indices);
+    };
+    try {
+      read_step(file, path, protocol, sink);
+      for (const std::string& note : sink.notes) out.record({{"type", "note"}, {"text", note}});
+      out.record({{"type", "end"}, {"tessellation_error_m", tessellation}});
+    } catch (const std::exception& e) {
+      std::string msg = e.what();
+      if (msg.rfind(file + ": ", 0) == 0) msg = msg.substr(file.size() + 2);  // the parent names the file
+      if (!header_sent) out.record({{"type", "header"}, {"schema", protocol}});  // the stream starts with one
+      out.record({{"type", "error"}, {"message", msg}});
+      rc = 1;
+    } catch (...) {
+      rc = 1;
+    }
+    out.flush();
+  }
+  ::_exit(rc);
+}
+
+// The parent's handle on the reader: reads its records, kills and reaps it
+// if the import stops early, reports its peak memory.
+struct ChildGuard {
+  pid_t pid;
+  int fd;
+  ~ChildGuard() {
+    if (fd >= 0) ::close(fd);
+    if (pid > 0) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, nullptr, 0);
+    }
+  }
+  size_t read(uint8_t* buf, size_t n) {
+    for (;;) {
+      ssize_t r = ::read(fd, buf, n);
+      if (r >= 0) return size_t(r);
+      if (errno != EINTR) return 0;
+    }
+  }
+  void stop_reading() {
+    if (fd >= 0) ::close(fd);
+    fd = -1;
+  }
+  uint64_t wait(int& status) {
+    struct rusage usage {};
+    while (::wait4(pid, &status, 0, &usage) < 0 && errno == EINTR) {
+    }
+    pid = -1;
+    return uint64_t(usage.ru_maxrss) * 1024;
+  }
+};
+
+}  // namespace
+
+// The reader runs in a forked child and streams records back (see
+// import_cad_stream.cpp for why): OCCT crashing on a malformed entity ends
+// the child, not the import. The child tessellates on one thread (OCCT's
+// thread pool is not fork-safe when the parent has threads of its own).
+void parse_step(const std::string& file, const std::filesystem::path& path, ImportSink& sink) {
+  const P21Header header = read_p21_header(file, path);
+  const std::string protocol = step_protocol(header.schema);
+  if (protocol.empty())
+    fail(file, "unsupported schema '" + header.schema + "' (expected STEP AP203, AP214 or AP242" +
+                   (header.schema.rfind("IFC", 0) == 0 ? "; IFC files need the .ifc extension)" : ")"));
+  if (sink.progress) sink.progress(file + ": reading " + protocol + " (OpenCASCADE)");
+  int fds[2];
+  if (::pipe2(fds, O_CLOEXEC) != 0) fail(file, std::string("pipe: ") + std::strerror(errno));
+  std::fflush(nullptr);  // nothing buffered twice
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    fail(file, std::string("fork: ") + std::strerror(errno));
+  }
+  if (pid == 0) run_step_reader(file, path, protocol, *sink.options, fds[1], fds[0]);  // never returns
+  ::close(fds[1]);
+  ChildGuard child{pid, fds[0]};
+  std::string stream_error;
+  try {
+    parse_cad_stream(file, [&](uint8_t* buf, size_t n) { return child.read(buf, n); }, sink);
+  } catch (const ImportError& e) {
+    stream_error = e.what();
+    child.stop_reading();
+  }
+  int status = 0;
+  sink.helper_peak_rss_bytes = std::max(sink.helper_peak_rss_bytes, child.wait(status));
+  if (WIFSIGNALED(status) && WTERMSIG(status) != SIGPIPE)
+    fail(file, "OpenCASCADE crashed reading it (signal " + std::to_string(WTERMSIG(status)) + " " +
+                   strsignal(WTERMSIG(status)) + "): the file is corrupt or uses an entity OCCT 7.6 cannot translate");
+  if (!stream_error.empty()) throw ImportError(stream_error);
 }
 
 }  // namespace data_tools::import_detail

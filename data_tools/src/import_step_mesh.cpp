@@ -51,8 +51,9 @@ StepMeshParams step_mesh_params(float max_error_m, double model_unit_m) {
 StepPartMesh tessellate_part(const TopoDS_Shape& part, const std::vector<StepPiece>& pieces,
                              const StepMeshParams& params) {
   // Absolute deflection (relative = false): a bound in model units for every
-  // face, whatever its size. In parallel over faces (OCCT's own threads).
-  BRepMesh_IncrementalMesh mesher(part, params.deflection_model, Standard_False, params.angle_rad, Standard_True);
+  // face, whatever its size.
+  BRepMesh_IncrementalMesh mesher(part, params.deflection_model, Standard_False, params.angle_rad,
+                                  params.parallel ? Standard_True : Standard_False);
   StepPartMesh out;
   out.pieces.resize(pieces.size());
   for (size_t k = 0; k < pieces.size(); ++k) {
