@@ -134,6 +134,10 @@ uint64_t parse_cad_stream(const std::string& file, const ReadFn& read, ImportSin
       ended = true;
       if (j.contains("tessellation_error_m") && j["tessellation_error_m"].is_number())
         tessellation_error = std::max(tessellation_error, j["tessellation_error_m"].get<float>());
+      // The work done at the source: B-rep faces (STEP), else products.
+      sink.source_faces += j.contains("source_faces") && j["source_faces"].is_number_unsigned()
+                               ? j["source_faces"].get<uint64_t>()
+                               : done;
     } else if (type == "error") {
       fail(file, text_field(j, "message").empty() ? "the reader failed" : text_field(j, "message"));
     } else if (type == "note") {
@@ -164,7 +168,6 @@ uint64_t parse_cad_stream(const std::string& file, const ReadFn& read, ImportSin
         d.has_mesh = true;
       }
       ++done;
-      ++sink.source_faces;
     } else {
       fail(file, "reader stream: unknown record type " + quote_token(type));
     }

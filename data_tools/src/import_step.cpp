@@ -3,9 +3,10 @@
 //
 // What is kept: the assembly tree (XCAF labels: assemblies, components with
 // their locations, parts), product and instance names, instance transforms.
-// Every solid of a part instance is an object, and so is every shell that
-// belongs to no solid; a part's faces outside any shell form one more
-// object. Ids follow the assembly tree depth first.
+// Every solid of a part instance is an object; the part's shells and faces
+// outside solids form one more object (OCCT's healing splits shells into
+// connected components on read: import_step_mesh.cpp). Ids follow the
+// assembly tree depth first.
 //
 // Tessellation: BRepMesh_IncrementalMesh with an absolute chordal deflection
 // of --max-error-mm (in the model's units) and an angular deflection that
@@ -361,7 +362,7 @@ void read_step(const std::string& file, const std::filesystem::path& path, const
     try {
       read_step(file, path, protocol, sink);
       for (const std::string& note : sink.notes) out.record({{"type", "note"}, {"text", note}});
-      out.record({{"type", "end"}, {"tessellation_error_m", tessellation}});
+      out.record({{"type", "end"}, {"tessellation_error_m", tessellation}, {"source_faces", sink.source_faces}});
     } catch (const std::exception& e) {
       std::string msg = e.what();
       if (msg.rfind(file + ": ", 0) == 0) msg = msg.substr(file.size() + 2);  // the parent names the file

@@ -13,11 +13,12 @@
 
 namespace data_tools::import_detail {
 
-// One object of a part: a solid, a shell outside any solid, or the part's
-// faces outside any shell (one compound).
+// One object of a part: a solid, or everything of the part outside its
+// solids (its shells and loose faces, one compound; import_step_mesh.cpp
+// says why not one object per shell).
 struct StepPiece {
   TopoDS_Shape shape;
-  std::string kind_name;  // "solid", "shell", "faces"
+  std::string kind_name;  // "solid", "shell", "shells", "faces"
   int ordinal = 1;        // 1-based among pieces of that kind in the part
 };
 // The pieces of a part in explorer order; empty if it has no face at all.

@@ -24,19 +24,25 @@ std::vector<StepPiece> step_pieces(const TopoDS_Shape& part) {
   int n = 0;
   for (TopExp_Explorer e(part, TopAbs_SOLID); e.More(); e.Next())
     if (has_face(e.Current())) out.push_back({e.Current(), "solid", ++n});
-  n = 0;
-  for (TopExp_Explorer e(part, TopAbs_SHELL, TopAbs_SOLID); e.More(); e.Next())
-    if (has_face(e.Current())) out.push_back({e.Current(), "shell", ++n});
-  // Loose faces (surface models written face by face) become one object.
-  TopoDS_Compound loose;
+  // Shells outside solids and loose faces: one object per part. OCCT's
+  // shape healing on read (ShapeFix_Shell) splits a STEP shell into its
+  // connected components, so "a shell" after reading is an artefact of the
+  // reader, not of the model (an open shell of 3000 unconnected triangles
+  // comes back as 3000 shells); the part is the unit the author meant.
+  TopoDS_Compound surfaces;
   BRep_Builder builder;
-  builder.MakeCompound(loose);
-  bool any = false;
+  builder.MakeCompound(surfaces);
+  int shells = 0, faces = 0;
+  for (TopExp_Explorer e(part, TopAbs_SHELL, TopAbs_SOLID); e.More(); e.Next())
+    if (has_face(e.Current())) {
+      builder.Add(surfaces, e.Current());
+      ++shells;
+    }
   for (TopExp_Explorer e(part, TopAbs_FACE, TopAbs_SHELL); e.More(); e.Next()) {
-    builder.Add(loose, e.Current());
-    any = true;
+    builder.Add(surfaces, e.Current());
+    ++faces;
   }
-  if (any) out.push_back({loose, "faces", 1});
+  if (shells + faces > 0) out.push_back({surfaces, faces ? "faces" : shells == 1 ? "shell" : "shells", 1});
   return out;
 }
 

@@ -11,6 +11,7 @@
 #include <Message_Messenger.hxx>
 #include <Message_PrinterOStream.hxx>
 #include <STEPCAFControl_Writer.hxx>
+#include <STEPControl_Controller.hxx>
 #include <STEPControl_StepModelType.hxx>
 #include <TDataStd_Name.hxx>
 #include <TDocStd_Document.hxx>
@@ -36,6 +37,8 @@ class StepAuthor {
   StepAuthor() {
     // OCCT's writer prints transfer statistics on stdout.
     Message::DefaultMessenger()->RemovePrinters(STANDARD_TYPE(Message_PrinterOStream));
+    // Defines the write.step.* parameters: before it, setting them is a no-op.
+    STEPControl_Controller::Init();
     app_ = XCAFApp_Application::GetApplication();
     app_->NewDocument("MDTV-XCAF", doc_);
     tool_ = XCAFDoc_DocumentTool::ShapeTool(doc_->Main());
