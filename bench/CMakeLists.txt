@@ -16,6 +16,15 @@ add_executable(eval_accuracy eval_accuracy.cpp eval/common.cpp eval/paper_metric
   eval/truth_summary.cpp eval/distance_table.cpp eval/directed_xray_table.cpp eval/query_table.cpp
   eval/error_vs_samples.cpp)
 target_link_libraries(eval_accuracy PRIVATE bench_eval_support vgr::vgr ssdf::ssdf ssdf::reference CLI11::CLI11 nlohmann_json::nlohmann_json)
+# bench_import_cad authors its STEP model with OpenCASCADE
+# (tests/data_tools/step_author.hpp) and runs ssdf-data.
+find_package(OpenCASCADE REQUIRED CONFIG)
+target_include_directories(bench_import_cad SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+target_link_libraries(bench_import_cad PRIVATE TKXDESTEP TKXCAF TKLCAF TKCAF TKSTEP TKXSBase TKPrim TKBRep TKTopAlgo
+                      TKG3d TKMath TKernel)
+target_compile_definitions(bench_import_cad PRIVATE SSDF_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+                           SSDF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(bench_import_cad ssdf-data)
 # bench_server drives a real ssdfd.
 if(TARGET bench_server)
   target_link_libraries(bench_server PRIVATE protocol::protocol)

@@ -68,4 +68,12 @@ else
 fi
 echo "run-fuzz.sh: fuzz_import_cad for ${seconds}s"
 "$build/bin/fuzz_import_cad" "${common[@]}" -max_len=65536 "$corpus"
+# The STEP reader runs in a forked child (OCCT 7.6 segfaults on some
+# malformed entities; the import reports that as a failed job): a sanitizer
+# report from our code in that child writes an artefact but cannot fail the
+# parent, so the artefacts decide.
+if compgen -G "$art/crash-*" >/dev/null || compgen -G "$art/leak-*" >/dev/null; then
+  echo "run-fuzz.sh: fuzz_import_cad: a forked reader reported a defect: $(ls "$art" | head -n 3)" >&2
+  exit 1
+fi
 echo "run-fuzz.sh: no crash, leak, UB or timeout in ${seconds}s per target"

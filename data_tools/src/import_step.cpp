@@ -325,6 +325,10 @@ void read_step(const std::string& file, const std::filesystem::path& path, const
                                   const std::string& protocol, const ImportOptions& options, int out_fd, int in_fd) {
   ::close(in_fd);
   ::signal(SIGPIPE, SIG_DFL);
+  // A crash in OCCT ends this process by its signal, which the parent
+  // reports; handlers inherited from the parent (a sanitizer's, a fuzzer's
+  // that would write the parent's input as a crash artefact) must not run.
+  for (int sig : {SIGSEGV, SIGBUS, SIGFPE, SIGILL}) ::signal(sig, SIG_DFL);
   int rc = 0;
   {
     CadStreamWriter out(out_fd);

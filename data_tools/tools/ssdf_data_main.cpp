@@ -157,7 +157,9 @@ int main(int argc, char** argv) {
       // Memory of the import (bounded by the largest part / product, not
       // the model: docs/architecture.md §6), and the CAD work rate.
       std::printf("peak memory %.1f MB", double(r.peak_rss_bytes) / 1e6);
-      if (r.helper_peak_rss_bytes) std::printf(" (IFC helper process %.1f MB)", double(r.helper_peak_rss_bytes) / 1e6);
+      // The CAD readers run in their own process (STEP: forked OCCT reader;
+      // IFC: the IfcOpenShell helper).
+      if (r.helper_peak_rss_bytes) std::printf(" (reader process %.1f MB)", double(r.helper_peak_rss_bytes) / 1e6);
       if (r.source_faces) std::printf(", %llu source faces/products (%.0f per second)", (unsigned long long)r.source_faces,
                                       s > 0 ? double(r.source_faces) / s : 0.0);
       std::printf("\n");
