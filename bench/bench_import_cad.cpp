@@ -31,8 +31,10 @@ using namespace step_author;
 
 // A conveyor cell: `conveyors` sub-assemblies, each with 40 rollers (one of
 // 10 roller parts, r 30..120 mm, 800 mm long) and 20 balls (one of 5 sphere
-// parts, r 60..140 mm) on it.
-void author_step(const fs::path& path, int conveyors) {
+// parts, r 60..140 mm) on it: 15 parts, tessellated once each. With
+// `unique`, every instance is a part of its own (r varies by 0.01 mm per
+// instance), so every triangle is tessellated: the worst case.
+void author_step(const fs::path& path, int conveyors, bool unique) {
   StepAuthor a;
   TDF_Label cell = a.assembly("ConveyorCell");
   std::vector<TDF_Label> rollers, balls;
@@ -44,10 +46,29 @@ void author_step(const fs::path& path, int conveyors) {
   }
   for (int k = 0; k < 5; ++k)
     balls.push_back(a.part("Ball R" + std::to_string(60 + 20 * k), BRepPrimAPI_MakeSphere(60 + 20 * k).Shape()));
-  TDF_Label conveyor = a.assembly("Conveyor");
-  for (int i = 0; i < 40; ++i) a.instance(conveyor, rollers[i % 10], translation(300.0 * i, 0, 0));
-  for (int i = 0; i < 20; ++i) a.instance(conveyor, balls[i % 5], translation(600.0 * i + 150, 400, 400));
-  for (int c = 0; c < conveyors; ++c) a.instance(cell, conveyor, translation(0, 2000.0 * c, 0));
+  if (unique) {
+    gp_Trsf lying;
+    lying.SetRotation(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(1, 0, 0)), -M_PI / 2);
+    for (int c = 0; c < conveyors; ++c) {
+      TDF_Label conveyor = a.assembly("Conveyor " + std::to_string(c + 1));
+      for (int i = 0; i < 40; ++i) {
+        const double r = 30 + 10 * (i % 10) + 0.01 * (c * 60 + i);
+        a.instance(conveyor, a.part("Roller " + std::to_string(i), cylinder(0, 0, r, 800).Moved(TopLoc_Location(lying))),
+                   translation(300.0 * i, 0, 0));
+      }
+      for (int i = 0; i < 20; ++i) {
+        const double r = 60 + 20 * (i % 5) + 0.01 * (c * 60 + 40 + i);
+        a.instance(conveyor, a.part("Ball " + std::to_string(i), BRepPrimAPI_MakeSphere(r).Shape()),
+                   translation(600.0 * i + 150, 400, 400));
+      }
+      a.instance(cell, conveyor, translation(0, 2000.0 * c, 0));
+    }
+  } else {
+    TDF_Label conveyor = a.assembly("Conveyor");
+    for (int i = 0; i < 40; ++i) a.instance(conveyor, rollers[i % 10], translation(300.0 * i, 0, 0));
+    for (int i = 0; i < 20; ++i) a.instance(conveyor, balls[i % 5], translation(600.0 * i + 150, 400, 400));
+    for (int c = 0; c < conveyors; ++c) a.instance(cell, conveyor, translation(0, 2000.0 * c, 0));
+  }
   a.write(path);
 }
 
@@ -115,9 +136,10 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   fs::create_directories(out);
 
-  const fs::path step = out / "cell.step", ifc = out / "hall.ifc";
+  const fs::path step = out / "cell.step", unique = out / "cell_unique.step", ifc = out / "hall.ifc";
   auto t0 = std::chrono::steady_clock::now();
-  author_step(step, conveyors);
+  author_step(step, conveyors, false);
+  author_step(unique, conveyors, true);
   const double step_author_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   t0 = std::chrono::steady_clock::now();
   const std::string cmd = python + " " + SSDF_SOURCE_DIR + "/tests/data_tools/ifc_author.py " + ifc.string() +
@@ -129,12 +151,14 @@ int main(int argc, char** argv) {
   const double ifc_author_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   const Run s = run_import(step.string() + " --out " + (out / "cell").string());
+  const Run u = run_import(unique.string() + " --out " + (out / "cell_unique").string());
   const Run i = run_import(ifc.string() + " --out " + (out / "hall").string());
   std::printf("authoring: STEP %.1f s (%d conveyors), IFC %.1f s (%d x %d pipes); --max-error-mm 0.1 (default)\n\n",
               step_author_s, conveyors, ifc_author_s, grid, grid);
   std::printf("| model | file MB | objects | triangles | faces / products | import s | triangles/s | faces or "
               "products/s | peak RSS ssdf-data MB | peak RSS reader MB |\n|---|---|---|---|---|---|---|---|---|---|\n");
-  row("STEP AP214 (OCCT, forked reader)", step, s);
+  row("STEP AP214, 15 parts instanced (OCCT, forked reader)", step, s);
+  row("STEP AP214, every instance its own part", unique, u);
   row("IFC4 (IfcOpenShell helper)", ifc, i);
   if (!keep) fs::remove_all(out);
   return 0;

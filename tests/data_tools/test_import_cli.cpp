@@ -1,6 +1,6 @@
 // `ssdf-data import` as a program (docs/architecture.md §9): exit codes and
 // the one-line error message.
-#include "import_test_support.hpp"
+#include "cad_test_support.hpp"
 
 #include <sys/wait.h>
 
@@ -8,7 +8,7 @@
 #include <fstream>
 #include <sstream>
 
-using namespace import_test;
+using namespace cad_test;
 
 namespace {
 
@@ -64,6 +64,37 @@ TEST(ImportCli, ExitCodesAndOneLineError) {
   r = run_cli("-q import " + model("OBJ/box.obj") + " --out " + (dir / "box").string());
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("already exists"), std::string::npos) << r.err;
+}
+
+// STEP through the program: the summary reports memory, `info` the source
+// ids and the axis turn; a truncated file is a failed job with one line.
+TEST(ImportCli, StepSummaryInfoAndFailure) {
+  TempDir dir("cli_step");
+  StepAuthor a;
+  TDF_Label cell = a.assembly("Cell");
+  a.instance(cell, a.part("Box", box(100, 100, 100)), gp_Trsf());
+  a.write(dir / "cell.step");
+  CliResult r = run_cli("-q import " + (dir / "cell.step").string() + " --out " + (dir / "pkg").string());
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("imported 1 objects, 12 triangles"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("peak memory"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("reader process"), std::string::npos) << r.out;
+  r = run_cli("info " + (dir / "pkg").string());
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("source: STEP AP214, units millimetre"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("+Z up turned to +Y up"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("[STEP solid Cell/Box in Cell]"), std::string::npos) << r.out;
+  r = run_cli("info --json " + (dir / "pkg").string());
+  EXPECT_EQ(json::parse(r.out)["objects"][0]["source_id"], "Cell/Box") << r.out;
+
+  const std::vector<uint8_t> bytes = read_bytes(dir / "cell.step");
+  write_bytes(dir / "cut.step", std::span(bytes).first(bytes.size() / 3));
+  r = run_cli("-q import " + (dir / "cut.step").string() + " --out " + (dir / "cut").string());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find("cut.step: truncated"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "cut"));
+  EXPECT_EQ(run_cli("import " + (dir / "cell.step").string() + " --out x --step-up-axis w").code, 2);
 }
 
 }  // namespace
