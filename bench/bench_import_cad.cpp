@@ -38,13 +38,13 @@ void author_step(const fs::path& path, int conveyors, bool unique) {
   StepAuthor a;
   TDF_Label cell = a.assembly("ConveyorCell");
   std::vector<TDF_Label> rollers, balls;
-  for (int k = 0; k < 10; ++k) {
+  for (int k = 0; k < (unique ? 0 : 10); ++k) {
     gp_Trsf lying;  // roller axis along +y
     lying.SetRotation(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(1, 0, 0)), -M_PI / 2);
     TopoDS_Shape cyl = cylinder(0, 0, 30 + 10 * k, 800).Moved(TopLoc_Location(lying));
     rollers.push_back(a.part("Roller R" + std::to_string(30 + 10 * k), cyl));
   }
-  for (int k = 0; k < 5; ++k)
+  for (int k = 0; k < (unique ? 0 : 5); ++k)
     balls.push_back(a.part("Ball R" + std::to_string(60 + 20 * k), BRepPrimAPI_MakeSphere(60 + 20 * k).Shape()));
   if (unique) {
     gp_Trsf lying;

@@ -241,7 +241,7 @@ namespace {
 // Runs in the forked reader process (parse_step below): reads, walks,
 // tessellates and hands everything to `sink`, which writes records.
 void read_step(const std::string& file, const std::filesystem::path& path, const std::string& protocol,
-               ImportSink& sink) {
+               ImportSink& sink, bool parallel) {
   silence_occt();
   const ImportOptions& options = *sink.options;
   const vgr::UpAxisConversion up =
@@ -281,6 +281,7 @@ void read_step(const std::string& file, const std::filesystem::path& path, const
     if (sink.begin_objects) sink.begin_objects(walker.piece_instances());
 
     StepMeshParams mp = step_mesh_params(options.writer.max_error_m, model_unit_m);
+    mp.parallel = parallel;
     mp.y_up = true;  // the importer turns the axes (the stream's header says "up")
     double worst_deflection_m = 0;
     for (Part& part : walker.parts()) {
@@ -322,7 +323,8 @@ void read_step(const std::string& file, const std::filesystem::path& path, const
 // goes out once the walk knows how many objects come. Ends with _exit: no
 // destructor or atexit handler of the parent's state runs twice.
 [[noreturn]] void run_step_reader(const std::string& file, const std::filesystem::path& path,
-                                  const std::string& protocol, const ImportOptions& options, int out_fd, int in_fd) {
+                                  const std::string& protocol, const ImportOptions& options, int out_fd, int in_fd,
+                                  bool parallel) {
   ::close(in_fd);
   ::signal(SIGPIPE, SIG_DFL);
   // A crash in OCCT ends this process by its signal, which the parent
@@ -364,7 +366,7 @@ void read_step(const std::string& file, const std::filesystem::path& path, const
                  mesh.positions, mesh.indices);
     };
     try {
-      read_step(file, path, protocol, sink);
+      read_step(file, path, protocol, sink, parallel);
       for (const std::string& note : sink.notes) out.record({{"type", "note"}, {"text", note}});
       out.record({{"type", "end"}, {"tessellation_error_m", tessellation}, {"source_faces", sink.source_faces}});
     } catch (const std::exception& e) {
@@ -379,6 +381,15 @@ void read_step(const std::string& file, const std::filesystem::path& path, const
     out.flush();
   }
   ::_exit(rc);
+}
+
+bool single_threaded() {
+  std::error_code ec;
+  size_t n = 0;
+  for (auto it = std::filesystem::directory_iterator("/proc/self/task", ec); !ec && it != std::filesystem::directory_iterator();
+       it.increment(ec))
+    ++n;
+  return !ec && n == 1;
 }
 
 // The parent's handle on the reader: reads its records, kills and reaps it
@@ -417,8 +428,8 @@ struct ChildGuard {
 
 // The reader runs in a forked child and streams records back (see
 // import_cad_stream.cpp for why): OCCT crashing on a malformed entity ends
-// the child, not the import. The child tessellates on one thread (OCCT's
-// thread pool is not fork-safe when the parent has threads of its own).
+// the child, not the import. The child tessellates on OCCT's thread pool
+// only when the parent had no other thread (see below).
 void parse_step(const std::string& file, const std::filesystem::path& path, ImportSink& sink) {
   const P21Header header = read_p21_header(file, path);
   const std::string protocol = step_protocol(header.schema);
@@ -429,13 +440,17 @@ void parse_step(const std::string& file, const std::filesystem::path& path, Impo
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) fail(file, std::string("pipe: ") + std::strerror(errno));
   std::fflush(nullptr);  // nothing buffered twice
+  // OCCT's thread pool (TBB) may run in the child only if the parent had no
+  // other thread at the fork (the ssdf-data program: yes; a test process with
+  // Embree's pool: no), since a fork copies locks but not the threads.
+  const bool parallel = single_threaded();
   const pid_t pid = ::fork();
   if (pid < 0) {
     ::close(fds[0]);
     ::close(fds[1]);
     fail(file, std::string("fork: ") + std::strerror(errno));
   }
-  if (pid == 0) run_step_reader(file, path, protocol, *sink.options, fds[1], fds[0]);  // never returns
+  if (pid == 0) run_step_reader(file, path, protocol, *sink.options, fds[1], fds[0], parallel);  // never returns
   ::close(fds[1]);
   ChildGuard child{pid, fds[0]};
   std::string stream_error;

@@ -29,7 +29,7 @@ struct StepMeshParams {
   double angle_rad = 0.5;         // angular deflection
   double model_unit_m = 1e-3;     // metres per model unit
   bool y_up = false;              // keep axes (else +Z up -> +Y up)
-  bool parallel = false;          // BRepMesh on OCCT's thread pool (not in a forked reader)
+  bool parallel = false;          // BRepMesh on OCCT's thread pool (import_step.cpp says when)
 };
 // Deflection = max_error_m (in model units), the angle
 // cad_angular_deflection(max_error_m).
