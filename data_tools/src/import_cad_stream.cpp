@@ -52,6 +52,13 @@ std::string text_field(const nlohmann::json& j, const char* key) {
   return it != j.end() && it->is_string() ? it->get<std::string>() : std::string();
 }
 
+// nlohmann's value() throws type_error for a field of another type: the
+// stream is input, so a wrong type reads as absent.
+int64_t int_field(const nlohmann::json& j, const char* key, int64_t fallback) {
+  auto it = j.find(key);
+  return it != j.end() && it->is_number_integer() ? it->get<int64_t>() : fallback;
+}
+
 // "#1234 IfcWall 'Wall 12' (2O2Fr$t4X7Zf8NOew3FLOH)"
 std::string entity_label(const nlohmann::json& j) {
   std::string s;
@@ -84,7 +91,7 @@ uint64_t parse_cad_stream(const std::string& file, const ReadFn& read, ImportSin
   std::unordered_map<int64_t, Declared> declared;
   std::vector<int64_t> order;
   auto declare = [&](const nlohmann::json& j) -> Declared& {
-    const int64_t id = j.value("step_id", int64_t(-1));
+    const int64_t id = int_field(j, "step_id", -1);
     if (id < 0) fail(file, "reader stream: record without a step id at byte " + std::to_string(in.offset));
     if (auto it = declared.find(id); it != declared.end()) return it->second;
     const std::string guid = text_field(j, "guid"), name = text_field(j, "name"), cls = text_field(j, "class");
@@ -145,7 +152,7 @@ uint64_t parse_cad_stream(const std::string& file, const ReadFn& read, ImportSin
     } else if (type == "declare") {
       declare(j);
     } else if (type == "product") {
-      const int64_t nv = j.value("verts", int64_t(-1)), nt = j.value("tris", int64_t(-1));
+      const int64_t nv = int_field(j, "verts", -1), nt = int_field(j, "tris", -1);
       Declared& d = declare(j);
       if (nv < 0 || nt < 0 || uint64_t(nv) > kMaxElements || uint64_t(nt) > kMaxElements)
         fail(file, "reader stream: product " + d.label + ": bad vertex/triangle counts");

@@ -123,4 +123,71 @@ TEST(ImportCadMutation, IfcVariantsImportOrThrowImportError) {
   EXPECT_GT(outcome.rejected, 2);
 }
 
+// The record stream itself (parse_cad_stream), as the IFC helper and the
+// forked STEP reader write it: fields of the wrong type, counts past the
+// payload, indices out of range, no end record — each an ImportError.
+TEST(ImportCadMutation, StreamDefectsAreImportErrors) {
+  using namespace data_tools::import_detail;
+  auto record = [](std::string& out, const json& header, const std::vector<float>& v = {},
+                   const std::vector<uint32_t>& t = {}) {
+    const std::string text = header.dump();
+    const uint32_t n = uint32_t(text.size());
+    out.append(reinterpret_cast<const char*>(&n), 4);
+    out += text;
+    out.append(reinterpret_cast<const char*>(v.data()), v.size() * 4);
+    out.append(reinterpret_cast<const char*>(t.data()), t.size() * 4);
+  };
+  const std::vector<float> tri = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  auto run = [&](const std::string& bytes) {
+    ImportOptions options;
+    ImportSink sink;
+    sink.options = &options;
+    uint32_t n = 0;
+    sink.declare_object = [&](const std::string&, const vgr::ObjectSource&) { return ++n; };
+    sink.add_mesh = [](uint32_t, ParsedMesh&) {};
+    sink.set_source_model = [](const std::string&, const std::string&, vgr::UpAxisConversion, float) {};
+    size_t pos = 0;
+    return parse_cad_stream("s.ifc", [&](uint8_t* buf, size_t k) {
+      k = std::min(k, bytes.size() - pos);
+      std::memcpy(buf, bytes.data() + pos, k);
+      pos += k;
+      return k;
+    }, sink);
+  };
+  std::string head;
+  record(head, {{"type", "header"}, {"schema", "IFC4"}, {"products", 1}});
+  record(head, {{"type", "declare"}, {"step_id", 7}, {"guid", "g"}, {"name", "W"}, {"class", "IfcWall"}});
+  std::string good = head;
+  record(good, {{"type", "product"}, {"step_id", 7}, {"verts", 3}, {"tris", 1}}, tri, {0, 1, 2});
+  record(good, {{"type", "end"}});
+  EXPECT_EQ(run(good), 1u);
+
+  auto expect_defect = [&](const std::string& bytes, const std::string& what) {
+    try {
+      run(bytes);
+      ADD_FAILURE() << "accepted: " << what;
+    } catch (const ImportError& e) {
+      EXPECT_NE(std::string(e.what()).find("s.ifc"), std::string::npos) << e.what();
+    }
+  };
+  std::string s = head;
+  record(s, {{"type", "product"}, {"step_id", "7"}, {"verts", "3"}, {"tris", 1}}, tri, {0, 1, 2});
+  expect_defect(s, "string-typed ids and counts");
+  s = head;
+  record(s, {{"type", "product"}, {"step_id", 7}, {"verts", 3}, {"tris", 1}}, tri, {0, 1, 3});
+  record(s, {{"type", "end"}});
+  expect_defect(s, "an index out of range");
+  s = head;
+  record(s, {{"type", "product"}, {"step_id", 7}, {"verts", 300}, {"tris", 1}}, tri, {0, 1, 2});
+  expect_defect(s, "a count past the payload");
+  expect_defect(good.substr(0, good.size() - 10), "no end record");
+  s = head;
+  record(s, {{"type", "end"}});
+  expect_defect(s, "a declared product without geometry");
+  s = head;
+  record(s, {{"type", "error"}, {"message", "boom"}});
+  expect_defect(s, "the reader's error");
+  expect_defect(std::string("\xff\xff\xff\x7f"), "a huge header length");
+}
+
 }  // namespace
