@@ -18,7 +18,11 @@
 
 #include <data_tools/import.hpp>
 
+#include <nlohmann/json_fwd.hpp>
+
+#include <algorithm>
 #include <charconv>
+#include <cmath>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -40,6 +44,23 @@ struct ParsedMesh {
 struct ImportSink {
   // Called once per object; the mesh may be moved from.
   std::function<void(const std::string& name, ParsedMesh& mesh)> add_object;
+  // CAD parsers give ids in source order but tessellate in another (a STEP
+  // part once for all its instances): declare_object() returns a handle
+  // (ids follow the declaration order), add_mesh() adds triangles to it,
+  // any number of times. Declared objects that got no triangles are
+  // dropped at the end (PackageWriter::drop_empty_objects).
+  std::function<uint32_t(const std::string& name, const vgr::ObjectSource& source)> declare_object;
+  std::function<void(uint32_t handle, ParsedMesh& mesh)> add_mesh;
+  // Called once all objects are declared, with how many there are (the
+  // STEP reader's stream sends its header then); may be empty.
+  std::function<void(uint64_t objects)> begin_objects;
+  // Package-level source facts (the first file that sets them wins).
+  std::function<void(const std::string& format, const std::string& units, vgr::UpAxisConversion up,
+                     float tessellation_error_m)>
+      set_source_model;
+  const ImportOptions* options = nullptr;  // never null inside import_files()
+  uint64_t source_faces = 0;               // STEP faces / IFC products read
+  uint64_t helper_peak_rss_bytes = 0;      // IFC helper process
   std::function<void(const std::string&)> progress;  // may be empty
   uint64_t skipped_primitives = 0;  // points/lines (glTF modes 0-3, OBJ l/p)
   std::vector<std::string> notes;   // one line each, for the report
@@ -56,7 +77,78 @@ void parse_ply(const std::string& file, const std::string& default_name, std::sp
 void parse_stl(const std::string& file, const std::string& default_name, std::span<const uint8_t> bytes,
                ImportSink& sink);
 
-enum class Format { Gltf, Obj, Ply, Stl, Unknown };
+// CAD parsers read the file themselves (OCCT, the IFC helper), never into
+// memory as a whole.
+void parse_step(const std::string& file, const std::filesystem::path& path, ImportSink& sink);
+void parse_ifc(const std::string& file, const std::filesystem::path& path, ImportSink& sink);
+
+// The CAD record stream (import_cad_stream.cpp; the records are documented
+// in data_tools/python/ifc_export.py): how the IFC helper and the forked
+// STEP reader hand objects over. `read(buf, n)` returns the bytes it put in
+// buf, 0 at the end. Every length, count and index is checked before use; a
+// defect throws ImportError naming `file`. Calls sink.set_source_model()
+// at the end. Returns the number of objects added. The fuzzer drives it
+// directly.
+using ReadFn = std::function<size_t(uint8_t* buf, size_t n)>;
+uint64_t parse_cad_stream(const std::string& file, const ReadFn& read, ImportSink& sink);
+
+// The writing side, for a reader process: buffered records on a file
+// descriptor; a vanished reader (EPIPE) makes further records no-ops.
+class CadStreamWriter {
+ public:
+  explicit CadStreamWriter(int fd);
+  ~CadStreamWriter();
+  CadStreamWriter(const CadStreamWriter&) = delete;
+  CadStreamWriter& operator=(const CadStreamWriter&) = delete;
+  void record(const nlohmann::json& header, std::span<const float> positions = {},
+              std::span<const uint32_t> indices = {});
+  void flush();
+
+ private:
+  void write_bytes(const void* data, size_t n);
+  int fd_;
+  bool ok_ = true;
+  std::vector<uint8_t> buffer_;
+};
+
+// The angular deflection that goes with a chordal one for CAD tessellation
+// (STEP and IFC alike): it follows the square root of the error, as the
+// chord angle of a circle of fixed radius does for a fixed sag
+// (s = r (1 - cos(a/2)) ~ r a^2 / 8): OCCT's default 0.5 rad at 0.1 mm, at
+// least 0.1 rad, at most 0.5 rad.
+inline double cad_angular_deflection(double max_error_m) {
+  return std::clamp(0.5 * std::sqrt(max_error_m / 1e-4), 0.1, 0.5);
+}
+
+// ISO 10303-21 (the STEP physical file; IFC uses it too): what the header
+// says, read from the first 64 KiB and the last bytes without a full parse.
+// Throws ImportError naming the file for a file that is not one (no
+// "ISO-10303-21;" start), is truncated (no "END-ISO-10303-21;" at the end)
+// or has no FILE_SCHEMA.
+struct P21Header {
+  std::string schema;       // first FILE_SCHEMA entry, upper case ("AUTOMOTIVE_DESIGN", "IFC4")
+  std::string description;  // FILE_DESCRIPTION's first string, for messages
+};
+P21Header read_p21_header(const std::string& file, const std::filesystem::path& path);
+
+// (x, y, z) -> (x, z, -y): a +Z-up source turned +Y up (rotation -90 deg
+// about +X; right-handed stays right-handed).
+inline void z_up_to_y_up(std::vector<float>& positions) {
+  for (size_t i = 0; i + 2 < positions.size(); i += 3) {
+    const float y = positions[i + 1];
+    positions[i + 1] = positions[i + 2];
+    positions[i + 2] = -y;
+  }
+}
+
+// A one-line progress bar: "file: [#####.....]  50% parts 5/10, 1.2 M triangles".
+std::string progress_bar(const std::string& file, uint64_t done, uint64_t total, const std::string& what,
+                         uint64_t triangles);
+
+// This process's peak resident set in bytes (getrusage).
+uint64_t peak_rss_bytes();
+
+enum class Format { Gltf, Obj, Ply, Stl, Step, Ifc, Unknown };
 Format format_from_extension(const std::filesystem::path& path);
 // Parses one file of the given format (reads it from disk).
 void parse_file(const std::filesystem::path& path, Format format, ImportSink& sink);
