@@ -432,7 +432,12 @@ constexpr bool table_is_consistent() {
   }
   return true;
 }
+// GCC cannot constant-evaluate the comparison of a global's address with
+// null under -fsanitize=address (the twin pointers); the regular build, which
+// every configuration of CI also makes, checks the table.
+#if !defined(__SANITIZE_ADDRESS__)
 static_assert(table_is_consistent(), "kShaderInterface: a macro or GLSL name twice, or a row without its sizes");
+#endif
 
 // A twin's fields cover it without gaps, 4-byte scalars in order: its std430
 // layout is then the C++ layout.
