@@ -160,15 +160,16 @@ std::vector<BcfTopic> export_bcf(Client& client, const protocol::SceneInfo& si, 
     bool any_new = false, all_resolved = true;
     std::map<std::string, int> kinds;
     std::ostringstream desc;
-    std::map<uint32_t, std::string> objects;
+    std::map<uint32_t, std::pair<std::string, std::string>> objects;  // id -> (name, source id)
     for (size_t i : src.findings) {
       const Finding& f = fs.findings[i];
       any_new = any_new || f.status == "new";
       all_resolved = all_resolved && f.status == "resolved";
       ++kinds[f.kind];
-      objects[f.a] = f.name_a;
-      objects[f.b] = f.name_b;
-      desc << f.name_a << " - " << f.name_b << ": " << mm(f.distance_m) << " (" << f.kind << ", " << f.status
+      objects[f.a] = {f.name_a, f.source_a};
+      objects[f.b] = {f.name_b, f.source_b};
+      desc << f.name_a << (f.source_a.empty() ? "" : " (" + f.source_a + ")") << " - " << f.name_b
+           << (f.source_b.empty() ? "" : " (" + f.source_b + ")") << ": " << mm(f.distance_m) << " (" << f.kind << ", " << f.status
            << "), witness points [" << f.witness_a[0] << ", " << f.witness_a[1] << ", " << f.witness_a[2] << "] and ["
            << f.witness_b[0] << ", " << f.witness_b[1] << ", " << f.witness_b[2] << "] (scene frame, +Y up)\n";
       t.lines.push_back({f.witness_a, f.witness_b});
@@ -179,7 +180,10 @@ std::vector<BcfTopic> export_bcf(Client& client, const protocol::SceneInfo& si, 
     t.description = "Clearance " + mm(fs.threshold_m) + ". " + desc.str();
     t.labels.push_back("clearance");
     for (const auto& [k, n] : kinds) t.labels.push_back(k);
-    for (const auto& [id, name] : objects) t.components.push_back({"", name});
+    // Components by IfcGuid where the model came from IFC (the GlobalId the
+    // importer kept), so a tracker selects the element in the source model.
+    const bool ifc = si.source_format.rfind("IFC", 0) == 0;
+    for (const auto& [id, ns] : objects) t.components.push_back({ifc ? ns.second : std::string(), ns.first});
 
     // The view: the representative finding's midpoint, from a direction
     // where the server's image sees the witness (its nearest object there is

@@ -30,6 +30,12 @@ std::string name_in(const protocol::SceneInfo& scene, uint32_t id) {
   return "#" + std::to_string(id);
 }
 
+std::string source_in(const protocol::SceneInfo& scene, uint32_t id) {
+  for (const auto& o : scene.objects)
+    if (o.id == id) return o.source_id;
+  return {};
+}
+
 protocol::Vec3 midpoint(const Finding& f) {
   return {0.5f * (f.witness_a[0] + f.witness_b[0]), 0.5f * (f.witness_a[1] + f.witness_b[1]),
           0.5f * (f.witness_a[2] + f.witness_b[2])};
@@ -100,6 +106,8 @@ Findings make_findings(const protocol::ClearanceResult& r, const protocol::Scene
     f.a = p.a, f.b = p.b;
     f.name_a = name_in(scene, p.a);
     f.name_b = name_in(scene, p.b);
+    f.source_a = source_in(scene, p.a);
+    f.source_b = source_in(scene, p.b);
     f.distance_m = p.distance_m;
     f.witness_a = p.witness_a;
     f.witness_b = p.witness_b;
@@ -200,6 +208,9 @@ void apply_previous(Findings& fs, const std::string& text, const std::string& wh
       f.a = ids[0].get<uint32_t>(), f.b = ids[1].get<uint32_t>();
     f.name_a = (*p)["object_names"][0].get<std::string>();
     f.name_b = (*p)["object_names"][1].get<std::string>();
+    const auto& src = (*p).value("object_source_ids", nlohmann::json::array());
+    if (src.is_array() && src.size() == 2 && src[0].is_string() && src[1].is_string())
+      f.source_a = src[0].get<std::string>(), f.source_b = src[1].get<std::string>();
     f.distance_m = (*p).value("distance_m", 0.0f);
     if (p->contains("witness_a")) f.witness_a = vec_of((*p)["witness_a"]);
     if (p->contains("witness_b")) f.witness_b = vec_of((*p)["witness_b"]);
@@ -216,6 +227,7 @@ std::string findings_json(const Findings& fs) {
     ordered_json p;
     p["objects"] = {f.a, f.b};
     p["object_names"] = {f.name_a, f.name_b};
+    p["object_source_ids"] = {f.source_a, f.source_b};  // IFC GlobalId / STEP product path, "" unknown
     p["distance_m"] = f.distance_m;
     p["witness_a"] = vec_json(f.witness_a);
     p["witness_b"] = vec_json(f.witness_b);

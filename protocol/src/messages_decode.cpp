@@ -77,6 +77,9 @@ Decoded<SceneInfo> decode_scene_info(const Frame& f, const Limits&) {
                           std::to_string(o->transform()->size()))};
         for (size_t i = 0; i < 16; ++i) e.transform[i] = o->transform()->Get(fb::uoffset_t(i));
       }
+      e.source_id = str(o->source_id());
+      e.source_class = str(o->source_class());
+      e.source_path = str(o->source_path());
       m.objects.push_back(std::move(e));
     }
   m.chunks = h->chunks();
@@ -84,6 +87,9 @@ Decoded<SceneInfo> decode_scene_info(const Frame& f, const Limits&) {
   m.bounds_min = from_wire(h->bounds_min());
   m.bounds_max = from_wire(h->bounds_max());
   m.scene_dir = str(h->scene_dir());
+  m.source_format = str(h->source_format());
+  if (h->up_axis_conversion()) m.up_axis_conversion = str(h->up_axis_conversion());
+  m.tessellation_error_m = h->tessellation_error_m();
   out.v = std::move(m);
   return out;
 }

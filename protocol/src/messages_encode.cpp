@@ -44,12 +44,17 @@ std::vector<uint8_t> encode(uint64_t id, const SceneInfo& m) {
     auto kind = b.CreateString(o.kind);
     w::Vec3 mn = to_wire(o.bounds_min), mx = to_wire(o.bounds_max);
     auto xf = b.CreateVector(o.transform.data(), o.transform.size());
-    objs.push_back(w::CreateObjectEntry(b, o.id, name, kind, o.triangles, &mn, &mx, xf));
+    auto sid = b.CreateString(o.source_id);
+    auto scl = b.CreateString(o.source_class);
+    auto spa = b.CreateString(o.source_path);
+    objs.push_back(w::CreateObjectEntry(b, o.id, name, kind, o.triangles, &mn, &mx, xf, sid, scl, spa));
   }
   auto vec = b.CreateVector(objs);
   auto dir = b.CreateString(m.scene_dir);
+  auto fmt = b.CreateString(m.source_format);
+  auto up = b.CreateString(m.up_axis_conversion);
   w::Vec3 mn = to_wire(m.bounds_min), mx = to_wire(m.bounds_max);
-  b.Finish(w::CreateSceneInfo(b, vec, m.chunks, m.triangles, &mn, &mx, dir));
+  b.Finish(w::CreateSceneInfo(b, vec, m.chunks, m.triangles, &mn, &mx, dir, fmt, up, m.tessellation_error_m));
   return finish(b, MessageType::SceneInfo, id);
 }
 

@@ -40,6 +40,9 @@ class SceneBackend final : public RenderBackend {
       protocol::ObjectEntry e{o.id, o.name, vgr::to_string(o.kind), o.triangles, vec(o.bounds.min), vec(o.bounds.max)};
       const float* x = glm::value_ptr(o.transform);
       std::copy(x, x + 16, e.transform.begin());
+      e.source_id = o.source.id;
+      e.source_class = o.source.cls;
+      e.source_path = o.source.path;
       info_.objects.push_back(std::move(e));
     }
     info_.chunks = uint32_t(m.chunks.size());
@@ -47,6 +50,9 @@ class SceneBackend final : public RenderBackend {
     info_.bounds_min = vec(m.bounds.min);
     info_.bounds_max = vec(m.bounds.max);
     info_.scene_dir = package_.dir().string();
+    info_.source_format = m.source_format;
+    info_.up_axis_conversion = vgr::to_string(m.up_axis_conversion);
+    info_.tessellation_error_m = m.tessellation_error_m;
   }
 
   void start() override {

@@ -190,6 +190,48 @@ TEST(ClientClearance, BcfReadBackByAnIndependentReader) {
   }
 }
 
+// A reviewer's IFC model end to end: authored with ifcopenshell.api
+// (tests/data_tools/ifc_author.py), imported by ssdf-data, served by its own
+// ssdfd, analysed by ssdf-client clearance: the findings carry the IFC
+// GlobalIds, and the BCF's components select the elements by IfcGuid.
+TEST(ClientClearance, IfcFindingsPointBackAtTheSourceElements) {
+  const std::string python = std::string(SSDF_SOURCE_DIR) + "/.venv/bin/python3";
+  ASSERT_TRUE(fs::exists(python)) << python << " missing: run scripts/install-deps.sh (the ifcopenshell venv)";
+  const fs::path dir = work_dir() / "ifc_review", ifc = dir / "hall.ifc", pkg = dir / "pkg";
+  fs::create_directories(dir);
+  ASSERT_EQ(std::system((python + " " + SSDF_SOURCE_DIR + "/tests/data_tools/ifc_author.py " + ifc.string() +
+                         " </dev/null >/dev/null").c_str()),
+            0);
+  CmdResult r = sh(std::string(SSDF_BIN_DIR) + "/ssdf-data import " + ifc.string() + " --out " + pkg.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  ssdf_test::SsdfdProcess srv(std::string(SSDF_BIN_DIR) + "/ssdfd", pkg, {});
+  ASSERT_FALSE(srv.address.empty());
+  const fs::path out = dir / "report", bcf = dir / "hall.bcfzip";
+  // 30 mm: the pipe segments' 20 mm gaps (P1-P2, P2-P3), not the columns' 0.25 m.
+  r = sh(cli() + " --quiet --server " + srv.address + " clearance --threshold 30 --out " + out.string() + " --bcf " +
+         bcf.string() + " --bcf-per-pair");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = read_json(out / "clearance.json");
+  ASSERT_EQ(j["pairs"].size(), 2u) << j.dump(2);
+  for (const auto& p : j["pairs"]) {
+    EXPECT_NEAR(p["distance_m"].get<float>(), 0.02f, 1e-3f);
+    for (int k = 0; k < 2; ++k) {
+      const std::string name = p["object_names"][k], gid = p["object_source_ids"][k];
+      EXPECT_EQ(gid.size(), 22u) << name;
+      EXPECT_NE(name.find("[" + gid + "]"), std::string::npos) << name << " vs " << gid;
+    }
+    // The topic of this pair selects both elements by their GlobalIds.
+    const std::string na = p["object_names"][0], nb = p["object_names"][1];
+    const std::string topic = client::guid_from("pair:" + (na < nb ? na + "|" + nb : nb + "|" + na));
+    const std::vector<uint8_t> vp = zip_entry(bcf, topic + "/viewpoint.bcfv");
+    ASSERT_FALSE(vp.empty()) << "no viewpoint for " << na << " - " << nb;
+    const std::string xml(vp.begin(), vp.end());
+    for (int k = 0; k < 2; ++k)
+      EXPECT_NE(xml.find("IfcGuid=\"" + p["object_source_ids"][k].get<std::string>() + "\""), std::string::npos)
+          << xml;
+  }
+}
+
 TEST(ClientClearance, GuidsAreStableAndWellFormed) {
   const std::string g = client::guid_from("group:a|b;");
   EXPECT_EQ(g, client::guid_from("group:a|b;"));

@@ -317,12 +317,26 @@ TEST(Messages, SceneInfoRoundTrip) {
   s.bounds_min = {-1, 0, -1};
   s.bounds_max = {1, 2, 1};
   s.scene_dir = "/tmp/x";
+  s.objects[1].source_id = "2O2Fr$t4X7Zf8NOew3FLOH";
+  s.objects[1].source_class = "IfcWall";
+  s.objects[1].source_path = "Site/Hall 1/Level 0";
+  s.source_format = "IFC4";
+  s.up_axis_conversion = "z_up_to_y_up";
+  s.tessellation_error_m = 1e-4f;
   auto d = decode_scene_info(to_frame(encode(1, s)));
   ASSERT_TRUE(d.ok());
   ASSERT_EQ(d.value().objects.size(), 2u);
   EXPECT_EQ(d.value().objects[1].name, "robot");
   EXPECT_EQ(d.value().objects[1].bounds_max, (Vec3{1, 2, 1}));
   EXPECT_EQ(d.value().triangles, 1002u);
+  // The source model's identifiers (STEP / IFC imports) travel with it.
+  EXPECT_EQ(d.value().objects[1].source_id, "2O2Fr$t4X7Zf8NOew3FLOH");
+  EXPECT_EQ(d.value().objects[1].source_class, "IfcWall");
+  EXPECT_EQ(d.value().objects[1].source_path, "Site/Hall 1/Level 0");
+  EXPECT_TRUE(d.value().objects[0].source_id.empty());
+  EXPECT_EQ(d.value().source_format, "IFC4");
+  EXPECT_EQ(d.value().up_axis_conversion, "z_up_to_y_up");
+  EXPECT_EQ(d.value().tessellation_error_m, 1e-4f);
 }
 
 TEST(Messages, DynamicStateAndPointQueryRoundTrip) {

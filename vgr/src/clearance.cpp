@@ -136,8 +136,9 @@ ClearanceReport find_clearances(const Package& package, const ClearanceOptions& 
   ClearanceReport report;
   report.threshold_m = opt.threshold_m;
   // Both objects' vertices may each be off by their chunks' quantisation
-  // bound; the arithmetic is double over float vertices.
-  report.error_bound_m = 2.0f * man.max_error_m;
+  // bound and, for curved source geometry (STEP, IFC), by the import's
+  // tessellation; the arithmetic is double over float vertices.
+  report.error_bound_m = 2.0f * (man.max_error_m + man.tessellation_error_m);
   ClearanceStats& st = report.stats;
   st.cache_budget_bytes = opt.cache_budget_bytes;
 

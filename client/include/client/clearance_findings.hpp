@@ -24,6 +24,7 @@ namespace client {
 struct Finding {
   uint32_t a = 0, b = 0;              // object ids, a < b
   std::string name_a, name_b;
+  std::string source_a, source_b;     // the source model's ids (IFC GlobalId, STEP product path), "" unknown
   float distance_m = 0.0f;
   protocol::Vec3 witness_a{}, witness_b{};  // closest points on a and on b (world, metres)
   std::string kind = "clearance";     // clearance | touching | hard

@@ -76,6 +76,9 @@ struct ObjectEntry {
   uint64_t triangles = 0;
   Vec3 bounds_min{}, bounds_max{};   // world, at rest
   std::array<float, 16> transform{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};  // object -> world at rest, column-major
+  std::string source_id;            // IFC GlobalId, STEP product path ("" = unknown; docs/architecture.md §6)
+  std::string source_class;         // IfcWall, STEP solid, ...
+  std::string source_path;          // site/building/storey, parent assembly
 };
 
 struct SceneInfo {
@@ -84,6 +87,9 @@ struct SceneInfo {
   uint64_t triangles = 0;
   Vec3 bounds_min{}, bounds_max{};
   std::string scene_dir;
+  std::string source_format;        // "IFC4", "STEP AP214"; "" for mesh formats
+  std::string up_axis_conversion = "none";  // none | z_up_to_y_up
+  float tessellation_error_m = 0.0f;
 };
 
 struct CameraMsg {                  // docs/architecture.md §2 camera

@@ -101,7 +101,28 @@ class ObjectEntry(object):
         o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(16))
         return o == 0
 
-def ObjectEntryStart(builder): builder.StartObject(7)
+    # ObjectEntry
+    def SourceId(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(18))
+        if o != 0:
+            return self._tab.String(o + self._tab.Pos)
+        return None
+
+    # ObjectEntry
+    def SourceClass(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(20))
+        if o != 0:
+            return self._tab.String(o + self._tab.Pos)
+        return None
+
+    # ObjectEntry
+    def SourcePath(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(22))
+        if o != 0:
+            return self._tab.String(o + self._tab.Pos)
+        return None
+
+def ObjectEntryStart(builder): builder.StartObject(10)
 def Start(builder):
     return ObjectEntryStart(builder)
 def ObjectEntryAddId(builder, id): builder.PrependUint32Slot(0, id, 0)
@@ -128,6 +149,15 @@ def AddTransform(builder, transform):
 def ObjectEntryStartTransformVector(builder, numElems): return builder.StartVector(4, numElems, 4)
 def StartTransformVector(builder, numElems):
     return ObjectEntryStartTransformVector(builder, numElems)
+def ObjectEntryAddSourceId(builder, sourceId): builder.PrependUOffsetTRelativeSlot(7, flatbuffers.number_types.UOffsetTFlags.py_type(sourceId), 0)
+def AddSourceId(builder, sourceId):
+    return ObjectEntryAddSourceId(builder, sourceId)
+def ObjectEntryAddSourceClass(builder, sourceClass): builder.PrependUOffsetTRelativeSlot(8, flatbuffers.number_types.UOffsetTFlags.py_type(sourceClass), 0)
+def AddSourceClass(builder, sourceClass):
+    return ObjectEntryAddSourceClass(builder, sourceClass)
+def ObjectEntryAddSourcePath(builder, sourcePath): builder.PrependUOffsetTRelativeSlot(9, flatbuffers.number_types.UOffsetTFlags.py_type(sourcePath), 0)
+def AddSourcePath(builder, sourcePath):
+    return ObjectEntryAddSourcePath(builder, sourcePath)
 def ObjectEntryEnd(builder): return builder.EndObject()
 def End(builder):
     return ObjectEntryEnd(builder)

@@ -92,7 +92,28 @@ class SceneInfo(object):
             return self._tab.String(o + self._tab.Pos)
         return None
 
-def SceneInfoStart(builder): builder.StartObject(6)
+    # SceneInfo
+    def SourceFormat(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(16))
+        if o != 0:
+            return self._tab.String(o + self._tab.Pos)
+        return None
+
+    # SceneInfo
+    def UpAxisConversion(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(18))
+        if o != 0:
+            return self._tab.String(o + self._tab.Pos)
+        return None
+
+    # SceneInfo
+    def TessellationErrorM(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(20))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Float32Flags, o + self._tab.Pos)
+        return 0.0
+
+def SceneInfoStart(builder): builder.StartObject(9)
 def Start(builder):
     return SceneInfoStart(builder)
 def SceneInfoAddObjects(builder, objects): builder.PrependUOffsetTRelativeSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(objects), 0)
@@ -116,6 +137,15 @@ def AddBoundsMax(builder, boundsMax):
 def SceneInfoAddSceneDir(builder, sceneDir): builder.PrependUOffsetTRelativeSlot(5, flatbuffers.number_types.UOffsetTFlags.py_type(sceneDir), 0)
 def AddSceneDir(builder, sceneDir):
     return SceneInfoAddSceneDir(builder, sceneDir)
+def SceneInfoAddSourceFormat(builder, sourceFormat): builder.PrependUOffsetTRelativeSlot(6, flatbuffers.number_types.UOffsetTFlags.py_type(sourceFormat), 0)
+def AddSourceFormat(builder, sourceFormat):
+    return SceneInfoAddSourceFormat(builder, sourceFormat)
+def SceneInfoAddUpAxisConversion(builder, upAxisConversion): builder.PrependUOffsetTRelativeSlot(7, flatbuffers.number_types.UOffsetTFlags.py_type(upAxisConversion), 0)
+def AddUpAxisConversion(builder, upAxisConversion):
+    return SceneInfoAddUpAxisConversion(builder, upAxisConversion)
+def SceneInfoAddTessellationErrorM(builder, tessellationErrorM): builder.PrependFloat32Slot(8, tessellationErrorM, 0.0)
+def AddTessellationErrorM(builder, tessellationErrorM):
+    return SceneInfoAddTessellationErrorM(builder, tessellationErrorM)
 def SceneInfoEnd(builder): return builder.EndObject()
 def End(builder):
     return SceneInfoEnd(builder)
