@@ -231,8 +231,12 @@ ClearanceReport find_clearances(const Package& package, const ClearanceOptions& 
   st.broad_ms = ms_since(t_broad);
 
   // ---- out of core: the cache of BVHs, the streamer ------------------------------
-  const double penetration_depth = std::max(double(opt.touching_m), 2.0 * double(man.max_error_m));
-  ChunkStreamer streamer(package, opt.decode_workers ? opt.decode_workers : std::max(1u, std::thread::hardware_concurrency()));
+  // Crossings within the geometry's own error (quantisation, and the
+  // tessellation of curved STEP/IFC surfaces) are contact, not penetration.
+  const double penetration_depth =
+      std::max(double(opt.touching_m), 2.0 * (double(man.max_error_m) + double(man.tessellation_error_m)));
+  const unsigned workers = opt.decode_workers ? opt.decode_workers : std::max(1u, std::thread::hardware_concurrency());
+  ChunkStreamer streamer(package, workers);
   LruBudget lru(opt.cache_budget_bytes);
   std::unordered_map<uint32_t, std::shared_ptr<const TriangleBvh>> cache;  // unit -> BVH (in lru)
   std::unordered_map<uint32_t, uint32_t> unit_of_chunk;

@@ -17,11 +17,12 @@
 //
 // The result is exact to float rounding on the package's geometry (the
 // decoded, quantised vertices posed in world space); against the source model
-// it is within the two objects' quantisation bounds (error_bound_m says so).
-// Penetration deeper than the touching tolerance (and than the quantisation
-// error) is a hard clash at distance 0; pairs within the touching tolerance
-// that do not penetrate are "touching". Objects wholly inside a closed other
-// object without crossing surfaces are reported by their surface distance.
+// it is within the two objects' quantisation and tessellation bounds
+// (error_bound_m says so). Penetration deeper than the touching tolerance
+// and than that same geometric error is a hard clash at distance 0; pairs
+// within the touching tolerance that do not penetrate are "touching". Objects
+// wholly inside a closed other object without crossing surfaces are reported
+// by their surface distance.
 //
 // Thread-safety: find_clearances() only reads the Package (whose load_chunk
 // is thread-safe) and builds its own SceneState; it can run beside a renderer
