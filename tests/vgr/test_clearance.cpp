@@ -7,6 +7,7 @@
 #include <vgr/clearance.hpp>
 #include <vgr/mesh_distance.hpp>
 
+#include <data_tools/factory.hpp>
 #include <data_tools/import.hpp>
 #include <data_tools/package_writer.hpp>
 
@@ -251,6 +252,29 @@ TEST(Clearance, SmallCacheGivesTheSameReportAsAnUnlimitedOne) {
   EXPECT_LE(small.stats.cache_peak_bytes, (64u << 10) + 2 * largest_chunk * 64);
   EXPECT_GT(small.stats.chunks_decoded, unlimited.stats.chunks_decoded);  // it had to decode again
   EXPECT_LE(unlimited.stats.chunks_decoded, unlimited.stats.chunks);      // each at most once
+}
+
+// The out-of-core case: the 4 M factory under a 64 MB cache gives
+// the report of an unlimited cache (it decodes chunks again instead).
+TEST(Clearance, FactoryUnderA64MBCacheEqualsUnlimited) {
+  TempDir dir{temp_dir("factory4m")};
+  fs::remove_all(dir.path);
+  data_tools::FactoryOptions fo;
+  fo.target_triangles = 4000000;
+  fo.seed = 1;
+  data_tools::generate_factory(dir.path, fo);
+  const vgr::Package pkg = vgr::Package::open(dir.path);
+  vgr::ClearanceOptions o;
+  o.threshold_m = 0.05f;
+  o.cache_budget_bytes = 1ull << 40;
+  const auto unlimited = vgr::find_clearances(pkg, o);
+  o.cache_budget_bytes = 64ull << 20;
+  const auto small = vgr::find_clearances(pkg, o);
+  EXPECT_GT(unlimited.pairs.size(), 1000u);
+  EXPECT_TRUE(same_report(unlimited, small));
+  EXPECT_GT(unlimited.stats.cache_peak_bytes, 64ull << 20);  // the small cache really was too small
+  EXPECT_LE(small.stats.cache_peak_bytes, (64ull << 20) + (8ull << 20));
+  EXPECT_GT(small.stats.chunks_decoded, unlimited.stats.chunks_decoded);
 }
 
 TEST(Clearance, ThreadsDoNotChangeTheReport) {
