@@ -249,7 +249,7 @@ TEST(ClientClearance, GroupsMergeNearbyFindings) {
              {1, 3, 0.02f, {0.4f, 0, 0}, {0.42f, 0, 0}, protocol::ClearanceKind::Clearance},
              {4, 5, 0.0f, {5, 0, 0}, {5, 0, 0}, protocol::ClearanceKind::Hard}};
   protocol::SceneInfo si;
-  for (uint32_t id = 1; id <= 5; ++id) si.objects.push_back({id, "o" + std::to_string(id)});
+  for (uint32_t id = 1; id <= 5; ++id) si.objects.push_back({id, "o" + std::to_string(id), "static"});
   const client::Findings f = client::make_findings(r, si, 1.0f);
   ASSERT_EQ(f.groups.size(), 2u);
   EXPECT_EQ(f.findings[0].kind, "hard");  // sorted by distance

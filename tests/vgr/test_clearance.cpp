@@ -378,7 +378,9 @@ TEST(Clearance, RealModelMatchesBruteForce) {
   for (const auto& p : r.pairs) {
     auto it = brute.find({p.a, p.b});
     ASSERT_NE(it, brute.end()) << "pair " << p.a << "," << p.b << " not in the brute-force set";
-    if (p.kind != vgr::ClearanceKind::Hard) EXPECT_NEAR(p.distance_m, it->second, 1e-6 * diag) << p.a << "," << p.b;
+    if (p.kind != vgr::ClearanceKind::Hard) {
+      EXPECT_NEAR(p.distance_m, it->second, 1e-6 * diag) << p.a << "," << p.b;
+    }
     EXPECT_NEAR(glm::length(p.witness_a - p.witness_b), p.distance_m, 1e-6 * diag);
     // Each witness lies on its own object.
     for (const auto& [id, w] : {std::pair{p.a, p.witness_a}, std::pair{p.b, p.witness_b}}) {

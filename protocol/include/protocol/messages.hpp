@@ -76,9 +76,9 @@ struct ObjectEntry {
   uint64_t triangles = 0;
   Vec3 bounds_min{}, bounds_max{};   // world, at rest
   std::array<float, 16> transform{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};  // object -> world at rest, column-major
-  std::string source_id;            // IFC GlobalId, STEP product path ("" = unknown; docs/architecture.md §6)
-  std::string source_class;         // IfcWall, STEP solid, ...
-  std::string source_path;          // site/building/storey, parent assembly
+  std::string source_id{};          // IFC GlobalId, STEP product path ("" = unknown; docs/architecture.md §6)
+  std::string source_class{};       // IfcWall, STEP solid, ...
+  std::string source_path{};        // site/building/storey, parent assembly
 };
 
 struct SceneInfo {
