@@ -190,6 +190,9 @@ bool SyncClient::wait_closed(int timeout_ms) {
 
 Frame SyncClient::expect(uint64_t id, int timeout_ms) {
   Frame f = receive(timeout_ms);
+  // A refusal of the connection itself (session limit, framing) carries
+  // request id 0: it is this call's answer, with the server's message.
+  if (f.type() == MessageType::Error && f.request_id() == 0) return f;
   if (f.request_id() != id)
     throw ClientError("expected the answer to request " + std::to_string(id) + ", got a " + to_string(f.type()) +
                       " for request " + std::to_string(f.request_id()));

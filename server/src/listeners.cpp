@@ -29,6 +29,10 @@ void Server::Impl::sweep() {
     if (stalled_writes || idle_session) idle.push_back(s);
   }
   for (auto& s : idle) close_session(s, "idle timeout");
+  std::vector<SessionPtr> slow;
+  for (auto& [id, s] : sessions)
+    if (!s->authed && !s->closed && now - s->opened > cfg.handshake_timeout) slow.push_back(s);
+  for (auto& s : slow) close_session(s, "no hello within the handshake timeout (--handshake-timeout)");
   if (shutting_down) {
     bool drained = queue.idle() && analysis_queue.idle();
     for (auto& [id, s] : sessions) drained = drained && s->pending.empty() && s->wq.empty();

@@ -234,14 +234,16 @@ protocol::Stats Server::Impl::make_stats() {
   }
   st.resident_bytes = resident_bytes();
   st.uptime_s = std::chrono::duration<double>(Clock::now() - started_at).count();
-  size_t write_bytes = 0, paused = 0, pending = 0;
+  size_t write_bytes = 0, paused = 0, pending = 0, handshaking = 0;
   for (auto& [id, s] : sessions) {
+    handshaking += s->authed ? 0 : 1;
     write_bytes += s->wq_bytes;
     paused += s->paused ? 1 : 0;
     pending += s->pending.size();
   }
   std::ostringstream j;
-  j << "{\"sessions\":" << st.sessions << ",\"sessions_total\":" << st.sessions_total
+  j << "{\"sessions\":" << st.sessions << ",\"handshaking\":" << handshaking
+    << ",\"sessions_total\":" << st.sessions_total
     << ",\"queue_depth\":" << st.queue_depth << ",\"pending_requests\":" << pending
     << ",\"renders\":" << st.renders << ",\"requests\":" << requests_total
     << ",\"frame_ms\":{\"last\":" << st.frame_ms_last << ",\"mean\":" << st.frame_ms_mean
@@ -256,7 +258,9 @@ protocol::Stats Server::Impl::make_stats() {
     j << (first ? "" : ",") << "\"" << code << "\":" << n;
     first = false;
   }
-  j << "},\"limits\":{\"max_sessions\":" << cfg.max_sessions << ",\"max_queued\":" << cfg.max_queued_per_session
+  j << "},\"limits\":{\"max_sessions\":" << cfg.max_sessions << ",\"max_sessions_per_peer\":" << cfg.max_sessions_per_peer
+    << ",\"max_handshakes\":" << cfg.max_handshakes << ",\"max_handshakes_per_peer\":" << cfg.max_handshakes_per_peer
+    << ",\"handshake_timeout_ms\":" << cfg.handshake_timeout.count() << ",\"max_queued\":" << cfg.max_queued_per_session
     << ",\"max_width\":" << cfg.limits.max_width << ",\"max_height\":" << cfg.limits.max_height
     << ",\"max_samples\":" << cfg.limits.max_samples << ",\"max_frame_bytes\":" << cfg.max_frame_bytes
     << ",\"idle_timeout_ms\":" << cfg.idle_timeout.count() << "}}";

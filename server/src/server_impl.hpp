@@ -60,6 +60,7 @@ struct Session {
   size_t wq_bytes = 0;
   bool writing = false;
   PendingJobs pending;             // answered later by the render thread
+  const Clock::time_point opened = Clock::now();  // the handshake deadline counts from here
   Clock::time_point last_activity = Clock::now();
   Clock::time_point last_write_progress = Clock::now();
   uint64_t requests = 0;
@@ -127,6 +128,11 @@ struct Server::Impl {
   void process_frames(const SessionPtr& s);
   void on_accept(Socket sock, const std::string& peer);
   void handle_hello(const SessionPtr& s, const protocol::Frame& f);
+  // Authenticated sessions (from `host` only, if given), handshakes under way.
+  size_t authed_sessions(const std::string* host = nullptr) const;
+  // Makes room for one more handshake: closes the oldest one (of `host`'s
+  // when that address holds max_handshakes_per_peer) if the caps are reached.
+  void make_handshake_room(const std::string& host);
 
   // request_handlers.cpp
   void handle_frame(const SessionPtr& s, protocol::Frame& f);

@@ -9,6 +9,15 @@
 
 namespace server {
 
+namespace {
+// "10.0.0.7:51234" -> "10.0.0.7", "[::1]:5" -> "[::1]"; Unix peers as they are.
+std::string peer_host(const std::string& peer) {
+  if (peer.rfind("unix:", 0) == 0) return peer;
+  const size_t colon = peer.rfind(':');
+  return colon == std::string::npos ? peer : peer.substr(0, colon);
+}
+}  // namespace
+
 using protocol::ErrorCode;
 using protocol::ProtocolError;
 
@@ -136,6 +145,31 @@ void Server::Impl::process_frames(const SessionPtr& s) {
   start_read(s);
 }
 
+size_t Server::Impl::authed_sessions(const std::string* host) const {
+  size_t n = 0;
+  for (const auto& [id, x] : sessions)
+    if (x->authed && !x->closed && (!host || peer_host(x->peer) == *host)) ++n;
+  return n;
+}
+
+void Server::Impl::make_handshake_room(const std::string& host) {
+  size_t all = 0, of_peer = 0;
+  SessionPtr oldest, oldest_of_peer;
+  for (const auto& [id, x] : sessions) {
+    if (x->authed || x->closed) continue;
+    ++all;
+    if (!oldest || x->opened < oldest->opened) oldest = x;
+    if (peer_host(x->peer) != host) continue;
+    ++of_peer;
+    if (!oldest_of_peer || x->opened < oldest_of_peer->opened) oldest_of_peer = x;
+  }
+  // Evict rather than refuse: the newcomer may be the real client.
+  if (cfg.max_handshakes_per_peer > 0 && int(of_peer) >= cfg.max_handshakes_per_peer && oldest_of_peer)
+    close_session(oldest_of_peer, "handshake slots of this address full (--max-handshakes-per-peer): oldest dropped");
+  else if (cfg.max_handshakes > 0 && int(all) >= cfg.max_handshakes && oldest)
+    close_session(oldest, "handshake slots full (--max-handshakes): oldest dropped");
+}
+
 void Server::Impl::on_accept(Socket sock, const std::string& peer) {
   auto s = std::make_shared<Session>(std::move(sock));
   s->peer = peer;
@@ -149,12 +183,14 @@ void Server::Impl::on_accept(Socket sock, const std::string& peer) {
     close_after_flush(s, "shutting down");
     return;
   }
-  if (int(sessions.size()) >= cfg.max_sessions) {
+  const std::string host = peer_host(peer);
+  if (int(authed_sessions()) >= cfg.max_sessions) {
     send_error(s, 0, ErrorCode::TooManySessions,
                "session limit reached (" + std::to_string(cfg.max_sessions) + ", --max-sessions)");
     close_after_flush(s, "too many sessions");
     return;
   }
+  make_handshake_room(host);
   s->id = ++next_session;
   ++sessions_total;
   sessions[s->id] = s;
@@ -188,6 +224,20 @@ void Server::Impl::handle_hello(const SessionPtr& s, const protocol::Frame& f) {
   if (!cfg.token.empty() && !constant_time_equal(h.token, cfg.token)) {
     send_error(s, rid, ErrorCode::BadToken, "hello: wrong token");
     close_after_flush(s, "bad token");
+    return;
+  }
+  // The session limits count authenticated sessions only (a crowd of silent
+  // connections never locks reviewers out); checked again here because
+  // several handshakes may finish together.
+  const std::string host = peer_host(s->peer);
+  if (int(authed_sessions()) >= cfg.max_sessions ||
+      (cfg.max_sessions_per_peer > 0 && int(authed_sessions(&host)) >= cfg.max_sessions_per_peer)) {
+    const bool per_peer = int(authed_sessions()) < cfg.max_sessions;
+    send_error(s, rid, ErrorCode::TooManySessions,
+               per_peer ? "session limit of this address reached (" + std::to_string(cfg.max_sessions_per_peer) +
+                              ", --max-sessions-per-peer)"
+                        : "session limit reached (" + std::to_string(cfg.max_sessions) + ", --max-sessions)");
+    close_after_flush(s, "too many sessions");
     return;
   }
   s->authed = true;

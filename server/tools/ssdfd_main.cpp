@@ -44,7 +44,20 @@ int main(int argc, char** argv) {
                                                         "port 0 = ephemeral)");
   app.add_option("--unix", unix_path, "also (or, without --listen, only) listen on this Unix socket path");
   app.add_option("--token-file", token_file, "file holding the auth token (required for a non-loopback --listen)");
-  app.add_option("--max-sessions", cfg.max_sessions, "maximum concurrent sessions")->check(CLI::Range(1, 100000));
+  app.add_option("--max-sessions", cfg.max_sessions, "maximum concurrent authenticated sessions")
+      ->check(CLI::Range(1, 100000));
+  app.add_option("--max-sessions-per-peer", cfg.max_sessions_per_peer,
+                 "maximum authenticated sessions from one address (0 = no per-address cap)")
+      ->check(CLI::Range(0, 100000));
+  app.add_option("--max-handshakes", cfg.max_handshakes,
+                 "connections held before their hello; beyond it the oldest is dropped")
+      ->check(CLI::Range(1, 100000));
+  app.add_option("--max-handshakes-per-peer", cfg.max_handshakes_per_peer,
+                 "connections from one address held before their hello; beyond it its oldest is dropped")
+      ->check(CLI::Range(1, 100000));
+  double handshake_timeout_s = 10.0;
+  app.add_option("--handshake-timeout", handshake_timeout_s, "close connections that send no hello this long, seconds")
+      ->check(CLI::Range(0.01, 1e6));
   app.add_option("--max-queued", cfg.max_queued_per_session, "maximum pending requests per session")
       ->check(CLI::Range(1, 1024));
   app.add_option("--max-queue", cfg.max_queue_total, "maximum queued jobs over all sessions")
@@ -94,6 +107,7 @@ int main(int argc, char** argv) {
   cfg.unix_path = unix_path;
   cfg.limits.max_width = cfg.limits.max_height = max_resolution;
   cfg.idle_timeout = std::chrono::milliseconds(int64_t(idle_timeout_s * 1000.0));
+  cfg.handshake_timeout = std::chrono::milliseconds(int64_t(handshake_timeout_s * 1000.0));
   cfg.drain_timeout = std::chrono::milliseconds(int64_t(drain_timeout_s * 1000.0));
   cfg.max_write_queue_bytes = size_t(max_write_queue_mb * 1024.0 * 1024.0);
   if (!token_file.empty()) {

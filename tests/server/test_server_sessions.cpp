@@ -138,3 +138,51 @@ TEST(ServerLogic, GracefulShutdownFinishesInFlightAndRefusesNew) {
   fx.srv->wait();
   EXPECT_TRUE(c.wait_closed(2000));
 }
+
+// Hundreds of connections that send half a frame header and then nothing
+// (the hardening review's lock-out): the server holds at most its handshake
+// slots, evicting the oldest, so a real client that connects afterwards is
+// greeted and served within a second; the stats say how many handshakes it
+// holds. The silent ones are closed at the handshake deadline.
+TEST(ServerLogic, HalfOpenConnectionsNeverLockOutARealClient) {
+  server::ServerConfig cfg;
+  cfg.max_sessions = 64;
+  cfg.handshake_timeout = std::chrono::milliseconds(1500);
+  Fixture fx(cfg);
+  const auto half_header = encode(1, Hello{});
+  std::vector<SyncClient> silent;
+  for (int i = 0; i < 300; ++i) {
+    silent.push_back(SyncClient::connect(fx.address));
+    silent.back().send_bytes(std::span<const uint8_t>(half_header.data(), 20));
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  SyncClient real = SyncClient::connect(fx.address);
+  auto w = real.hello();
+  ASSERT_EQ(w.index(), 0u) << std::get<1>(w).message;
+  expect_render_ok(real);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
+  auto st = real.stats();
+  ASSERT_EQ(st.index(), 0u);
+  const std::string& json = std::get<0>(st).json;
+  const size_t at = json.find("\"handshaking\":");
+  ASSERT_NE(at, std::string::npos) << json;
+  EXPECT_LE(std::stoi(json.substr(at + 14)), cfg.max_handshakes_per_peer);  // all from 127.0.0.1
+  // The oldest were dropped at once; the rest go at the handshake deadline.
+  EXPECT_TRUE(silent.front().wait_closed(1000));
+  EXPECT_TRUE(silent.back().wait_closed(4000));
+  expect_render_ok(real);  // the authenticated session is untouched
+}
+
+// Only authenticated sessions count against --max-sessions-per-peer.
+TEST(ServerLogic, PerPeerSessionCap) {
+  server::ServerConfig cfg;
+  cfg.max_sessions_per_peer = 2;
+  Fixture fx(cfg);
+  SyncClient a = fx.client(), b = fx.client();
+  SyncClient c = SyncClient::connect(fx.address);
+  auto w = c.hello();
+  ASSERT_EQ(w.index(), 1u);
+  EXPECT_EQ(std::get<1>(w).code, ErrorCode::TooManySessions);
+  EXPECT_NE(std::get<1>(w).message.find("--max-sessions-per-peer"), std::string::npos) << std::get<1>(w).message;
+  expect_render_ok(a);
+}

@@ -70,6 +70,17 @@ struct ServerConfig {
   size_t max_write_queue_bytes = 64u << 20;// per session, unsent answers before reads pause
   std::chrono::milliseconds idle_timeout{std::chrono::seconds(300)};
   std::chrono::milliseconds drain_timeout{std::chrono::seconds(30)};  // shutdown
+  // Connections that have not completed the handshake (Hello/Welcome): they
+  // are closed after handshake_timeout, and at most max_handshakes of them
+  // (max_handshakes_per_peer from one address) are held — a new connection
+  // beyond that evicts the oldest one instead of being refused, so silent or
+  // half-sent connections can never lock a real client out. Only
+  // authenticated sessions count against max_sessions (and, if > 0,
+  // max_sessions_per_peer).
+  std::chrono::milliseconds handshake_timeout{std::chrono::seconds(10)};
+  int max_handshakes = 128;
+  int max_handshakes_per_peer = 32;
+  int max_sessions_per_peer = 0;           // 0 = no per-address cap
   bool handle_signals = true;              // SIGTERM/SIGINT start a graceful shutdown
   std::string server_name = "ssdfd";
 };
