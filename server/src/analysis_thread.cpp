@@ -43,10 +43,7 @@ void Server::Impl::analysis_loop() {
       message = std::string("clearance: ") + e.what();
     }
     analysis_queue.finish_one();
-    asio::post(io, [this, sid = job->session, rid = job->request, frame = std::move(frame), code,
-                    message = std::move(message)]() mutable {
-      on_job_done(sid, rid, std::move(frame), code, message);
-    });
+    post_job_done(*job, std::move(frame), code, std::move(message));
   }
 }
 

@@ -268,6 +268,11 @@ protocol::Stats Server::Impl::make_stats() {
   return st;
 }
 
+void Server::Impl::post_job_done(const Job& job, std::vector<uint8_t> frame, ErrorCode code, std::string message) {
+  asio::post(io, [this, sid = job.session, rid = job.request, frame = std::move(frame), code,
+                  message = std::move(message)]() mutable { on_job_done(sid, rid, std::move(frame), code, message); });
+}
+
 // Back on the loop thread with a finished job's answer.
 void Server::Impl::on_job_done(uint64_t session, uint64_t request, std::vector<uint8_t> frame, ErrorCode code,
                                const std::string& message) {

@@ -145,6 +145,8 @@ struct Server::Impl {
   protocol::Stats make_stats();
   void on_job_done(uint64_t session, uint64_t request, std::vector<uint8_t> frame, protocol::ErrorCode code,
                    const std::string& message);
+  // From the render or analysis thread: hands a finished job's answer to the loop.
+  void post_job_done(const Job& job, std::vector<uint8_t> frame, protocol::ErrorCode code, std::string message);
 
   // render_thread.cpp
   void render_loop(std::promise<void>& ready);

@@ -58,7 +58,10 @@ def main():
         group = [g for g in groups if t.title.startswith(g["name"] + ": ")]
         check(len(group) == 1, "title %r names no group of the report" % t.title)
         group = group[0]
-        check("%.4g mm" % (group["min_distance_m"] * 1000) in t.title or "mm" in t.title, "distance not in title")
+        check(t.title == "%s: %.4g mm (%s)" % (group["name"], group["min_distance_m"] * 1000,
+                                                "%d pairs" % group["pairs"] if group["pairs"] > 1
+                                                else [p for p in pairs if p["group"] == group["id"]][0]["kind"]),
+              "title %r does not give the group's names and distance" % t.title)
         members = [p for p in pairs if p["group"] == group["id"]]
         seen_pairs += len(members)
         vp = handler.viewpoints
