@@ -9,10 +9,11 @@ file(GLOB VGR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp ${
 add_library(vgr ${VGR_SOURCES})
 add_library(vgr::vgr ALIAS vgr)
 target_include_directories(vgr PUBLIC include)
-find_package(TBB REQUIRED)  # the clearance analysis' narrow phase (comes with OpenVDB)
+find_package(TBB REQUIRED)  # the clearance analysis' narrow phase, the ray capture's rows
+find_package(embree 3 REQUIRED)  # the ray-cast capture (src/ray_scene.cpp, src/ray_capture.cpp)
 target_link_libraries(vgr
   PUBLIC glm::glm vgr::format ssdf::ssdf ssdf::reference
-  PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
+  PRIVATE nlohmann_json::nlohmann_json TBB::tbb embree)
 
 # The visibility pass's shaders (src/gl/visibility_pass.cpp), embedded like
 # ssdf's (vgr::shaders) and validated at build time the way the runtime

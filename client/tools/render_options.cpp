@@ -12,7 +12,8 @@ void add_render_options(CLI::App* app, RenderOptions& o, bool with_camera) {
                           {.camera_default = "SCENE/cameras/default.json of the server's scene when that folder is "
                                              "readable here (the protocol carries no default camera)",
                            .abuffer_auto = "the server's choice for its driver",
-                           .threshold_also = "also writes the clearance report"});
+                           .threshold_also = "also writes the clearance report",
+                           .capture_default = "the server's (ssdfd --capture)"});
   app->add_flag("--no-clearance", o.no_clearance, "Skip the clearance report even with --threshold");
 }
 
@@ -27,6 +28,7 @@ protocol::RenderRequest make_request(const RenderOptions& o, protocol::CameraMsg
   r.query_set = o.query;
   r.environment_set = o.environment;
   r.abuffer = o.abuffer == "auto" ? "" : o.abuffer;  // "": the server's choice for its driver
+  r.capture = o.capture;  // "": the server's default
   r.frames = o.frames;
   r.guard_px = o.guard_px;
   r.threshold_m = o.threshold_mm * 1e-3f;

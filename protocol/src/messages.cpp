@@ -12,6 +12,7 @@ bool is_known_kernel(const std::string& k) {
   return k == "random" || k == "halton" || k == "exact-image" || k == "grid" || k == "directed" || k == "xray" ||
          k == "xray-back" || k == "groundtruth";
 }
+bool is_known_capture(const std::string& c) { return c.empty() || c == "raster" || c == "rays" || c == "auto"; }
 bool is_known_abuffer(const std::string& a) { return a.empty() || a == "stencil" || a == "list" || a == "two-pass"; }
 
 ProtocolError validate_camera(const CameraMsg& c, const Limits& limits) {

@@ -133,6 +133,9 @@ Decoded<RenderRequest> decode_render_request(const Frame& f, const Limits& limit
   m.deadline_ms = h->deadline_ms();
   m.abuffer = str(h->abuffer());
   if (!is_known_abuffer(m.abuffer)) return {invalid("render.abuffer: unknown mode \"" + m.abuffer.substr(0, 64) + "\"")};
+  m.capture = str(h->capture());
+  if (!is_known_capture(m.capture))
+    return {invalid("render.capture: unknown backend \"" + m.capture.substr(0, 64) + "\" (raster, rays or auto)")};
   m.frames = h->frames();
   if (m.frames < 1 || m.frames > limits.max_frames)
     return {invalid("render.frames: " + std::to_string(m.frames) + " is outside [1, " +

@@ -68,9 +68,10 @@ std::vector<uint8_t> encode(uint64_t id, const RenderRequest& m) {
   auto q = b.CreateVector(m.query_set);
   auto e = b.CreateVector(m.environment_set);
   auto ab = b.CreateString(m.abuffer);
+  auto capture = m.capture.empty() ? fb::Offset<fb::String>() : b.CreateString(m.capture);
   b.Finish(w::CreateRenderRequest(b, cam, kernel, m.samples, m.radius_m, q, e, m.outputs, m.refine, m.progressive,
                                   m.deadline_ms, ab, m.frames, m.guard_px, m.threshold_m, m.directed_cone,
-                                  m.cone_half_angle_deg, m.subpixel));
+                                  m.cone_half_angle_deg, m.subpixel, capture));
   return finish(b, MessageType::RenderRequest, id);
 }
 

@@ -37,6 +37,8 @@ std::string refine_key(const protocol::RenderRequest& r, const SessionScene& sce
   put(r.environment_set.data(), ne * 4);
   k += r.abuffer;
   k += '\0';
+  k += r.capture;
+  k += '\0';
   put(&r.guard_px, sizeof r.guard_px);
   put(&r.threshold_m, sizeof r.threshold_m);
   put(&r.directed_cone, sizeof r.directed_cone);

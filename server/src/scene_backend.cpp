@@ -61,6 +61,7 @@ class SceneBackend final : public RenderBackend {
     vgr::SceneRendererOptions o;
     o.gpu_budget_bytes = options_.gpu_budget_bytes;
     o.cache_budget_bytes = options_.cache_budget_bytes;
+    o.ray_bvh_budget_bytes = options_.ray_bvh_budget_bytes;
     o.decode_workers = options_.decode_workers;
     renderer_.emplace(package_, *context_, o);
     describe_ = context_->renderer() + " (" + context_->platform() + ")";
@@ -86,6 +87,7 @@ class SceneBackend final : public RenderBackend {
       req.groundtruth = r.kernel == "groundtruth";
       req.params.kernel = req.groundtruth ? ssdf::KernelType::Grid : ssdf::kernel_from_string(r.kernel);
       if (!r.abuffer.empty()) req.abuffer = ssdf::abuffer_mode_from_string(r.abuffer);
+      req.capture = vgr::capture_backend_from_string(r.capture.empty() ? options_.capture : r.capture);
     } catch (const std::exception& e) {
       throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
     }

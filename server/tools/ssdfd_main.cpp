@@ -86,6 +86,16 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1.0, 1048576.0));
   app.add_option("--decode-workers", decode_workers, "Draco decode threads (0 = one per hardware thread)")
       ->check(CLI::Range(0u, 256u));
+  std::string capture = "raster";
+  double ray_bvh_mb = 1024.0;
+  app.add_option("--capture", capture,
+                 "capture backend for requests that name none: raster (GL A-buffer) | rays (Embree rays through the "
+                 "pixel centres) | auto (measured on the first frame)")
+      ->check(CLI::IsMember({"raster", "rays", "auto"}))
+      ->capture_default_str();
+  app.add_option("--ray-bvh-mb", ray_bvh_mb, "CPU budget of the ray capture's per-chunk Embree BVHs, MiB (LRU)")
+      ->check(CLI::Range(1.0, 1048576.0))
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -140,6 +150,8 @@ int main(int argc, char** argv) {
     bo.cache_budget_bytes = uint64_t(cache_budget_mb * 1024.0 * 1024.0);
     bo.decode_workers = decode_workers;
     bo.clearance_cache_bytes = uint64_t(clearance_cache_mb * 1024.0 * 1024.0);
+    bo.capture = capture;
+    bo.ray_bvh_budget_bytes = uint64_t(ray_bvh_mb * 1024.0 * 1024.0);
     server::Server srv(cfg, server::make_scene_backend(scene, bo));
     srv.start();
     if (srv.port() >= 0) std::printf("ssdfd: listening on %s\n", srv.tcp_endpoint().c_str());

@@ -87,6 +87,40 @@ FragmentBuffer upload_fragment_buffer(const FragmentBufferData& data, long long 
     fb.fragments[b] = gl::make_buffer(GLsizeiptr(std::max<uint64_t>(n, 1) * sizeof(Fragment)),
                                       n ? data.fragments.data() + first : nullptr);
   }
+  if (!data.triangle_refs.empty() || !data.triangles.empty()) {
+    if (data.triangle_refs.size() != count)
+      bad(std::to_string(data.triangle_refs.size()) + " triangle refs for " + std::to_string(count) + " fragments");
+    if (data.triangles.size() % kTriangleFloats != 0 || data.triangles.empty())
+      bad("the triangle table must hold whole records of " + std::to_string(kTriangleFloats) + " floats");
+    const uint64_t table = data.triangles.size() / kTriangleFloats;
+    for (uint64_t i = 0; i < count; ++i)
+      if (data.triangle_refs[i] >= table)
+        bad("triangle ref " + std::to_string(data.triangle_refs[i]) + " of fragment " + std::to_string(i) +
+            " is outside the table of " + std::to_string(table));
+    // The refs split exactly like the fragments (same records per binding).
+    for (uint64_t b = 0; b < bindings; ++b) {
+      uint64_t first = b * per;
+      uint64_t n = std::min<uint64_t>(per, count - std::min(count, first));
+      fb.triangle_refs[b] = gl::make_buffer(GLsizeiptr(std::max<uint64_t>(n, 1) * sizeof(uint32_t)),
+                                            n ? data.triangle_refs.data() + first : nullptr);
+    }
+    fb.triangle_ref_bindings = int(bindings);
+    const uint64_t record = kTriangleFloats * sizeof(float);
+    uint32_t tper = 1;
+    while (uint64_t(tper) * 2 * record <= uint64_t(limit) && tper < (1u << 31)) tper *= 2;
+    const uint64_t tbindings = (table + tper - 1) / tper;
+    if (tbindings > uint64_t(kMaxFragmentBindings))
+      bad(std::to_string(table) + " triangles need " + std::to_string(tbindings) + " bindings of " +
+          std::to_string(tper) + " records, more than " + std::to_string(kMaxFragmentBindings));
+    for (uint64_t b = 0; b < tbindings; ++b) {
+      uint64_t first = b * tper;
+      uint64_t n = std::min<uint64_t>(tper, table - first);
+      fb.triangles[b] = gl::make_buffer(GLsizeiptr(n * record), data.triangles.data() + first * kTriangleFloats);
+    }
+    fb.triangle_bindings = int(tbindings);
+    fb.triangles_per_binding = tper;
+    fb.triangle_count = table;
+  }
   fb.offsets = gl::make_buffer(GLsizeiptr(data.offsets.size() * sizeof(uint32_t)), data.offsets.data());
   fb.visible_depth = make_texture_2d(GL_R32F, data.width, data.height, GL_RED, GL_FLOAT, data.visible_depth.data());
   fb.visible_id =

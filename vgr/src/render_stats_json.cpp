@@ -53,6 +53,33 @@ json abuffer_json(const ssdf::ABufferStats& ab) {
           {"triangle_table_ms", ab.triangle_table_ms}};
 }
 
+json capture_json(const CaptureReport& c) {
+  json j = {{"requested", c.requested}, {"backend", c.backend}};
+  if (c.requested == "auto")
+    j["auto"] = {{"raster_ms", c.auto_raster_ms}, {"rays_ms", c.auto_rays_ms}, {"reason", c.reason}};
+  if (c.rays)
+    j["rays"] = {{"rays", c.rays_traced},
+                 {"fragments", c.fragments},
+                 {"duplicate_hits", c.duplicate_hits},
+                 {"hit_triangles", c.triangles},
+                 {"instances", c.instances},
+                 {"bvhs_built", c.bvhs_built},
+                 {"bvhs_refitted", c.bvhs_refitted},
+                 {"triangles_built", c.triangles_built},
+                 {"chunks_decoded", c.chunks_decoded},
+                 {"cached_units", c.cached_units},
+                 {"cache_bytes", c.cache_bytes},
+                 {"cache_budget_bytes", c.cache_budget_bytes},
+                 {"embree_bytes", c.embree_bytes},
+                 {"decode_ms", c.decode_ms},
+                 {"bvh_build_ms", c.bvh_build_ms},
+                 {"top_level_ms", c.top_level_ms},
+                 {"trace_ms", c.trace_ms},
+                 {"assemble_ms", c.assemble_ms},
+                 {"upload_ms", c.upload_ms}};
+  return j;
+}
+
 json subpixel_json(const ssdf::KernelStats& ks) {
   return {{"enabled", ks.subpixel},
           {"ms", ks.subpixel_ms},
@@ -161,6 +188,7 @@ std::string render_stats_json(const RenderRequest& req, const RenderResult& r, c
       {"frames", req.frames},
       {"guard_px", req.guard_px},
       {"abuffer", in.abuffer ? abuffer_json(*in.abuffer) : json(nullptr)},
+      {"capture", in.capture ? capture_json(*in.capture) : json(nullptr)},
       // load_and_upload: this frame's streaming (waiting for decodes + uploads).
       {"timings_ms", {{"load_and_upload", fs.wait_ms + fs.upload_ms},
                       {"plan", in.plan_ms},

@@ -37,12 +37,29 @@ struct FrameTiming {
   std::optional<double> kernel_ms;  // GL kernels: ssdf::KernelStats::ms of the run (the truth has none)
 };
 
+// stats.json "capture": which backend captured the fragments and, for the
+// rays, what the Embree side cost.
+struct CaptureReport {
+  std::string requested = "raster";    // raster | rays | auto
+  std::string backend = "raster";      // what ran
+  std::string reason;                  // auto: what the measurement said
+  double auto_raster_ms = -1.0, auto_rays_ms = -1.0;  // auto's measurement (-1 = not measured)
+  bool rays = false;                   // the fields below are set
+  uint64_t rays_traced = 0, fragments = 0, duplicate_hits = 0, triangles = 0;
+  uint32_t instances = 0, bvhs_built = 0, bvhs_refitted = 0, cached_units = 0;
+  uint64_t triangles_built = 0, cache_bytes = 0, cache_budget_bytes = 0, embree_bytes = 0;
+  double bvh_build_ms = 0.0, top_level_ms = 0.0, trace_ms = 0.0, assemble_ms = 0.0, upload_ms = 0.0,
+         decode_ms = 0.0;
+  uint32_t chunks_decoded = 0;         // chunks decoded for their BVH (not in the CPU cache)
+};
+
 // Everything stats.json reports beyond the request and the result.
 struct RenderStatsInputs {
   std::string renderer, platform;           // ssdf::GlContext
   std::string scene_dir;
   const Manifest* manifest = nullptr;
   const ssdf::ABufferStats* abuffer = nullptr;  // null: no A-buffer (groundtruth)
+  const CaptureReport* capture = nullptr;       // null: groundtruth
   const ssdf::KernelStats* kernel = nullptr;    // null: no GL kernel (groundtruth)
   std::vector<FrameTiming> frames;
   uint64_t accumulated_samples = 0;

@@ -12,7 +12,10 @@
 #include "frame_planner.hpp"
 #include "gl/visibility_pass.hpp"
 #include "gpu_residency.hpp"
+#include "point_queries.hpp"
 #include "prefetch.hpp"
+#include "ray_capture.hpp"
+#include "ray_scene.hpp"
 #include "render_stats_json.hpp"
 #include "render_units.hpp"
 #include "stopwatch.hpp"
@@ -23,6 +26,8 @@
 #include <ssdf/colormap.hpp>
 #include <ssdf/gpu_mesh.hpp>
 #include <ssdf/row_order.hpp>
+
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <limits>
@@ -59,6 +64,22 @@ void set_error_bound(const RenderRequest& req, const ssdf::ViewParams& view, Ren
 
 }  // namespace
 
+const char* to_string(CaptureBackend backend) {
+  switch (backend) {
+    case CaptureBackend::Raster: return "raster";
+    case CaptureBackend::Rays: return "rays";
+    case CaptureBackend::Auto: return "auto";
+  }
+  return "?";
+}
+
+CaptureBackend capture_backend_from_string(const std::string& name) {
+  if (name == "raster") return CaptureBackend::Raster;
+  if (name == "rays") return CaptureBackend::Rays;
+  if (name == "auto") return CaptureBackend::Auto;
+  throw std::invalid_argument("unknown capture backend '" + name + "' (raster, rays or auto)");
+}
+
 struct SceneRenderer::Impl {
   const Package& package;
   const ssdf::GlContext& context;
@@ -77,6 +98,11 @@ struct SceneRenderer::Impl {
   bool abuffer_triangle_refs = false;  // captured with ABufferOptions::triangle_refs
   bool triangle_subpixel = false;      // ssdf::triangle_subpixel_supported(context), at construction
   std::unique_ptr<ssdf::DistanceKernels> kernels;
+  // The ray-cast capture (ray_scene.hpp, ray_capture.hpp): made on first use.
+  std::unique_ptr<RayScene> rays;
+  std::optional<ssdf::FragmentBuffer> ray_fragments;
+  std::optional<CaptureBackend> auto_choice;  // CaptureBackend::Auto's measured pick
+  double auto_raster_ms = -1.0, auto_rays_ms = -1.0;
 
   Impl(const Package& p, const ssdf::GlContext& c, SceneRendererOptions o,
        const std::function<void(uint32_t, uint32_t)>& progress)
@@ -105,10 +131,13 @@ struct SceneRenderer::Impl {
 
   // The A-buffer's draws in draw_order (deterministic: the stencil mode
   // replays it pass after pass), counted into fs.
-  std::vector<ssdf::DrawItem> draw_list(std::vector<uint32_t> selected, FrameStats& fs) {
+  std::vector<ssdf::DrawItem> draw_list(std::vector<uint32_t> selected, FrameStats& fs,
+                                        std::vector<uint32_t>& drawn_units) {
     std::vector<ssdf::DrawItem> out;
+    drawn_units.clear();
     for (uint32_t u : draw_order(units, std::move(selected)))
       if (const ssdf::GpuMesh* mesh = residency.unit_mesh(u)) {
+        drawn_units.push_back(u);
         out.push_back({mesh, units.object(u), state.transform(units.object(u))});
         if (units.is_chunk(u))
           ++fs.chunks_drawn;
@@ -117,6 +146,90 @@ struct SceneRenderer::Impl {
         fs.triangles_drawn += mesh->triangle_count();
       }
     return out;
+  }
+
+  // Makes every listed unit's BVH present in the ray scene (after its
+  // begin_frame) and marks it used: chunks from the CPU cache, else decoded
+  // now (in parallel: Package::load_chunk is thread-safe); deformables at
+  // their evaluated time (refitted when it changed).
+  void ensure_bvhs(const std::vector<uint32_t>& wanted, RaySceneStats& rs, CaptureReport& report) {
+    RayScene& scene = ray_scene();
+    // Mark what is there as used first: building the rest must not evict it.
+    for (uint32_t u : wanted) scene.use(u);
+    std::vector<uint32_t> to_decode;
+    for (uint32_t u : wanted)
+      if (units.is_chunk(u) && !scene.has(u, 0.0) && !residency.cached(u)) to_decode.push_back(u);
+    auto t_decode = Clock::now();
+    std::vector<ChunkMesh> loaded(to_decode.size());  // alive until the build
+    tbb::parallel_for(size_t(0), to_decode.size(), [&](size_t i) { loaded[i] = package.load_chunk(to_decode[i]); });
+    report.chunks_decoded += uint32_t(to_decode.size());
+    report.decode_ms += ms_since(t_decode);
+    std::vector<UnitGeometry> missing;
+    size_t next_loaded = 0;
+    for (uint32_t u : wanted) {
+      if (units.is_chunk(u)) {
+        if (scene.has(u, 0.0)) continue;
+        const ChunkMesh* mesh = residency.cached(u);
+        if (!mesh) mesh = &loaded[next_loaded++];
+        missing.push_back({u, mesh->positions, mesh->indices, 0.0, false});
+      } else {
+        const SceneState::Deformable& d = units.deformable(u);
+        if (scene.has(u, d.evaluated_time)) continue;
+        missing.push_back({u, d.positions, d.model->indices(), d.evaluated_time, true});
+      }
+    }
+    scene.build(missing, rs);
+    for (uint32_t u : wanted) scene.use(u);
+  }
+
+  RayScene& ray_scene() {
+    if (!rays) rays = std::make_unique<RayScene>(options.ray_bvh_budget_bytes);
+    return *rays;
+  }
+
+  // The ray-cast capture of the drawn units (the raster capture's set, in
+  // its order): their BVHs, one instance each, rays through every buffer
+  // pixel, uploaded in the fragment buffer layout.
+  const ssdf::FragmentBuffer& capture_rays(const ssdf::ViewParams& view, const std::vector<uint32_t>& drawn,
+                                           bool refs, CaptureReport& report) {
+    ray_scene().begin_frame();
+    RaySceneStats rs;
+    ensure_bvhs(drawn, rs, report);
+    std::vector<RayInstance> instances;
+    instances.reserve(drawn.size());
+    for (uint32_t u : drawn) {
+      RayInstance inst;
+      inst.unit = u;
+      inst.object_id = units.object(u);
+      inst.model = state.transform(inst.object_id);
+      inst.bvh = rays->use(u);
+      if (inst.bvh && inst.bvh->triangle_count > 0) instances.push_back(inst);
+    }
+    RTCScene top = rays->top_level(std::move(instances), rs);
+    RayCaptureStats cs;
+    ssdf::FragmentBufferData data = ray_capture(top, rays->instances(), view, refs, cs);
+    auto t_upload = Clock::now();
+    ray_fragments = ssdf::upload_fragment_buffer(data, context.limits().max_ssbo_block_bytes);
+    report.upload_ms = ms_since(t_upload);
+    rays->fill_stats(rs);
+    report.rays = true;
+    report.rays_traced = cs.rays;
+    report.fragments = cs.fragments;
+    report.duplicate_hits = cs.duplicate_hits;
+    report.triangles = cs.triangles;
+    report.instances = uint32_t(rays->instances().size());
+    report.bvhs_built = rs.bvhs_built;
+    report.bvhs_refitted = rs.bvhs_refitted;
+    report.triangles_built = rs.triangles_built;
+    report.cached_units = rs.cached_units;
+    report.cache_bytes = rs.cache_bytes;
+    report.cache_budget_bytes = rs.cache_budget_bytes;
+    report.embree_bytes = rs.embree_bytes;
+    report.bvh_build_ms = rs.build_ms;
+    report.top_level_ms = rs.top_level_ms;
+    report.trace_ms = cs.trace_ms;
+    report.assemble_ms = cs.assemble_ms;
+    return *ray_fragments;
   }
 
   // prefetch.hpp, after a frame.
@@ -152,6 +265,8 @@ struct SceneRenderer::Impl {
     planner.forget_visible();
     camera_motion.clear();
     truth.reset();
+    if (rays) rays->clear();
+    ray_fragments.reset();
   }
 };
 
@@ -184,8 +299,15 @@ std::vector<ssdf::PointQueryResult> SceneRenderer::point_query(std::span<const g
   req.time = time;
   req.object_transforms = object_transforms;
   s.pose(req, scratch);
-  s.truth.ensure(s.package, s.state, s.residency.cpu_cache(), scratch);
-  return s.truth.scene().query_points(points, max_distance, exclude_object, environment);
+  // Out of core (point_queries.hpp): only the units a point can reach get a
+  // BVH, under the ray scene's budget, shared with the ray-cast capture.
+  RayScene& scene = s.ray_scene();
+  RaySceneStats rs;
+  CaptureReport report;
+  PointQueryStats ps;
+  return query_points_out_of_core(
+      scene, s.units, points, max_distance, exclude_object, environment,
+      [&](const std::vector<uint32_t>& wanted) { s.ensure_bvhs(wanted, rs, report); }, ps);
 }
 
 void SceneRenderer::evict_all() { impl_->evict_all(); }
@@ -217,6 +339,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   s.pose(req, fs);
 
   std::optional<ssdf::ABufferStats> abuffer_stats;
+  CaptureReport capture;
   std::optional<ssdf::KernelStats> kernel_stats;  // the sub-pixel refinement's stats (last frame)
   if (req.groundtruth) {
     // Embree over every chunk in the current pose (truth_poses.hpp).
@@ -255,17 +378,49 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
     s.vis->reset_counters();
     std::vector<uint32_t> selected = s.planner.plan(req, view, *s.vis, fs);
     fs.queries = s.vis->queries_issued();
-    const std::vector<ssdf::DrawItem> draws = s.draw_list(std::move(selected), fs);
+    std::vector<uint32_t> drawn_units;
+    const std::vector<ssdf::DrawItem> draws = s.draw_list(std::move(selected), fs, drawn_units);
     si.plan_ms = ms_since(t_plan);
 
+    // The capture backend (CaptureBackend): Auto measures both once.
+    capture.requested = to_string(req.capture);
+    CaptureBackend backend = req.capture;
+    bool captured = false;
+    if (backend == CaptureBackend::Auto && !s.auto_choice) {
+      auto t_raster = Clock::now();
+      s.abuffer->capture(view, draws);
+      glFinish();
+      s.auto_raster_ms = ms_since(t_raster);
+      auto t_rays = Clock::now();
+      s.capture_rays(view, drawn_units, refs, capture);
+      s.auto_rays_ms = ms_since(t_rays);
+      s.auto_choice = s.auto_rays_ms < s.auto_raster_ms ? CaptureBackend::Rays : CaptureBackend::Raster;
+      captured = true;
+    }
+    if (backend == CaptureBackend::Auto) {
+      backend = *s.auto_choice;
+      capture.auto_raster_ms = s.auto_raster_ms;
+      capture.auto_rays_ms = s.auto_rays_ms;
+      capture.reason = std::string("measured on this driver's first auto frame: raster ") +
+                       std::to_string(s.auto_raster_ms) + " ms, rays " + std::to_string(s.auto_rays_ms) + " ms";
+    }
+    capture.backend = to_string(backend);
     auto t_capture = Clock::now();
-    const ssdf::FragmentBuffer& fragments = s.abuffer->capture(view, draws);
-    si.capture_ms = ms_since(t_capture);
-    const ssdf::ABufferStats& ab = s.abuffer->stats();
-    si.per_pass_ms = ab.ms_per_pass;
-    si.visible_ms = ab.visible_ms;
-    si.exact_capture = ab.dropped_fragments == 0 && ab.overflow_pixels == 0 && ab.misrouted_pixels == 0;
-    abuffer_stats = ab;
+    const ssdf::FragmentBuffer* fragments_ptr = nullptr;
+    if (backend == CaptureBackend::Rays) {
+      fragments_ptr = captured ? &*s.ray_fragments : &s.capture_rays(view, drawn_units, refs, capture);
+      si.exact_capture = true;
+    } else {
+      fragments_ptr = captured ? &s.abuffer->result() : &s.abuffer->capture(view, draws);
+      const ssdf::ABufferStats& ab = s.abuffer->stats();
+      si.per_pass_ms = ab.ms_per_pass;
+      si.visible_ms = ab.visible_ms;
+      si.exact_capture = ab.dropped_fragments == 0 && ab.overflow_pixels == 0 && ab.misrouted_pixels == 0;
+      abuffer_stats = ab;
+    }
+    si.capture_ms = captured ? (backend == CaptureBackend::Rays ? s.auto_rays_ms : s.auto_raster_ms)
+                             : ms_since(t_capture);
+    const ssdf::FragmentBuffer& fragments = *fragments_ptr;
 
     auto t_kernel = Clock::now();
     for (int f = 0; f < req.frames; ++f) {
@@ -321,6 +476,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   si.scene_dir = s.package.dir().string();
   si.manifest = &m;
   si.abuffer = abuffer_stats ? &*abuffer_stats : nullptr;
+  si.capture = req.groundtruth ? nullptr : &capture;
   si.kernel = kernel_stats ? &*kernel_stats : nullptr;
   si.truth_build_ms = s.truth.build_ms();
   si.truth_decode_ms = s.truth.decode_ms();

@@ -79,6 +79,7 @@ int main(int argc, char** argv) {
     req.params.directed_cone = o.cone_deg > 0.0f;
     if (o.cone_deg > 0.0f) req.params.cone_half_angle_deg = o.cone_deg;
     if (o.abuffer != "auto") req.abuffer = ssdf::abuffer_mode_from_string(o.abuffer);
+    req.capture = vgr::capture_backend_from_string(o.capture.empty() ? "raster" : o.capture);
     req.frames = o.frames;
     req.guard_px = o.guard_px;
     req.culling = !no_culling;

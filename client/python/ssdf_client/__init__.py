@@ -236,12 +236,13 @@ class Client:
                threshold: float = 0.0, abuffer: str = "", frames: int = 1, guard_px: int = 0,
                query: Sequence[int] = (), environment: Sequence[int] = (), refine: bool = False,
                progressive: bool = False, deadline_ms: int = 0, subpixel: bool = True,
-               truth: bool = False, error_bound: bool = False) -> RenderResultData:
+               truth: bool = False, error_bound: bool = False, capture: str = "") -> RenderResultData:
         """One distance image. radius and threshold in metres (ssdf-render's --threshold is in mm);
         subpixel=False: exact-image / grid without the sub-pixel surface refinement; abuffer "" = the server's
         choice for its driver (stencil | list | two-pass to force one). truth=True also returns, per pixel, the
         visible object, its depth and the witness point on the nearest other object; error_bound=True the
-        per-pixel error bound (protocol version 2)."""
+        per-pixel error bound (protocol version 2). capture "" = the server's default backend, else raster |
+        rays | auto."""
         outputs = 7 | ((OUT_VISIBLE_ID | OUT_DEPTH | OUT_WITNESS) if truth else 0) | (OUT_ERROR_BOUND if error_bound else 0)
         if outputs != 7 and self.version < 2:
             raise SsdfError(f"server {self.address} speaks protocol version {self.version}: no per-pixel truth")
@@ -249,6 +250,7 @@ class Client:
         b = flatbuffers.Builder(256)
         k = b.CreateString(kernel)
         ab = b.CreateString(abuffer)
+        cap = b.CreateString(capture) if capture else None
 
         def uvec(start, items):
             start(b, len(items))
@@ -282,6 +284,8 @@ class Client:
         RenderRequest.RenderRequestAddProgressive(b, progressive)
         RenderRequest.RenderRequestAddDeadlineMs(b, deadline_ms)
         RenderRequest.RenderRequestAddAbuffer(b, ab)
+        if cap is not None:
+            RenderRequest.RenderRequestAddCapture(b, cap)
         RenderRequest.RenderRequestAddFrames(b, frames)
         RenderRequest.RenderRequestAddGuardPx(b, guard_px)
         RenderRequest.RenderRequestAddThresholdM(b, threshold)

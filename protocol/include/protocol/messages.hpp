@@ -116,6 +116,7 @@ struct RenderRequest {
   bool directed_cone = false;
   float cone_half_angle_deg = 30.0f;
   bool subpixel = true;             // exact-image / grid: sub-pixel surface refinement
+  std::string capture;              // "" = server default, else raster | rays | auto
 };
 
 struct RenderResult {
@@ -275,6 +276,7 @@ Decoded<ClearanceResult> decode_clearance_result(const Frame& f, const Limits& l
 // Known kernel / A-buffer names (validated by decode_render_request).
 bool is_known_kernel(const std::string& name);
 bool is_known_abuffer(const std::string& name);  // "" included
+bool is_known_capture(const std::string& name);  // "" included
 
 // Validates a camera: finite vectors, position != target, up not parallel to
 // the view direction, 0 < fov < 180, 0 < near < far, 1 <= width/height <= max.

@@ -17,6 +17,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <string>
 
 namespace server {
 
@@ -25,6 +26,8 @@ struct SceneBackendOptions {
   uint64_t cache_budget_bytes = 1024ull << 20;
   unsigned decode_workers = 0;                 // 0 = hardware threads
   uint64_t clearance_cache_bytes = 256ull << 20;  // vgr::ClearanceOptions::cache_budget_bytes
+  std::string capture = "raster";
+  uint64_t ray_bvh_budget_bytes = 1024ull << 20;  // vgr::SceneRendererOptions::ray_bvh_budget_bytes  // raster | rays | auto: for requests that name none (ssdfd --capture)
 };
 
 // Opens the package now (throws vgr::PackageError naming the file/field);

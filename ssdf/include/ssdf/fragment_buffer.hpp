@@ -74,6 +74,11 @@ struct FragmentBufferData {
   std::vector<float> visible_depth;       // W*H, +inf = none
   std::vector<uint32_t> visible_id;       // W*H, 0 = none
   std::vector<glm::vec4> visible_normal;  // W*H
+  // Optional true triangles (both empty, or: one ref per fragment, indexing
+  // `triangles`, kTriangleFloats view-space floats per entry). The ray-cast
+  // capture (vgr) fills them with the triangles its rays hit.
+  std::vector<uint32_t> triangle_refs;
+  std::vector<float> triangles;
 };
 
 // Uploads a CPU description (tests build analytic buffers this way).

@@ -34,6 +34,11 @@ void add_render_options(CLI::App& app, RenderOptions& o, const RenderOptionLimit
   app.add_option("--abuffer", o.abuffer, "A-buffer mode: auto (" + help.abuffer_auto + ") | stencil | list | two-pass")
       ->check(CLI::IsMember({"auto", "stencil", "list", "two-pass"}))
       ->capture_default_str();
+  app.add_option("--capture", o.capture,
+                 "How fragments are captured: raster (the GL A-buffer) | rays (Embree rays through the pixel "
+                 "centres: cost follows the pixels, not the triangles) | auto (measures both on the first frame, "
+                 "keeps the faster); default: " + help.capture_default)
+      ->check(CLI::IsMember({"raster", "rays", "auto"}));
   app.add_option("--frames", o.frames, "Refinement frames (min-combined)")
       ->check(up_to(1, limits.max_frames))
       ->capture_default_str();

@@ -51,12 +51,23 @@
 
 namespace vgr {
 
+// How a frame's fragments are captured (docs/architecture.md §11): the
+// rasterised A-buffer (ssdf::ABuffer), Embree rays through the pixel centres
+// over the same chunks (cost follows the pixels, not the triangles), or Auto:
+// the first Auto frame captures both ways, times them, and keeps the faster
+// one for the renderer's life (stats.json "capture" says which and why).
+enum class CaptureBackend { Raster, Rays, Auto };
+const char* to_string(CaptureBackend backend);
+// "raster" | "rays" | "auto"; throws std::invalid_argument naming the value.
+CaptureBackend capture_backend_from_string(const std::string& name);
+
 struct RenderRequest {
   ssdf::Camera camera;
   ssdf::KernelParams params;        // kernel, samples, D, query/environment sets, threshold
   bool groundtruth = false;         // Embree geometric exact (same params.kernel semantics) instead of GL
   bool witness = false;             // also read back the witness points (RenderResult::witness; not for groundtruth)
   std::optional<ssdf::ABufferMode> abuffer;  // none: ssdf::preferred_abuffer_mode(context)
+  CaptureBackend capture = CaptureBackend::Raster;
   int frames = 1;                   // refinement frames (min-combined)
   int guard_px = 0;                 // guard band (docs/architecture.md §4)
   // --- scene state: where the objects are (motion, overrides, deformation) ---
@@ -142,6 +153,9 @@ struct SceneRendererOptions {
   unsigned decode_workers = 0;                 // 0 = hardware threads
   ChunkStreamer::Loader loader;                // default Package::load_chunk; tests inject slow loaders
   bool prefetch = true;                        // request chunks along the camera motion after a frame
+  // The ray-cast capture's per-chunk Embree BVHs (object space, LRU) and the
+  // out-of-core point queries' (they share them), bytes.
+  uint64_t ray_bvh_budget_bytes = 1024ull << 20;
 };
 
 class SceneRenderer {

@@ -187,7 +187,14 @@ class RenderRequest(object):
             return bool(self._tab.Get(flatbuffers.number_types.BoolFlags, o + self._tab.Pos))
         return True
 
-def RenderRequestStart(builder): builder.StartObject(17)
+    # RenderRequest
+    def Capture(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(38))
+        if o != 0:
+            return self._tab.String(o + self._tab.Pos)
+        return None
+
+def RenderRequestStart(builder): builder.StartObject(18)
 def Start(builder):
     return RenderRequestStart(builder)
 def RenderRequestAddCamera(builder, camera): builder.PrependUOffsetTRelativeSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(camera), 0)
@@ -247,6 +254,9 @@ def AddConeHalfAngleDeg(builder, coneHalfAngleDeg):
 def RenderRequestAddSubpixel(builder, subpixel): builder.PrependBoolSlot(16, subpixel, 1)
 def AddSubpixel(builder, subpixel):
     return RenderRequestAddSubpixel(builder, subpixel)
+def RenderRequestAddCapture(builder, capture): builder.PrependUOffsetTRelativeSlot(17, flatbuffers.number_types.UOffsetTFlags.py_type(capture), 0)
+def AddCapture(builder, capture):
+    return RenderRequestAddCapture(builder, capture)
 def RenderRequestEnd(builder): return builder.EndObject()
 def End(builder):
     return RenderRequestEnd(builder)

@@ -26,6 +26,7 @@ struct RenderOptions {
   int samples = 128;                   // per pixel per frame (random, halton; directed cone directions)
   float radius_m = 1.0f;               // domain radius D, metres
   std::string abuffer = "auto";        // auto | stencil | list | two-pass
+  std::string capture;                 // raster | rays | auto (vgr::CaptureBackend); "" = the front end's default
   int frames = 1;                      // refinement frames, min-combined
   std::string out = "out";             // output folder (vgr/format/render_files.hpp)
   int guard_px = 0;                    // guard band, pixels on each side
@@ -55,9 +56,10 @@ struct RenderOptionHelp {
   std::string camera_default;  // where the camera comes from without --camera
   std::string abuffer_auto;    // what --abuffer auto means (driver default / the server's choice)
   std::string threshold_also;  // what else --threshold does ("" = nothing)
+  std::string capture_default = "raster";  // what no --capture means
 };
 
-// Adds --camera (if with_camera), --kernel, --samples, --radius, --abuffer,
+// Adds --camera (if with_camera), --kernel, --samples, --radius, --abuffer, --capture,
 // --frames, --out, --guard-band, --threshold, --query, --environment, --cone,
 // --width, --height, --progressive, --deadline-ms and --no-subpixel to APP,
 // bound to OPTIONS.
