@@ -11,7 +11,8 @@ add_library(client
   src/outputs.cpp
   src/clearance_findings.cpp
   src/bcf.cpp
-  src/bcf_export.cpp)
+  src/bcf_export.cpp
+  src/shade.cpp)
 add_library(client::client ALIAS client)
 target_include_directories(client PUBLIC include)
 target_link_libraries(client

@@ -18,6 +18,11 @@ packages=(
   libocct-data-exchange-dev libocct-modeling-algorithms-dev
   # protocol / server / tools
   libflatbuffers-dev flatbuffers-compiler libasio-dev
+  # ssdfd --http (Boost.Beast, headers) and the browser page bundled at build
+  # time (client/web: esbuild; its FlatBuffers runtime via npm ci below)
+  libboost-dev esbuild
+  # the page's browser tests (tests/web): Chromium driven by Selenium
+  chromium chromium-driver python3-selenium
   # BCF export of clearance findings (client/src/bcf.cpp)
   libzip-dev
   # GLSL validation at build time (ssdf/shaders)
@@ -63,6 +68,30 @@ if ((${#py_missing[@]})); then
   echo "install-deps: pip installing ${py_missing[*]}"
   $SUDO python3 -m pip install -q --break-system-packages "${py_missing[@]}" ||
     $SUDO python3 -m pip install -q "${py_missing[@]}"
+fi
+
+# The browser page's FlatBuffers runtime (client/web), pinned by its
+# package-lock.json. Debian's nodejs/npm unless a node with npm is there.
+if ! command -v npm >/dev/null 2>&1; then
+  echo "install-deps: installing nodejs npm"
+  $SUDO apt-get install -y -q --no-install-recommends nodejs npm
+fi
+web=$(cd "$(dirname "$0")/.." && pwd)/client/web
+# Every package of the lock file installed at its locked version?
+if python3 - "$web" <<'PY'
+import json, os, sys
+web = sys.argv[1]
+lock = json.load(open(os.path.join(web, "package-lock.json")))
+def installed(path, want):
+    f = os.path.join(web, path, "package.json")
+    return os.path.isfile(f) and json.load(open(f)).get("version") == want
+sys.exit(0 if all(installed(p, v["version"]) for p, v in lock["packages"].items() if p) else 1)
+PY
+then
+  echo "install-deps: client/web/node_modules matches package-lock.json"
+else
+  echo "install-deps: npm ci in client/web"
+  (cd "$web" && npm ci --no-audit --no-fund --loglevel=error)
 fi
 
 # IFC import (data_tools/src/import_ifc.cpp): IfcOpenShell from PyPI in the

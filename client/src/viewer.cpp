@@ -4,6 +4,8 @@
 // pixels, rows flipped (images are row 0 = top, GL row 0 = bottom).
 #include <client/viewer.hpp>
 
+#include <client/shade.hpp>
+
 #include <epoxy/gl.h>
 #define GLFW_INCLUDE_NONE
 #include <GLFW/glfw3.h>
@@ -99,18 +101,32 @@ void screenshot(const std::string& path, int w, int h) {
   std::fprintf(stderr, "viewer: screenshot %s (%dx%d)\n", path.c_str(), w, h);
 }
 
+// The answer's colour PNG (legend included) as RGBA, shaded with the
+// visible normals when the depth came with it.
+std::vector<uint8_t> shaded_rgba(const RenderOutput& o, const protocol::CameraMsg& camera, int& w, int& h) {
+  int n = 0;
+  std::unique_ptr<uint8_t, void (*)(void*)> px(
+      stbi_load_from_memory(o.color.bytes.data(), int(o.color.bytes.size()), &w, &h, &n, 4), stbi_image_free);
+  if (!px) throw Error(Error::Kind::Io, "viewer: colour image from the server is not a PNG");
+  std::vector<uint8_t> rgba(px.get(), px.get() + size_t(w) * h * 4);
+  if (!o.depth.empty() && o.depth.width == camera.width && o.depth.height == camera.height && w == camera.width &&
+      h >= camera.height)
+    shade_lambert(rgba, h, o.depth.pixels, camera);
+  return rgba;
+}
+
 }  // namespace
 
 void run_viewer(Client& client, const ViewerOptions& opt) {
   protocol::RenderRequest req = opt.request;
   // The first image before the window: its PNG height (legend rows below
   // the image) sizes the window.
+  // The shaded view (client/shade.hpp) needs the visible depth: protocol
+  // version 2; a version-1 server gives the flat colour map.
+  if (client.welcome().version >= 2) req.outputs |= protocol::kOutDepth;
   RenderOutput first = client.render(req);
-  int first_w = 0, first_h = 0, first_n = 0;
-  std::unique_ptr<uint8_t, void (*)(void*)> first_px(
-      stbi_load_from_memory(first.color.bytes.data(), int(first.color.bytes.size()), &first_w, &first_h, &first_n, 4),
-      stbi_image_free);
-  if (!first_px) throw Error(Error::Kind::Io, "viewer: colour image from the server is not a PNG");
+  int first_w = 0, first_h = 0;
+  std::vector<uint8_t> first_px = shaded_rgba(first, req.camera, first_w, first_h);
   GlfwSession glfw;
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 4);
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 5);
@@ -131,8 +147,7 @@ void run_viewer(Client& client, const ViewerOptions& opt) {
       if (req.kernel == kKernels[k]) kernel_index = k;
     Image<float> dist = std::move(first.distance);
     Image<uint32_t> nearest = std::move(first.nearest_id);
-    image.upload(std::vector<uint8_t>(first_px.get(), first_px.get() + size_t(first_w) * first_h * 4), first_w, first_h);
-    first_px.reset();
+    image.upload(std::move(first_px), first_w, first_h);
     shown_generation = generation;
     int shown = 1;
     auto last_change = Clock::now();
@@ -242,12 +257,10 @@ void run_viewer(Client& client, const ViewerOptions& opt) {
           continue;
         }
         RenderOutput& o = std::get<RenderOutput>(a->result);
-        int w = 0, h = 0, n = 0;
-        std::unique_ptr<uint8_t, void (*)(void*)> px(
-            stbi_load_from_memory(o.color.bytes.data(), int(o.color.bytes.size()), &w, &h, &n, 4), stbi_image_free);
-        if (!px) throw Error(Error::Kind::Io, "viewer: colour image from the server is not a PNG");
+        int w = 0, h = 0;
+        std::vector<uint8_t> px = shaded_rgba(o, req.camera, w, h);
         if (h != image.height || w != image.width) glfwSetWindowSize(win.get(), w, h);
-        image.upload(std::vector<uint8_t>(px.get(), px.get() + size_t(w) * h * 4), w, h);
+        image.upload(std::move(px), w, h);
         dist = std::move(o.distance);
         nearest = std::move(o.nearest_id);
         shown_generation = std::max(shown_generation, g);

@@ -10,7 +10,7 @@ namespace ssdf_client {
 void add_render_options(CLI::App* app, RenderOptions& o, bool with_camera) {
   vgr::add_render_options(*app, o, vgr::RenderOptionLimits{}, with_camera,
                           {.camera_default = "SCENE/cameras/default.json of the server's scene when that folder is "
-                                             "readable here (the protocol carries no default camera)",
+                                             "readable here, else the server's default camera (the package's or one framing the scene)",
                            .abuffer_auto = "the server's choice for its driver",
                            .threshold_also = "also writes the clearance report"});
   app->add_flag("--no-clearance", o.no_clearance, "Skip the clearance report even with --threshold");
@@ -42,7 +42,10 @@ protocol::CameraMsg resolve_camera(const RenderOptions& o, const protocol::Scene
   if (!o.camera_path.empty()) return client::load_camera(o.camera_path);
   const fs::path local = fs::path(info.scene_dir) / "cameras" / "default.json";
   if (!info.scene_dir.empty() && fs::is_regular_file(local)) return client::load_camera(local);
-  throw UsageError("--camera is required: the protocol carries no default camera and the server's scene folder (" +
+  // The server's default camera (docs/architecture.md §7): the package's own
+  // or one framing the bounds; older servers send none.
+  if (!info.default_camera_source.empty()) return info.default_camera;
+  throw UsageError("--camera is required: the server sends no default camera and its scene folder (" +
                    info.scene_dir + ") is not readable here");
 }
 

@@ -60,7 +60,7 @@ Decoded<SceneInfoRequest> decode_scene_info_request(const Frame& f, const Limits
   return decode_empty<w::SceneInfoRequest, SceneInfoRequest>(f, MessageType::SceneInfoRequest);
 }
 
-Decoded<SceneInfo> decode_scene_info(const Frame& f, const Limits&) {
+Decoded<SceneInfo> decode_scene_info(const Frame& f, const Limits& limits) {
   Decoded<SceneInfo> out;
   auto r = verified<w::SceneInfo>(f, MessageType::SceneInfo);
   const w::SceneInfo* h;
@@ -90,6 +90,21 @@ Decoded<SceneInfo> decode_scene_info(const Frame& f, const Limits&) {
   m.source_format = str(h->source_format());
   if (h->up_axis_conversion()) m.up_axis_conversion = str(h->up_axis_conversion());
   m.tessellation_error_m = h->tessellation_error_m();
+  if (const w::Camera* c = h->default_camera()) {  // absent: an older server
+    if (!c->position() || !c->target()) return {invalid("scene_info.default_camera: position and target are required")};
+    CameraMsg& d = m.default_camera;
+    d.position = from_wire(c->position());
+    d.target = from_wire(c->target());
+    d.up = c->up() ? from_wire(c->up()) : Vec3{0, 1, 0};
+    d.fov_y_deg = c->fov_y_deg();
+    d.near = c->near();
+    d.far = c->far();
+    d.width = c->width();
+    d.height = c->height();
+    if (ProtocolError e = validate_camera(d, limits); e.code != ErrorCode::None)
+      return {ProtocolError{e.code, "scene_info.default_camera: " + e.message}};
+    m.default_camera_source = h->default_camera_source() ? h->default_camera_source()->str() : "package";
+  }
   out.v = std::move(m);
   return out;
 }

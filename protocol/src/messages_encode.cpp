@@ -54,7 +54,16 @@ std::vector<uint8_t> encode(uint64_t id, const SceneInfo& m) {
   auto fmt = b.CreateString(m.source_format);
   auto up = b.CreateString(m.up_axis_conversion);
   w::Vec3 mn = to_wire(m.bounds_min), mx = to_wire(m.bounds_max);
-  b.Finish(w::CreateSceneInfo(b, vec, m.chunks, m.triangles, &mn, &mx, dir, fmt, up, m.tessellation_error_m));
+  fb::Offset<w::Camera> cam = 0;
+  fb::Offset<fb::String> cam_source = 0;
+  if (!m.default_camera_source.empty()) {
+    const CameraMsg& c = m.default_camera;
+    w::Vec3 pos = to_wire(c.position), tgt = to_wire(c.target), cup = to_wire(c.up);
+    cam = w::CreateCamera(b, &pos, &tgt, &cup, c.fov_y_deg, c.near, c.far, c.width, c.height);
+    cam_source = b.CreateString(m.default_camera_source);
+  }
+  b.Finish(w::CreateSceneInfo(b, vec, m.chunks, m.triangles, &mn, &mx, dir, fmt, up, m.tessellation_error_m, cam,
+                              cam_source));
   return finish(b, MessageType::SceneInfo, id);
 }
 

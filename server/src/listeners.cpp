@@ -56,6 +56,7 @@ void Server::Impl::begin_shutdown(const std::string& why) {
   asio::error_code ignored;
   if (tcp_acceptor) tcp_acceptor->close(ignored);
   if (unix_acceptor) unix_acceptor->close(ignored);
+  if (http) http->stop();
 }
 
 void Server::Impl::finish_shutdown(bool drained) {
@@ -70,6 +71,7 @@ void Server::Impl::finish_shutdown(bool drained) {
   signals.cancel(ignored);
   sweep_timer.cancel();
   if (!cfg.unix_path.empty()) ::unlink(cfg.unix_path.c_str());
+  if (http) http->stop();
   log_event(LogLevel::Info, "shutdown_done", {{"drained", drained ? "true" : "false"}});
   work.reset();
 }
@@ -139,7 +141,16 @@ void Server::Impl::listen() {
     unix_acceptor->listen(asio::socket_base::max_listen_connections);
     accept_unix();
   }
-  if (!tcp_acceptor && !unix_acceptor) throw std::runtime_error("no listener configured");
+  if (!cfg.http_host.empty()) {
+    HttpConfig hc;
+    hc.host = cfg.http_host;
+    hc.port = cfg.http_port;
+    hc.allow_origins = cfg.allow_origins;
+    hc.max_message_bytes = cfg.max_frame_bytes;
+    http = std::make_unique<HttpListener>(std::move(hc), *this);
+    http_port = http->start();
+  }
+  if (!tcp_acceptor && !unix_acceptor && !http) throw std::runtime_error("no listener configured");
 }
 
 }  // namespace server

@@ -8,6 +8,7 @@
 #include <vgr/format/package.hpp>
 #include <vgr/scene_renderer.hpp>
 
+#include <ssdf/camera.hpp>
 #include <ssdf/gl_context.hpp>
 #include <ssdf/reference/groundtruth.hpp>
 
@@ -15,6 +16,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <optional>
 #include <stdexcept>
 
@@ -53,6 +55,22 @@ class SceneBackend final : public RenderBackend {
     info_.source_format = m.source_format;
     info_.up_axis_conversion = vgr::to_string(m.up_axis_conversion);
     info_.tessellation_error_m = m.tessellation_error_m;
+    // The client's starting view: the package's own, else one framing the
+    // bounds (imported models come without a camera).
+    const std::filesystem::path cam = package_.dir() / "cameras" / "default.json";
+    if (std::filesystem::is_regular_file(cam)) {
+      ssdf::Camera c;
+      try {
+        c = ssdf::camera_from_json(vgr::read_text_file(cam));
+      } catch (const std::exception& e) {
+        throw std::runtime_error(cam.string() + ": " + e.what());
+      }
+      info_.default_camera = {vec(c.position), vec(c.target), vec(c.up), c.fov_y_deg, c.near, c.far, c.width, c.height};
+      info_.default_camera_source = "package";
+    } else {
+      info_.default_camera = camera_framing(info_.bounds_min, info_.bounds_max);
+      info_.default_camera_source = "bounds";
+    }
   }
 
   void start() override {
@@ -216,6 +234,26 @@ class SceneBackend final : public RenderBackend {
 };
 
 }  // namespace
+
+protocol::CameraMsg camera_framing(const protocol::Vec3& bmin, const protocol::Vec3& bmax) {
+  glm::vec3 lo = vec(bmin), hi = vec(bmax);
+  const bool valid = lo.x <= hi.x && lo.y <= hi.y && lo.z <= hi.z && std::isfinite(lo.x + lo.y + lo.z + hi.x + hi.y + hi.z);
+  const glm::vec3 center = valid ? 0.5f * (lo + hi) : glm::vec3(0.0f);
+  float radius = valid ? 0.5f * glm::length(hi - lo) : 0.0f;
+  if (!(radius > 1e-6f)) radius = 1.0f;
+  protocol::CameraMsg c;
+  c.fov_y_deg = 60.0f;
+  c.width = c.height = 400;
+  // The sphere fills the view: distance r / sin(fov/2), 10 % margin.
+  const float dist = 1.1f * radius / std::sin(glm::radians(c.fov_y_deg) * 0.5f);
+  const glm::vec3 dir = glm::normalize(glm::vec3(0.6f, 0.5f, 0.75f));
+  c.position = vec(center + dir * dist);
+  c.target = vec(center);
+  c.up = {0.0f, 1.0f, 0.0f};
+  c.near = std::max(1e-3f * radius, 0.5f * (dist - radius));
+  c.far = dist + 2.0f * radius;
+  return c;
+}
 
 std::unique_ptr<RenderBackend> make_scene_backend(const std::filesystem::path& scene_dir,
                                                   const SceneBackendOptions& options) {

@@ -28,20 +28,27 @@ bool constant_time_equal(const std::string& a, const std::string& b) {
   return sink == 0;
 }
 
-void check_listen_policy(const ServerConfig& c) {
-  if (c.listen_host.empty()) return;
+namespace {
+void check_address_policy(const char* flag, const std::string& host, const std::string& token) {
+  if (host.empty()) return;
   bool loopback = false;
-  if (c.listen_host == "localhost") {
+  if (host == "localhost") {
     loopback = true;
   } else {
     asio::error_code ec;
-    asio::ip::address a = asio::ip::make_address(c.listen_host, ec);
-    if (ec) throw std::invalid_argument("--listen: \"" + c.listen_host + "\" is not an IP address (or localhost)");
+    asio::ip::address a = asio::ip::make_address(host, ec);
+    if (ec) throw std::invalid_argument(std::string(flag) + ": \"" + host + "\" is not an IP address (or localhost)");
     loopback = a.is_loopback();
   }
-  if (!loopback && c.token.empty())
-    throw std::invalid_argument("--listen " + c.listen_host +
+  if (!loopback && token.empty())
+    throw std::invalid_argument(std::string(flag) + " " + host +
                                 ": refusing a non-loopback listen address without --token-file");
+}
+}  // namespace
+
+void check_listen_policy(const ServerConfig& c) {
+  check_address_policy("--listen", c.listen_host, c.token);
+  check_address_policy("--http", c.http_host, c.token);
 }
 
 Server::Impl::Impl(ServerConfig c, std::unique_ptr<RenderBackend> b)
@@ -95,12 +102,14 @@ void Server::start() {
   log_event(LogLevel::Info, "listening",
             {{"tcp", m.bound_port >= 0 ? m.cfg.listen_host + ":" + std::to_string(m.bound_port) : std::string("-")},
              {"unix", m.cfg.unix_path.empty() ? std::string("-") : m.cfg.unix_path},
+             {"http", m.http_port >= 0 ? m.cfg.http_host + ":" + std::to_string(m.http_port) : std::string("-")},
              {"backend", m.backend->describe()},
              {"token", m.cfg.token.empty() ? "off" : "on"}});
   m.loop_thread = std::thread([&m] { m.io.run(); });
 }
 
 int Server::port() const { return impl_->bound_port; }
+int Server::http_port() const { return impl_->http_port; }
 
 std::string Server::tcp_endpoint() const {
   return impl_->bound_port < 0 ? std::string() : impl_->cfg.listen_host + ":" + std::to_string(impl_->bound_port);
@@ -119,6 +128,7 @@ void Server::wait() {
   impl_->analysis_queue.stop();
   impl_->render_thread.join();
   impl_->analysis_thread.join();
+  if (impl_->http) impl_->http->join();
   impl_->joined = true;
 }
 

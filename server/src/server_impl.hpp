@@ -5,6 +5,8 @@
 //   render_thread.cpp     the render thread: backend calls, refinement
 //   analysis_thread.cpp   the analysis thread: clearance analyses, progress
 //   listeners.cpp         acceptors, the sweep timer, graceful shutdown
+//   http_listener.cpp     --http: the page and WebSocket connections (HTTP thread)
+//   ws_sessions.cpp       a WebSocket connection's Session: one frame per message
 //   server.cpp            Server's public methods, auth and listen policy
 // Threads: everything here is the event-loop thread's, except `queue`,
 // `analysis_queue` and the stats under `stats_mutex` (shared with the render
@@ -14,6 +16,8 @@
 
 #include <server/job_queue.hpp>
 #include <server/server.hpp>
+
+#include "http_listener.hpp"
 
 #include <asio.hpp>
 
@@ -45,7 +49,8 @@ inline double ms_between(Clock::time_point a, Clock::time_point b) {
 struct Session {
   explicit Session(Socket s) : sock(std::move(s)) {}
   uint64_t id = 0;
-  Socket sock;
+  Socket sock;                     // unopened for a WebSocket session
+  std::shared_ptr<WsLink> ws;      // set: a WebSocket connection (--http); reads and writes go through it
   std::string peer;
   std::optional<protocol::FrameDecoder> decoder;
   std::array<uint8_t, 64 * 1024> rbuf{};
@@ -76,8 +81,12 @@ struct RefineState {
   BackendImage image;              // min-combined image
 };
 
-struct Server::Impl {
+struct Server::Impl final : WsSink {
   ServerConfig cfg;
+  // Before `io`: the HTTP thread's handlers may hold WebSocket links that the
+  // loop's queued handlers also hold, so the Beast side is destroyed last.
+  std::unique_ptr<HttpListener> http;
+  int http_port = -1;
   std::unique_ptr<RenderBackend> backend;
   std::unordered_set<uint32_t> object_ids;
 
@@ -126,7 +135,8 @@ struct Server::Impl {
   void close_session(const SessionPtr& s, const std::string& reason);
   void start_read(const SessionPtr& s);
   void process_frames(const SessionPtr& s);
-  void on_accept(Socket sock, const std::string& peer);
+  void on_accept(Socket sock, const std::string& peer, std::shared_ptr<WsLink> ws = nullptr);
+  void on_written(const SessionPtr& s, const std::string& error);  // a write finished ("" = sent)
   void handle_hello(const SessionPtr& s, const protocol::Frame& f);
   // Authenticated sessions (from `host` only, if given), handshakes under way.
   size_t authed_sessions(const std::string* host = nullptr) const;
@@ -155,6 +165,13 @@ struct Server::Impl {
   // analysis_thread.cpp
   void analysis_loop();
   void on_clearance_progress(uint64_t session, uint64_t request, std::vector<uint8_t> frame);
+
+  // ws_sessions.cpp (WsSink: called on the HTTP thread, posted to the loop)
+  void ws_opened(std::shared_ptr<WsLink> link, std::string peer) override;
+  void ws_message(std::weak_ptr<Session> session, std::vector<uint8_t> message, bool binary) override;
+  void ws_read_failed(std::weak_ptr<Session> session, std::string reason) override;
+  void ws_written(std::weak_ptr<Session> session, std::string error) override;
+  void on_ws_message(const SessionPtr& s, const std::vector<uint8_t>& message, bool binary);
 
   // listeners.cpp
   void sweep();

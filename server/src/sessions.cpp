@@ -45,28 +45,36 @@ void Server::Impl::send_error(const SessionPtr& s, uint64_t request, ErrorCode c
 
 void Server::Impl::do_write(const SessionPtr& s) {
   s->writing = true;
+  if (s->ws) {  // one frame, one binary message (the HTTP thread writes a copy)
+    ws_write(s->ws, s, s->wq.front());
+    return;
+  }
   asio::async_write(s->sock, asio::buffer(s->wq.front()), [this, s](const asio::error_code& ec, size_t) {
-    s->writing = false;
-    if (s->closed) return;
-    if (ec) {
-      close_session(s, "write: " + ec.message());
-      return;
-    }
-    s->wq_bytes -= s->wq.front().size();
-    s->wq.pop_front();
-    s->last_activity = s->last_write_progress = Clock::now();
-    if (!s->wq.empty()) {
-      do_write(s);
-    } else if (s->close_after_write) {
-      close_session(s, s->close_reason);
-      return;
-    }
-    if (s->paused && s->wq_bytes <= cfg.max_write_queue_bytes / 2) {
-      s->paused = false;
-      log_event(LogLevel::Debug, "backpressure_released", {{"session", s->id}});
-      process_frames(s);
-    }
+    on_written(s, ec ? "write: " + ec.message() : std::string());
   });
+}
+
+void Server::Impl::on_written(const SessionPtr& s, const std::string& error) {
+  s->writing = false;
+  if (s->closed) return;
+  if (!error.empty()) {
+    close_session(s, error);
+    return;
+  }
+  s->wq_bytes -= s->wq.front().size();
+  s->wq.pop_front();
+  s->last_activity = s->last_write_progress = Clock::now();
+  if (!s->wq.empty()) {
+    do_write(s);
+  } else if (s->close_after_write) {
+    close_session(s, s->close_reason);
+    return;
+  }
+  if (s->paused && s->wq_bytes <= cfg.max_write_queue_bytes / 2) {
+    s->paused = false;
+    log_event(LogLevel::Debug, "backpressure_released", {{"session", s->id}});
+    process_frames(s);
+  }
 }
 
 // Sends what is queued, then closes (framing errors, bad token, refusals).
@@ -86,6 +94,7 @@ void Server::Impl::close_session(const SessionPtr& s, const std::string& reason)
   asio::error_code ignored;
   s->sock.shutdown(asio::socket_base::shutdown_both, ignored);
   s->sock.close(ignored);
+  if (s->ws) ws_close(s->ws, reason);
   size_t dropped = 0;
   if (s->id != 0) {
     dropped = queue.remove_session(s->id) + analysis_queue.remove_session(s->id);
@@ -108,6 +117,10 @@ void Server::Impl::close_session(const SessionPtr& s, const std::string& reason)
 void Server::Impl::start_read(const SessionPtr& s) {
   if (s->closed || s->reading || s->paused || s->close_after_write) return;
   s->reading = true;
+  if (s->ws) {  // answered by on_ws_message (ws_sessions.cpp)
+    ws_read_next(s->ws, s);
+    return;
+  }
   s->sock.async_read_some(asio::buffer(s->rbuf), [this, s](const asio::error_code& ec, size_t n) {
     s->reading = false;
     if (s->closed) return;
@@ -170,9 +183,10 @@ void Server::Impl::make_handshake_room(const std::string& host) {
     close_session(oldest, "handshake slots full (--max-handshakes): oldest dropped");
 }
 
-void Server::Impl::on_accept(Socket sock, const std::string& peer) {
+void Server::Impl::on_accept(Socket sock, const std::string& peer, std::shared_ptr<WsLink> ws) {
   auto s = std::make_shared<Session>(std::move(sock));
   s->peer = peer;
+  s->ws = std::move(ws);
   protocol::FrameLimits fl;
   fl.max_payload_bytes = cfg.max_frame_bytes;
   fl.max_frame_bytes = cfg.max_frame_bytes;
@@ -194,7 +208,7 @@ void Server::Impl::on_accept(Socket sock, const std::string& peer) {
   s->id = ++next_session;
   ++sessions_total;
   sessions[s->id] = s;
-  log_event(LogLevel::Info, "session_open", {{"session", s->id}, {"peer", peer}});
+  log_event(LogLevel::Info, "session_open", {{"session", s->id}, {"peer", peer}, {"transport", s->ws ? "websocket" : "stream"}});
   start_read(s);
 }
 

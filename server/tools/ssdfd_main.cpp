@@ -43,6 +43,11 @@ int main(int argc, char** argv) {
   auto* listen_opt = app.add_option("--listen", listen, "TCP listen address HOST:PORT (default 127.0.0.1:7450; "
                                                         "port 0 = ephemeral)");
   app.add_option("--unix", unix_path, "also (or, without --listen, only) listen on this Unix socket path");
+  std::string http;
+  app.add_option("--http", http, "also serve the browser page at http://HOST:PORT/ and the protocol over a WebSocket "
+                                 "at /ws (off by default; the --listen loopback / token rule applies)");
+  app.add_option("--allow-origin", cfg.allow_origins,
+                 "a cross-origin page allowed to open /ws, e.g. http://review.example:8080 (repeatable)");
   app.add_option("--token-file", token_file, "file holding the auth token (required for a non-loopback --listen)");
   app.add_option("--max-sessions", cfg.max_sessions, "maximum concurrent authenticated sessions")
       ->check(CLI::Range(1, 100000));
@@ -105,6 +110,10 @@ int main(int argc, char** argv) {
     cfg.listen_host.clear();  // Unix socket only
   }
   cfg.unix_path = unix_path;
+  if (!http.empty() && !parse_listen(http, cfg.http_host, cfg.http_port)) {
+    std::cerr << "ssdfd: --http \"" << http << "\": expected HOST:PORT\n";
+    return 2;
+  }
   cfg.limits.max_width = cfg.limits.max_height = max_resolution;
   cfg.idle_timeout = std::chrono::milliseconds(int64_t(idle_timeout_s * 1000.0));
   cfg.handshake_timeout = std::chrono::milliseconds(int64_t(handshake_timeout_s * 1000.0));
@@ -144,6 +153,11 @@ int main(int argc, char** argv) {
     srv.start();
     if (srv.port() >= 0) std::printf("ssdfd: listening on %s\n", srv.tcp_endpoint().c_str());
     if (!cfg.unix_path.empty()) std::printf("ssdfd: listening on unix:%s\n", cfg.unix_path.c_str());
+    if (srv.http_port() >= 0) {
+      const bool v6 = cfg.http_host.find(':') != std::string::npos;
+      std::printf("ssdfd: page at http://%s%s%s:%d/\n", v6 ? "[" : "", cfg.http_host.c_str(), v6 ? "]" : "",
+                  srv.http_port());
+    }
     std::fflush(stdout);
     srv.wait();
   } catch (const std::exception& e) {

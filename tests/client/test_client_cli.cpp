@@ -111,10 +111,12 @@ TEST(ClientCli, WrongTokenAndMissingCamera) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("no_such_token: cannot read"), std::string::npos) << r.err;
   EXPECT_EQ(sh(cli(s) + " --token-file " + token.string() + " info").code, 0);
-  // The test scene has no cameras/default.json: --camera is required.
-  r = sh(cli(s) + " --token-file " + token.string() + " render --out " + (work_dir() / "nocam").string());
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("--camera is required"), std::string::npos) << r.err;
+  // The test scene has no cameras/default.json: the server's default camera
+  // (framing the bounds) is used.
+  r = sh(cli(s) + " --token-file " + token.string() + " render --width 64 --height 64 --out " +
+         (work_dir() / "nocam").string());
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(work_dir() / "nocam" / "stats.json"));
 }
 
 #endif  // SSDF_HAVE_SSDFD

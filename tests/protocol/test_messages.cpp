@@ -337,6 +337,30 @@ TEST(Messages, SceneInfoRoundTrip) {
   EXPECT_EQ(d.value().source_format, "IFC4");
   EXPECT_EQ(d.value().up_axis_conversion, "z_up_to_y_up");
   EXPECT_EQ(d.value().tessellation_error_m, 1e-4f);
+  // Without a default camera (an older server) none comes back.
+  EXPECT_TRUE(d.value().default_camera_source.empty());
+}
+
+TEST(Messages, SceneInfoDefaultCamera) {
+  SceneInfo s;
+  s.default_camera.position = {3, 4, 5};
+  s.default_camera.target = {0, 1, 0};
+  s.default_camera.fov_y_deg = 45;
+  s.default_camera.width = 640;
+  s.default_camera.height = 480;
+  s.default_camera_source = "bounds";
+  auto d = decode_scene_info(to_frame(encode(1, s)));
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  EXPECT_EQ(d.value().default_camera_source, "bounds");
+  EXPECT_EQ(d.value().default_camera.position, (Vec3{3, 4, 5}));
+  EXPECT_EQ(d.value().default_camera.target, (Vec3{0, 1, 0}));
+  EXPECT_EQ(d.value().default_camera.fov_y_deg, 45.0f);
+  EXPECT_EQ(d.value().default_camera.width, 640);
+  // A default camera that is no camera is refused like a render's.
+  s.default_camera.position = s.default_camera.target;
+  auto bad = decode_scene_info(to_frame(encode(1, s)));
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("default_camera"), std::string::npos);
 }
 
 TEST(Messages, DynamicStateAndPointQueryRoundTrip) {

@@ -81,6 +81,13 @@ struct ObjectEntry {
   std::string source_path{};        // site/building/storey, parent assembly
 };
 
+struct CameraMsg {                  // docs/architecture.md §2 camera
+  Vec3 position{0, 0, 5}, target{0, 0, 0}, up{0, 1, 0};
+  float fov_y_deg = 60.0f;
+  float near = 0.05f, far = 1000.0f;
+  int width = 400, height = 400;
+};
+
 struct SceneInfo {
   std::vector<ObjectEntry> objects;
   uint32_t chunks = 0;
@@ -90,13 +97,11 @@ struct SceneInfo {
   std::string source_format;        // "IFC4", "STEP AP214"; "" for mesh formats
   std::string up_axis_conversion = "none";  // none | z_up_to_y_up
   float tessellation_error_m = 0.0f;
-};
-
-struct CameraMsg {                  // docs/architecture.md §2 camera
-  Vec3 position{0, 0, 5}, target{0, 0, 0}, up{0, 1, 0};
-  float fov_y_deg = 60.0f;
-  float near = 0.05f, far = 1000.0f;
-  int width = 400, height = 400;
+  // A camera a client can start from (docs/architecture.md §7): the
+  // package's cameras/default.json ("package"), else a view framing the
+  // scene bounds ("bounds"); "" = an older server sent none.
+  CameraMsg default_camera{};
+  std::string default_camera_source{};
 };
 
 struct RenderRequest {

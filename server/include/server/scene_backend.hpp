@@ -27,6 +27,11 @@ struct SceneBackendOptions {
   uint64_t clearance_cache_bytes = 256ull << 20;  // vgr::ClearanceOptions::cache_budget_bytes
 };
 
+// The default camera of a package without cameras/default.json: a
+// three-quarter view from above that frames the bounds' sphere at 400x400,
+// 60° (docs/architecture.md §7). Degenerate bounds get a 1 m sphere.
+protocol::CameraMsg camera_framing(const protocol::Vec3& bounds_min, const protocol::Vec3& bounds_max);
+
 // Opens the package now (throws vgr::PackageError naming the file/field);
 // GL and chunk upload happen in start() on the render thread.
 std::unique_ptr<RenderBackend> make_scene_backend(const std::filesystem::path& scene_dir,

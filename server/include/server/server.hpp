@@ -54,6 +54,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace server {
 
@@ -81,11 +82,17 @@ struct ServerConfig {
   int max_handshakes = 128;
   int max_handshakes_per_peer = 32;
   int max_sessions_per_peer = 0;           // 0 = no per-address cap
+  // --http (docs/architecture.md §11): the browser page at / and the protocol
+  // over a WebSocket at /ws, one frame per binary message; the same
+  // loopback / token rule as listen_host. "" = off.
+  std::string http_host;
+  int http_port = 0;                       // 0 = ephemeral
+  std::vector<std::string> allow_origins;  // cross-origin pages allowed to open /ws, "http://host:port"
   bool handle_signals = true;              // SIGTERM/SIGINT start a graceful shutdown
   std::string server_name = "ssdfd";
 };
 
-// Throws std::invalid_argument if a non-loopback listen address is
+// Throws std::invalid_argument if a non-loopback listen or HTTP address is
 // configured without a token (or the host is not a literal address /
 // "localhost").
 void check_listen_policy(const ServerConfig& config);
@@ -104,6 +111,7 @@ class Server {
   // Bound TCP port (after start(); useful with port 0), or -1.
   int port() const;
   std::string tcp_endpoint() const;   // "127.0.0.1:PORT"
+  int http_port() const;              // bound --http port, or -1
   // Blocks until the server has shut down (signal or request_shutdown()).
   void wait();
   // Starts a graceful shutdown from any thread.

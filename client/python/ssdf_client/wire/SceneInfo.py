@@ -113,7 +113,25 @@ class SceneInfo(object):
             return self._tab.Get(flatbuffers.number_types.Float32Flags, o + self._tab.Pos)
         return 0.0
 
-def SceneInfoStart(builder): builder.StartObject(9)
+    # SceneInfo
+    def DefaultCamera(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(22))
+        if o != 0:
+            x = self._tab.Indirect(o + self._tab.Pos)
+            from ssdf_client.wire.Camera import Camera
+            obj = Camera()
+            obj.Init(self._tab.Bytes, x)
+            return obj
+        return None
+
+    # SceneInfo
+    def DefaultCameraSource(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(24))
+        if o != 0:
+            return self._tab.String(o + self._tab.Pos)
+        return None
+
+def SceneInfoStart(builder): builder.StartObject(11)
 def Start(builder):
     return SceneInfoStart(builder)
 def SceneInfoAddObjects(builder, objects): builder.PrependUOffsetTRelativeSlot(0, flatbuffers.number_types.UOffsetTFlags.py_type(objects), 0)
@@ -146,6 +164,12 @@ def AddUpAxisConversion(builder, upAxisConversion):
 def SceneInfoAddTessellationErrorM(builder, tessellationErrorM): builder.PrependFloat32Slot(8, tessellationErrorM, 0.0)
 def AddTessellationErrorM(builder, tessellationErrorM):
     return SceneInfoAddTessellationErrorM(builder, tessellationErrorM)
+def SceneInfoAddDefaultCamera(builder, defaultCamera): builder.PrependUOffsetTRelativeSlot(9, flatbuffers.number_types.UOffsetTFlags.py_type(defaultCamera), 0)
+def AddDefaultCamera(builder, defaultCamera):
+    return SceneInfoAddDefaultCamera(builder, defaultCamera)
+def SceneInfoAddDefaultCameraSource(builder, defaultCameraSource): builder.PrependUOffsetTRelativeSlot(10, flatbuffers.number_types.UOffsetTFlags.py_type(defaultCameraSource), 0)
+def AddDefaultCameraSource(builder, defaultCameraSource):
+    return SceneInfoAddDefaultCameraSource(builder, defaultCameraSource)
 def SceneInfoEnd(builder): return builder.EndObject()
 def End(builder):
     return SceneInfoEnd(builder)
