@@ -131,7 +131,9 @@ ssdf_add_test(test_ssdf SOURCES ${SSDF_TESTS} LIBS ssdf::ssdf ssdf::reference)
 file(GLOB PROTOCOL_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/protocol/test_*.cpp)
 ssdf_add_test(test_protocol SOURCES ${PROTOCOL_TESTS} LIBS protocol::protocol)
 file(GLOB SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/test_*.cpp)
-ssdf_add_test(test_server SOURCES ${SERVER_TESTS} LIBS server::server protocol::protocol data_tools::data_tools vgr::vgr)
+find_package(Boost 1.74 REQUIRED)  # Beast: the HTTP / WebSocket client of test_server_http.cpp
+ssdf_add_test(test_server SOURCES ${SERVER_TESTS} LIBS server::server protocol::protocol data_tools::data_tools vgr::vgr
+  Boost::headers)
 add_dependencies(test_server ssdfd ssdf-render)
 target_compile_definitions(test_server PRIVATE SSDF_HAVE_SSDFD=1)
 # libFuzzer targets (clang only; scripts/run-fuzz.sh builds and runs them

@@ -52,11 +52,14 @@ void Server::Impl::on_ws_message(const SessionPtr& s, const std::vector<uint8_t>
   // holds nothing else: the message is fed whole and must be one frame. A bad
   // header is the decoder's to report (process_frames answers and closes).
   s->decoder->feed(message);
-  if (!s->decoder->error()) {
-    const uint64_t expected = message.size() >= protocol::kHeaderSize
-                                  ? protocol::kHeaderSize + protocol::decode_header(message.data()).body_length()
-                                  : uint64_t(protocol::kHeaderSize);
-    if (expected != message.size()) {
+  const uint64_t expected = message.size() >= protocol::kHeaderSize
+                                ? protocol::kHeaderSize + protocol::decode_header(message.data()).body_length()
+                                : uint64_t(protocol::kHeaderSize);
+  if (expected != message.size()) {
+    // The decoder judges the header first (magic, version, type, limits);
+    // a frame it returns from an overlong message is dropped with it.
+    if (message.size() >= protocol::kHeaderSize) (void)s->decoder->next();
+    if (!s->decoder->error()) {
       const bool short_message = message.size() < expected;
       send_error(s, 0, short_message ? ErrorCode::Truncated : ErrorCode::InvalidValue,
                  "websocket: a message carries exactly one frame; this one has " + std::to_string(message.size()) +
