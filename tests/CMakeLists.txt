@@ -189,6 +189,13 @@ if(SSDF_PYTHON3)
   set_tests_properties(python_client PROPERTIES ENVIRONMENT "SSDF_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};PYTHONDONTWRITEBYTECODE=1"
                        SKIP_RETURN_CODE 77 LABELS "gl;integration" TIMEOUT 300)
 endif()
+# The browser page (client/web) in headless Chromium via Selenium against a
+# real ssdfd --http (tests/web/test_page.py); skipped (77) only without
+# chromium / chromedriver. Screenshots: build/tests/web-log/.
+add_test(NAME web_page
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/web/test_page.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
+          ${CMAKE_CURRENT_BINARY_DIR}/web-log ${SSDF_TESTMODELS_DIR})
+set_tests_properties(web_page PROPERTIES SKIP_RETURN_CODE 77 LABELS "gl;integration" TIMEOUT 180)
 if(SSDF_FLATC)
   add_test(NAME python_wire_up_to_date
     COMMAND sh -c "d=$(mktemp -d) && bash client/python/generate.sh $d/wire && diff -r $d/wire client/python/ssdf_client/wire; rc=$?; rm -rf $d; exit $rc"

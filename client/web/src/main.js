@@ -363,15 +363,14 @@ function downloadBcf() {
     const { f } = basis(state.camera);
     return { position: sub(mid, mul(f, Math.max(0.5, 20 * r.distance_m))), target: mid, up: [0, 1, 0], fov_y_deg: state.camera.fov_y_deg };
   };
-  $('image').toBlob(async (png) => {
-    const snapshot = png ? new Uint8Array(await png.arrayBuffer()) : null;
-    const zip = buildBcf(rows, names, camera, snapshot);
-    const a = document.createElement('a');
-    a.href = URL.createObjectURL(new Blob([zip], { type: 'application/zip' }));
-    a.download = 'clearance.bcfzip';
-    state.lastBcf = zip;
-    a.click();
-  }, 'image/png');
+  // No snapshot: one picture of the current view would be wrong for every
+  // other topic; the viewpoint's camera shows each pair.
+  const zip = buildBcf(rows, names, camera, null);
+  const a = document.createElement('a');
+  a.href = URL.createObjectURL(new Blob([zip], { type: 'application/zip' }));
+  a.download = 'clearance.bcfzip';
+  state.lastBcf = zip;
+  a.click();
 }
 
 // ---- objects ---------------------------------------------------------------------
