@@ -143,6 +143,16 @@ async function show(m, gen, t0, cam) {
   drawOverlay();
 }
 
+// One render of the current view, timed from the request to the shaded image
+// on the canvas (bench/web_latency.py compares it with ssdf-client render).
+state.timedRender = async () => {
+  const t0 = performance.now();
+  const req = request(false);
+  const m = await state.conn.request((id) => encodeRender(id, req));
+  await show(m, state.generation, t0, structuredClone(req.camera));
+  return { ms: performance.now() - t0, server_ms: m.renderMs };
+};
+
 // ---- camera --------------------------------------------------------------------
 function basis(c) {
   const f = norm(sub(c.target, c.position));
