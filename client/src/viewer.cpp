@@ -103,13 +103,14 @@ void screenshot(const std::string& path, int w, int h) {
 
 // The answer's colour PNG (legend included) as RGBA, shaded with the
 // visible normals when the depth came with it.
-std::vector<uint8_t> shaded_rgba(const RenderOutput& o, const protocol::CameraMsg& camera, int& w, int& h) {
+std::vector<uint8_t> shaded_rgba(const RenderOutput& o, const protocol::CameraMsg& camera, bool shade, int& w,
+                                 int& h) {
   int n = 0;
   std::unique_ptr<uint8_t, void (*)(void*)> px(
       stbi_load_from_memory(o.color.bytes.data(), int(o.color.bytes.size()), &w, &h, &n, 4), stbi_image_free);
   if (!px) throw Error(Error::Kind::Io, "viewer: colour image from the server is not a PNG");
   std::vector<uint8_t> rgba(px.get(), px.get() + size_t(w) * h * 4);
-  if (!o.depth.empty() && o.depth.width == camera.width && o.depth.height == camera.height && w == camera.width &&
+  if (shade && !o.depth.empty() && o.depth.width == camera.width && o.depth.height == camera.height && w == camera.width &&
       h >= camera.height)
     shade_lambert(rgba, h, o.depth.pixels, camera);
   return rgba;
@@ -123,10 +124,10 @@ void run_viewer(Client& client, const ViewerOptions& opt) {
   // the image) sizes the window.
   // The shaded view (client/shade.hpp) needs the visible depth: protocol
   // version 2; a version-1 server gives the flat colour map.
-  if (client.welcome().version >= 2) req.outputs |= protocol::kOutDepth;
+  if (opt.shade && client.welcome().version >= 2) req.outputs |= protocol::kOutDepth;
   RenderOutput first = client.render(req);
   int first_w = 0, first_h = 0;
-  std::vector<uint8_t> first_px = shaded_rgba(first, req.camera, first_w, first_h);
+  std::vector<uint8_t> first_px = shaded_rgba(first, req.camera, opt.shade, first_w, first_h);
   GlfwSession glfw;
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 4);
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 5);
@@ -258,7 +259,7 @@ void run_viewer(Client& client, const ViewerOptions& opt) {
         }
         RenderOutput& o = std::get<RenderOutput>(a->result);
         int w = 0, h = 0;
-        std::vector<uint8_t> px = shaded_rgba(o, req.camera, w, h);
+        std::vector<uint8_t> px = shaded_rgba(o, req.camera, opt.shade, w, h);
         if (h != image.height || w != image.width) glfwSetWindowSize(win.get(), w, h);
         image.upload(std::move(px), w, h);
         dist = std::move(o.distance);

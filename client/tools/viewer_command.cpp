@@ -26,6 +26,8 @@ Command add_viewer_command(CLI::App& app, CommonOptions&) {
   view_cmd->add_option("--show-frames", view_opt.frames, "Scripted: quit after this many images were shown (0 = interactive)")
       ->check(CLI::Range(0, 100000));
   view_cmd->add_option("--screenshot", view_opt.screenshot, "Scripted: write the last frame to this PNG before quitting");
+  view_cmd->add_flag("--flat{false},--shaded{true}", view_opt.shade,
+                     "The flat colour map instead of the colours shaded by the visible surface (default: shaded)");
   view_cmd->add_option("--refine-rounds", view_opt.refine_rounds, "Refinement requests while the camera rests")
       ->check(CLI::Range(0, 64))->capture_default_str();
   cmd.run = [vo](Context& ctx) {

@@ -33,6 +33,7 @@ struct ViewerOptions {
   std::string screenshot_dir = ".";      // P key
   int refine_rounds = 4;
   double move_speed = 2.0;               // metres per second
+  bool shade = true;                     // Lambert-shaded colours (client/shade.hpp); false: the flat colour map
 };
 
 // Runs until the window closes (or the scripted frames are shown). Throws
