@@ -206,11 +206,15 @@ int main(int argc, char** argv) {
         auto want = whole.query_points(pts);
         const double ms = ms_since(t0);
         size_t differ = 0;
-        for (size_t i = 0; i < pts.size(); ++i)
-          differ += std::abs(got[i].distance - want[i].distance) > 2e-5f + 2e-6f * want[i].distance;
-        std::printf("whole-scene BVH: decode + build + query %.1f ms, RSS %.0f -> %.0f MB; distances differ on %zu "
-                    "of %zu points\n",
-                    ms, before, rss_mb(), differ, pts.size());
+        float worst = 0.0f;
+        for (size_t i = 0; i < pts.size(); ++i) {
+          const float diff = std::abs(got[i].distance - want[i].distance);
+          differ += diff > 2e-5f + 2e-6f * want[i].distance;
+          worst = std::max(worst, diff);
+        }
+        std::printf("whole-scene BVH: decode + build + query %.1f ms, RSS %.0f -> %.0f MB; distances differ beyond "
+                    "float rounding on %zu of %zu points (largest difference %.2g m)\n",
+                    ms, before, rss_mb(), differ, pts.size(), double(worst));
       }
     }
   }

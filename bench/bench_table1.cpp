@@ -13,7 +13,9 @@
 //
 // usage: bench_table1 [--scene DIR [--camera CAM.json] [--radius D]]...
 //                     [--res 200,400,800] [--exact-max-res 200]
-//                     [--abuffer list|two-pass|stencil] [--ratio-only]
+//                     [--abuffer list|two-pass|stencil] [--capture raster|rays] [--ratio-only]
+// --capture rays: the fragments by Embree ray casting (docs/architecture.md
+// §12); the A-buffer column is then the ray capture (one "pass").
 // --ratio-only: just grid and halton 128 (the issue-3 target ratio), for
 // quick before/after measurements; the other cells print "-".
 #include <vgr/format/package.hpp>
@@ -128,6 +130,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"stencil", "list", "two-pass"}));
   app.add_option("--exact-max-res", exact_max_res, "Largest resolution exact-image runs at (it costs ~res^4)")
       ->capture_default_str();
+  std::string capture_name = "raster";
+  app.add_option("--capture", capture_name, "How fragments are captured: raster | rays")
+      ->check(CLI::IsMember({"raster", "rays"}))
+      ->capture_default_str();
   app.add_flag("--ratio-only", ratio_only, "Just grid and halton 128 (the target ratio); the other cells print \"-\"");
   app.add_option("--reps", reps, "Timed runs per kernel cell (median; at least 1)")->capture_default_str();
   if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
@@ -141,8 +147,9 @@ int main(int argc, char** argv) {
 
   ssdf::GlContext context;
   if (!mode) mode = ssdf::preferred_abuffer_mode(context);
-  std::printf("# Table 1 on %s (%s), A-buffer mode %s\n\n", context.renderer().c_str(), context.platform().c_str(),
-              ssdf::to_string(*mode));
+  const vgr::CaptureBackend capture = vgr::capture_backend_from_string(capture_name);
+  std::printf("# Table 1 on %s (%s), capture %s, A-buffer mode %s\n\n", context.renderer().c_str(),
+              context.platform().c_str(), capture_name.c_str(), ssdf::to_string(*mode));
   for (const SceneArg& sa : scenes) {
     vgr::Package pkg = vgr::Package::open(sa.dir);
     ssdf::Camera base = default_camera(pkg.manifest(), sa.camera.empty() && std::ifstream(sa.dir + "/cameras/default.json")
@@ -174,13 +181,15 @@ int main(int argc, char** argv) {
         req.params.samples = samples;
         req.params.radius_m = sa.radius;
         req.abuffer = mode;
+        req.capture = capture;
         std::vector<Rep>& times = history[{int(k), samples}];
         if (times.empty() || (timed == 0 && (dist || passes || frags))) {
           vgr::RenderResult res = renderer.render(req);  // untimed: compiles on first use; the image
           nlohmann::json st = nlohmann::json::parse(res.stats_json);
           if (dist) *dist = std::move(res.distance);
-          if (passes) *passes = st["abuffer"]["passes"].get<int>();
-          if (frags) *frags = st["abuffer"]["fragments"].get<uint64_t>();
+          const bool rays = st["abuffer"].is_null();  // --capture rays: one ray pass
+          if (passes) *passes = rays ? 1 : st["abuffer"]["passes"].get<int>();
+          if (frags) *frags = rays ? st["capture"]["rays"]["fragments"].get<uint64_t>() : st["abuffer"]["fragments"].get<uint64_t>();
         }
         for (int r = 0; r < timed; ++r) {
           vgr::RenderResult res = renderer.render(req);
