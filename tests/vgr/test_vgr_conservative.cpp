@@ -17,16 +17,19 @@ using namespace vgr_test;
 // Conservativeness: culling + relevance == every chunk drawn, bit for bit.
 // ---------------------------------------------------------------------------
 
-TEST_F(VgrFactory, CullingMatchesNoCullingBitForBit) {
+// The relevant set is conservative with either capture (and its visibility
+// pass: GL occlusion queries for raster, first hits and a depth pyramid for
+// rays, docs/architecture.md §12).
+void culling_matches_no_culling(const fs::path& dir, vgr::CaptureBackend capture) {
   ssdf::GlContext& ctx = ssdf_test::gl_context();
-  vgr::Package pkg = vgr::Package::open(dir_->path);
+  vgr::Package pkg = vgr::Package::open(dir);
   const vgr::Manifest& m = pkg.manifest();
   ASSERT_GT(m.chunks.size(), 20u);
   vgr::SceneRenderer culled(pkg, ctx);
   vgr::SceneRenderer all(pkg, ctx);
   std::vector<ssdf::Camera> cams;
   for (const char* name : {"default.json", "overview.json"}) {
-    std::vector<uint8_t> b = vgr::read_file_bytes(dir_->path / "cameras" / name);
+    std::vector<uint8_t> b = vgr::read_file_bytes(dir / "cameras" / name);
     ssdf::Camera c = ssdf::camera_from_json(std::string(b.begin(), b.end()));
     c.width = 96;
     c.height = 80;
@@ -43,6 +46,7 @@ TEST_F(VgrFactory, CullingMatchesNoCullingBitForBit) {
       // D = 1.5 m reaches behind many visible surfaces: hidden chunks count.
       vgr::RenderRequest req = grid_request(cams[i], i % 2 ? 1.5f : 0.5f);
       req.time = t;
+      req.capture = capture;
       vgr::RenderResult a = culled.render(req);
       req.culling = false;
       vgr::RenderResult b = all.render(req);
@@ -58,6 +62,12 @@ TEST_F(VgrFactory, CullingMatchesNoCullingBitForBit) {
     }
   // The test means something only if culling removed geometry somewhere.
   EXPECT_TRUE(culled_something);
+}
+
+TEST_F(VgrFactory, CullingMatchesNoCullingBitForBit) { culling_matches_no_culling(dir_->path, vgr::CaptureBackend::Raster); }
+
+TEST_F(VgrFactory, RayCullingMatchesNoCullingBitForBit) {
+  culling_matches_no_culling(dir_->path, vgr::CaptureBackend::Rays);
 }
 
 // A wall hides two boxes: one 0.3 m behind it (within D = 0.5 of the wall's

@@ -32,7 +32,7 @@
 // rasterised depths (reversed-Z float depth, ~1e-7 relative).
 #include "frame_planner.hpp"
 
-#include "gl/visibility_pass.hpp"
+#include "visibility_backend.hpp"
 #include "gpu_residency.hpp"
 
 #include <algorithm>
@@ -140,21 +140,21 @@ void FramePlanner::absorb(FrameStats& fs) {
 std::vector<uint32_t> FramePlanner::visibility_and_relevance(const ssdf::ViewParams& view, const glm::vec3& eye,
                                                              float radius, const std::vector<uint32_t>& cand,
                                                              const std::vector<uint8_t>& seed,
-                                                             std::vector<uint8_t>& visible, glseam::VisibilityPass& vis,
+                                                             std::vector<uint8_t>& visible, VisibilityBackend& vis,
                                                              FrameStats& fs) {
-  using DrawMode = glseam::VisibilityPass::DrawMode;
-  using BoxTest = glseam::VisibilityPass::BoxTest;
+  using DrawMode = VisibilityBackend::DrawMode;
+  using BoxTest = VisibilityBackend::BoxTest;
   const float near_r = near_clip_radius(view);
   auto near_hit = [&](const Aabb& b) { return distance_squared(b, eye) <= near_r * near_r; };
   auto draw_of = [&](uint32_t u) {
-    return glseam::MeshDraw{residency_.unit_mesh(u), units_.state.transform(units_.object(u))};
+    return MeshDraw{residency_.unit_mesh(u), units_.state.transform(units_.object(u)), u};
   };
 
   auto tv = Clock::now();
   vis.begin(view);
   // (2a) The seed (previous round's / frame's visible set) front to back,
   // each draw wrapped in a query (CHC++, Mattausch et al. 2008).
-  std::vector<glseam::MeshDraw> draws;
+  std::vector<MeshDraw> draws;
   std::vector<uint32_t> seeded, rest;
   for (uint32_t u : cand) {
     if (seed[u] && residency_.unit_resident(u)) {
@@ -195,7 +195,6 @@ std::vector<uint32_t> FramePlanner::visibility_and_relevance(const ssdf::ViewPar
       must[u] = 1;
   }
   vis.draw(draws, DrawMode::Write);
-  glFinish();
   fs.visibility_ms += ms_since(tv);
 
   // (3) Relevance of every resident candidate (visible ones pass: their
@@ -259,7 +258,7 @@ bool FramePlanner::wait_for(const std::vector<uint32_t>& set, double deadline_ms
 }
 
 std::vector<uint32_t> FramePlanner::plan(const RenderRequest& req, const ssdf::ViewParams& view,
-                                         glseam::VisibilityPass& vis, FrameStats& fs) {
+                                         VisibilityBackend& vis, FrameStats& fs) {
   const Manifest& m = units_.package.manifest();
   const glm::vec3 eye = req.camera.position;
   const float radius = req.params.radius_m;

@@ -28,9 +28,7 @@
 namespace vgr {
 
 class GpuResidency;
-namespace glseam {
-class VisibilityPass;
-}
+class VisibilityBackend;
 
 // Rounding margin added to every box before a query (dominates the rounding
 // of rasterised reversed-Z depths; frame_planner.cpp).
@@ -79,7 +77,7 @@ class FramePlanner {
 
   // The iterated frame: returns the relevant units (what to draw) and fills
   // the planning counters of fs. GL thread.
-  std::vector<uint32_t> plan(const RenderRequest& req, const ssdf::ViewParams& view, glseam::VisibilityPass& vis,
+  std::vector<uint32_t> plan(const RenderRequest& req, const ssdf::ViewParams& view, VisibilityBackend& vis,
                              FrameStats& fs);
 
   // Residency epoch of this frame's first round: a prefetch issued after the
@@ -93,7 +91,7 @@ class FramePlanner {
   void absorb(FrameStats& fs);
   std::vector<uint32_t> visibility_and_relevance(const ssdf::ViewParams& view, const glm::vec3& eye, float radius,
                                                  const std::vector<uint32_t>& cand, const std::vector<uint8_t>& seed,
-                                                 std::vector<uint8_t>& visible, glseam::VisibilityPass& vis,
+                                                 std::vector<uint8_t>& visible, VisibilityBackend& vis,
                                                  FrameStats& fs);
   bool wait_for(const std::vector<uint32_t>& set, double deadline_ms, Clock::time_point t_start, FrameStats& fs);
 

@@ -170,11 +170,20 @@ RTCScene RayScene::top_level(std::vector<RayInstance> instances, RaySceneStats& 
   }
   if (top_ && key == top_key_) return top_.get();
   const auto t0 = Clock::now();
+  ssdf::embree::Scene top = make_top_level(instances);
+  top_ = std::move(top);
+  top_key_ = std::move(key);
+  instances_ = std::move(instances);
+  stats.top_level_ms += ms_since(t0);
+  return top_.get();
+}
+
+ssdf::embree::Scene RayScene::make_top_level(std::vector<RayInstance>& instances) {
   ssdf::embree::Scene top(rtcNewScene(device_.get()));
   rtcSetSceneFlags(top.get(), RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION);
   for (size_t k = 0; k < instances.size(); ++k) {
     RayInstance& inst = instances[k];
-    if (!inst.bvh) throw std::logic_error("RayScene::top_level: instance without a BVH");
+    if (!inst.bvh) throw std::logic_error("RayScene: instance without a BVH");
     const glm::mat3 m(inst.model);
     inst.world_to_object = glm::inverse(m);
     inst.det_sign = glm::determinant(m) < 0.0f ? -1.0f : 1.0f;
@@ -186,11 +195,7 @@ RTCScene RayScene::top_level(std::vector<RayInstance> instances, RaySceneStats& 
   }
   rtcCommitScene(top.get());
   check("top-level build");
-  top_ = std::move(top);
-  top_key_ = std::move(key);
-  instances_ = std::move(instances);
-  stats.top_level_ms += ms_since(t0);
-  return top_.get();
+  return top;
 }
 
 void RayScene::clear() {

@@ -117,6 +117,9 @@ class RayScene {
   // The frame's two-level scene over `instances` (their bvh set by the
   // caller through use()); reused when the instance list is unchanged.
   RTCScene top_level(std::vector<RayInstance> instances, RaySceneStats& stats);
+  // A two-level scene over `instances` that the caller owns (not cached);
+  // fills their world_to_object and det_sign.
+  ssdf::embree::Scene make_top_level(std::vector<RayInstance>& instances);
   const std::vector<RayInstance>& instances() const { return instances_; }
 
   void clear();  // drops every BVH and the top level

@@ -16,6 +16,7 @@
 #include "prefetch.hpp"
 #include "ray_capture.hpp"
 #include "ray_scene.hpp"
+#include "ray_visibility.hpp"
 #include "render_stats_json.hpp"
 #include "render_units.hpp"
 #include "stopwatch.hpp"
@@ -100,6 +101,11 @@ struct SceneRenderer::Impl {
   std::unique_ptr<ssdf::DistanceKernels> kernels;
   // The ray-cast capture (ray_scene.hpp, ray_capture.hpp): made on first use.
   std::unique_ptr<RayScene> rays;
+  std::unique_ptr<RayVisibilityPass> ray_vis;
+  // What the visibility pass's BVH builds cost in this frame (added to the
+  // capture's report).
+  CaptureReport ray_vis_report;
+  RaySceneStats ray_vis_stats;
   std::optional<ssdf::FragmentBuffer> ray_fragments;
   std::optional<CaptureBackend> auto_choice;  // CaptureBackend::Auto's measured pick
   double auto_raster_ms = -1.0, auto_rays_ms = -1.0;
@@ -187,12 +193,20 @@ struct SceneRenderer::Impl {
     return *rays;
   }
 
+  // The planner's visibility pass for the ray capture (ray_visibility.hpp).
+  RayVisibilityPass& ray_visibility() {
+    if (!ray_vis)
+      ray_vis = std::make_unique<RayVisibilityPass>(ray_scene(), [this](const std::vector<uint32_t>& wanted) {
+        ensure_bvhs(wanted, ray_vis_stats, ray_vis_report);
+      });
+    return *ray_vis;
+  }
+
   // The ray-cast capture of the drawn units (the raster capture's set, in
   // its order): their BVHs, one instance each, rays through every buffer
   // pixel, uploaded in the fragment buffer layout.
   const ssdf::FragmentBuffer& capture_rays(const ssdf::ViewParams& view, const std::vector<uint32_t>& drawn,
                                            bool refs, CaptureReport& report) {
-    ray_scene().begin_frame();
     RaySceneStats rs;
     ensure_bvhs(drawn, rs, report);
     std::vector<RayInstance> instances;
@@ -374,52 +388,75 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
       s.abuffer_mode = mode;
       s.abuffer_triangle_refs = refs;
     }
-    auto t_plan = Clock::now();
-    s.vis->reset_counters();
-    std::vector<uint32_t> selected = s.planner.plan(req, view, *s.vis, fs);
-    fs.queries = s.vis->queries_issued();
-    std::vector<uint32_t> drawn_units;
-    const std::vector<ssdf::DrawItem> draws = s.draw_list(std::move(selected), fs, drawn_units);
-    si.plan_ms = ms_since(t_plan);
-
-    // The capture backend (CaptureBackend): Auto measures both once.
+    // The capture backend (CaptureBackend): the rays plan with the ray
+    // visibility pass too, so no step rasterises triangles. Auto runs both
+    // paths on its first frame, times each (planning + capture) and keeps the
+    // faster one; that frame's image comes from the one kept.
     capture.requested = to_string(req.capture);
+    const bool measure = req.capture == CaptureBackend::Auto && !s.auto_choice;
+    auto plan_and_capture = [&](CaptureBackend backend) -> const ssdf::FragmentBuffer& {
+      const bool rays = backend == CaptureBackend::Rays;
+      fs.chunks_drawn = fs.deformables_drawn = 0;
+      fs.triangles_drawn = 0;
+      auto t_plan = Clock::now();
+      if (rays) {
+        s.ray_scene().begin_frame();
+        s.ray_vis_report = {};
+        s.ray_vis_stats = {};
+      }
+      VisibilityBackend& vis = rays ? s.ray_visibility() : static_cast<VisibilityBackend&>(*s.vis);
+      vis.reset_counters();
+      std::vector<uint32_t> selected = s.planner.plan(req, view, vis, fs);
+      fs.queries = vis.queries_issued();
+      std::vector<uint32_t> drawn_units;
+      const std::vector<ssdf::DrawItem> draws = s.draw_list(std::move(selected), fs, drawn_units);
+      si.plan_ms = ms_since(t_plan);
+      auto t_capture = Clock::now();
+      const ssdf::FragmentBuffer* fb = nullptr;
+      if (rays) {
+        fb = &s.capture_rays(view, drawn_units, refs, capture);
+        capture.bvhs_built += s.ray_vis_stats.bvhs_built;
+        capture.bvhs_refitted += s.ray_vis_stats.bvhs_refitted;
+        capture.triangles_built += s.ray_vis_stats.triangles_built;
+        capture.bvh_build_ms += s.ray_vis_stats.build_ms;
+        capture.chunks_decoded += s.ray_vis_report.chunks_decoded;
+        capture.decode_ms += s.ray_vis_report.decode_ms;
+        si.exact_capture = true;
+        si.per_pass_ms = si.visible_ms = 0.0;
+        abuffer_stats.reset();
+      } else {
+        fb = &s.abuffer->capture(view, draws);
+        glFinish();
+        const ssdf::ABufferStats& ab = s.abuffer->stats();
+        si.per_pass_ms = ab.ms_per_pass;
+        si.visible_ms = ab.visible_ms;
+        si.exact_capture = ab.dropped_fragments == 0 && ab.overflow_pixels == 0 && ab.misrouted_pixels == 0;
+        abuffer_stats = ab;
+      }
+      si.capture_ms = ms_since(t_capture);
+      return *fb;
+    };
     CaptureBackend backend = req.capture;
-    bool captured = false;
-    if (backend == CaptureBackend::Auto && !s.auto_choice) {
+    if (measure) {
       auto t_raster = Clock::now();
-      s.abuffer->capture(view, draws);
-      glFinish();
+      plan_and_capture(CaptureBackend::Raster);
       s.auto_raster_ms = ms_since(t_raster);
       auto t_rays = Clock::now();
-      s.capture_rays(view, drawn_units, refs, capture);
+      plan_and_capture(CaptureBackend::Rays);
       s.auto_rays_ms = ms_since(t_rays);
       s.auto_choice = s.auto_rays_ms < s.auto_raster_ms ? CaptureBackend::Rays : CaptureBackend::Raster;
-      captured = true;
     }
     if (backend == CaptureBackend::Auto) {
       backend = *s.auto_choice;
       capture.auto_raster_ms = s.auto_raster_ms;
       capture.auto_rays_ms = s.auto_rays_ms;
-      capture.reason = std::string("measured on this driver's first auto frame: raster ") +
+      capture.reason = std::string("measured on this renderer's first auto frame (planning + capture): raster ") +
                        std::to_string(s.auto_raster_ms) + " ms, rays " + std::to_string(s.auto_rays_ms) + " ms";
     }
     capture.backend = to_string(backend);
-    auto t_capture = Clock::now();
-    const ssdf::FragmentBuffer* fragments_ptr = nullptr;
-    if (backend == CaptureBackend::Rays) {
-      fragments_ptr = captured ? &*s.ray_fragments : &s.capture_rays(view, drawn_units, refs, capture);
-      si.exact_capture = true;
-    } else {
-      fragments_ptr = captured ? &s.abuffer->result() : &s.abuffer->capture(view, draws);
-      const ssdf::ABufferStats& ab = s.abuffer->stats();
-      si.per_pass_ms = ab.ms_per_pass;
-      si.visible_ms = ab.visible_ms;
-      si.exact_capture = ab.dropped_fragments == 0 && ab.overflow_pixels == 0 && ab.misrouted_pixels == 0;
-      abuffer_stats = ab;
-    }
-    si.capture_ms = captured ? (backend == CaptureBackend::Rays ? s.auto_rays_ms : s.auto_raster_ms)
-                             : ms_since(t_capture);
+    // The measuring frame ran rays last: a raster choice plans and captures again.
+    const ssdf::FragmentBuffer* fragments_ptr =
+        measure && backend == CaptureBackend::Rays ? &*s.ray_fragments : &plan_and_capture(backend);
     const ssdf::FragmentBuffer& fragments = *fragments_ptr;
 
     auto t_kernel = Clock::now();

@@ -136,6 +136,9 @@ std::vector<uint8_t> VisibilityPass::draw(std::span<const MeshDraw> draws, DrawM
       out[i] = passed != 0;
     }
   }
+  // A plain Write draw has no query result to wait for: finish it here, so
+  // the planner's visibility time is the GPU's work, not just its submission.
+  if (!query_each) glFinish();
   ssdf::gl::check_error("vgr visibility pass: draw");
   return out;
 }

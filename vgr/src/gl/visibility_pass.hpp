@@ -20,6 +20,8 @@
 // Thread affinity: the GL thread; create after the context, destroy before.
 #pragma once
 
+#include "../visibility_backend.hpp"
+
 #include <vgr/format/package.hpp>
 
 #include <ssdf/camera.hpp>
@@ -35,12 +37,9 @@
 
 namespace vgr::glseam {
 
-struct MeshDraw {
-  const ssdf::GpuMesh* mesh = nullptr;
-  glm::mat4 model{1.0f};  // object -> world
-};
+using vgr::MeshDraw;
 
-class VisibilityPass {
+class VisibilityPass final : public VisibilityBackend {
  public:
   VisibilityPass();  // compiles the two programs (throws with the info log)
   VisibilityPass(const VisibilityPass&) = delete;
@@ -48,27 +47,19 @@ class VisibilityPass {
 
   // Binds and clears the target for `view` (buffer size, guarded projection);
   // sets the GL state the passes need. Pair with end().
-  void begin(const ssdf::ViewParams& view);
-  enum class DrawMode {
-    Write,       // depth GREATER, writes depth, marks stencil; returns nothing
-    WriteQuery,  // the same, and out[i] = 1 if any sample of draw i passed when it was drawn
-                 // (CHC++: a previously visible chunk that fails is hidden by what came before)
-  };
-  std::vector<uint8_t> draw(std::span<const MeshDraw> draws, DrawMode mode);
-
-  enum class BoxTest {
-    Occlusion,  // could the box hold a visible point? (background counts as infinitely far)
-    Relevance,  // does the box reach in front of a visible point? (only pixels with a surface)
-  };
+  void begin(const ssdf::ViewParams& view) override;
+  // Write: depth GREATER, writes depth, marks stencil. WriteQuery: the same,
+  // and out[i] = 1 if any sample of draw i passed when it was drawn.
+  std::vector<uint8_t> draw(std::span<const MeshDraw> draws, DrawMode mode) override;
   // Front faces of each world box, depth GEQUAL, no writes, one
   // ANY_SAMPLES_PASSED query each; all queries issued before any result is
   // read (batching). out[i] = 1 if any sample passed.
-  std::vector<uint8_t> query_boxes(std::span<const Aabb> boxes, BoxTest test);
+  std::vector<uint8_t> query_boxes(std::span<const Aabb> boxes, BoxTest test) override;
   // Restores the state the A-buffer expects (clip control, masks, tests).
-  void end();
+  void end() override;
 
-  uint32_t queries_issued() const { return queries_; }
-  void reset_counters() { queries_ = 0; }
+  uint32_t queries_issued() const override { return queries_; }
+  void reset_counters() override { queries_ = 0; }
   // Its programs, for tests/vgr/test_vgr_shader_interface.cpp (bindings
   // against ssdf/shader_interface.hpp).
   std::array<const ssdf::gl::Program*, 2> programs() const { return {&mesh_program_, &box_program_}; }
