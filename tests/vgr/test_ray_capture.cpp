@@ -418,3 +418,44 @@ TEST(RayCaptureOptions, BackendNamesRoundTrip) {
 }
 
 }  // namespace
+
+namespace {
+
+// Issue 15 item 3: a frame drawing more triangles than the raster triangle
+// table holds refines on the fragment mesh (and says so) instead of failing;
+// an explicit request for the triangles is refused before any work, naming
+// the limit; the ray capture's table (hit triangles only) still refines on
+// the true triangles.
+TEST_F(RayCaptureFactory, TriangleTableLimitFallsBackOrRefusesNamingIt) {
+  vgr::Package pkg = vgr::Package::open(dir_->path);
+  vgr::SceneRendererOptions opt;
+  opt.max_binding_bytes = 128 << 10;  // 2048 triangles per SSBO
+  vgr::SceneRenderer r(pkg, ssdf_test::gl_context(), opt);
+  ssdf::Camera cam = ssdf::camera_from_json(vgr::read_text_file((dir_->path / "cameras" / "default.json").string()));
+  cam.width = 64;
+  cam.height = 48;
+  vgr::RenderRequest req = grid_request(cam, 3.0f);
+  vgr::RenderResult a = r.render(req);
+  ASSERT_GT(a.vgr.triangles_drawn, 4u * 2048u);
+  nlohmann::json sp = nlohmann::json::parse(a.stats_json)["subpixel"];
+  ASSERT_TRUE(sp["fallback"].is_string()) << sp.dump();
+  EXPECT_NE(sp["fallback"].get<std::string>().find("fragment mesh"), std::string::npos);
+  EXPECT_FALSE(sp["triangles"].get<bool>());
+  EXPECT_GT(count_finite(a.distance), 0u);
+
+  req.params.subpixel_source = ssdf::KernelParams::SubpixelSource::Triangles;
+  try {
+    r.render(req);
+    FAIL() << "expected a refusal";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("triangle table holds at most 8192"), std::string::npos) << e.what();
+  }
+
+  req.capture = vgr::CaptureBackend::Rays;
+  vgr::RenderResult b = r.render(req);
+  nlohmann::json bs = nlohmann::json::parse(b.stats_json)["subpixel"];
+  EXPECT_TRUE(bs["fallback"].is_null());
+  EXPECT_TRUE(bs["triangles"].get<bool>());
+}
+
+}  // namespace

@@ -80,8 +80,9 @@ json capture_json(const CaptureReport& c) {
   return j;
 }
 
-json subpixel_json(const ssdf::KernelStats& ks) {
+json subpixel_json(const ssdf::KernelStats& ks, const std::string& fallback) {
   return {{"enabled", ks.subpixel},
+          {"fallback", fallback.empty() ? json(nullptr) : json(fallback)},
           {"ms", ks.subpixel_ms},
           {"examined_pixels", ks.subpixel_examined},
           {"refined_pixels", ks.subpixel_refined},
@@ -203,7 +204,7 @@ std::string render_stats_json(const RenderRequest& req, const RenderResult& r, c
       {"accumulated_samples", in.accumulated_samples},
       // exact-image / grid sub-pixel refinement (ssdf/kernels.hpp): its
       // time is inside timings_ms.kernel.
-      {"subpixel", in.kernel ? subpixel_json(*in.kernel) : json(nullptr)},
+      {"subpixel", in.kernel ? subpixel_json(*in.kernel, in.subpixel_fallback) : json(nullptr)},
       // complete: every relevant chunk was drawn (never a silently
       // incomplete image); exact_capture: the A-buffer dropped or mis-routed
       // no fragment.

@@ -60,6 +60,7 @@ struct RenderStatsInputs {
   const Manifest* manifest = nullptr;
   const ssdf::ABufferStats* abuffer = nullptr;  // null: no A-buffer (groundtruth)
   const CaptureReport* capture = nullptr;       // null: groundtruth
+  std::string subpixel_fallback;                // why the refinement used the fragment mesh ("" = it did not fall back)
   const ssdf::KernelStats* kernel = nullptr;    // null: no GL kernel (groundtruth)
   std::vector<FrameTiming> frames;
   uint64_t accumulated_samples = 0;

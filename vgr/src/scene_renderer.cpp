@@ -354,6 +354,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
 
   std::optional<ssdf::ABufferStats> abuffer_stats;
   CaptureReport capture;
+  std::string subpixel_fallback;  // why a frame refined on the fragment mesh instead of the triangles
   std::optional<ssdf::KernelStats> kernel_stats;  // the sub-pixel refinement's stats (last frame)
   if (req.groundtruth) {
     // Embree over every chunk in the current pose (truth_poses.hpp).
@@ -380,14 +381,31 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
                                                   req.params.kernel == ssdf::KernelType::Grid);
     const bool refs = refining && (req.params.subpixel_source == Source::Triangles ||
                                    (req.params.subpixel_source == Source::Auto && s.triangle_subpixel));
-    if (!s.abuffer || s.abuffer_mode != mode || s.abuffer_triangle_refs != refs) {
-      ssdf::ABufferOptions opt;
-      opt.mode = mode;
-      opt.triangle_refs = refs;
-      s.abuffer = std::make_unique<ssdf::ABuffer>(s.context, opt);
-      s.abuffer_mode = mode;
-      s.abuffer_triangle_refs = refs;
-    }
+    auto ensure_abuffer = [&](bool with_refs) {
+      if (!s.abuffer || s.abuffer_mode != mode || s.abuffer_triangle_refs != with_refs) {
+        ssdf::ABufferOptions opt;
+        opt.mode = mode;
+        opt.triangle_refs = with_refs;
+        opt.max_binding_bytes = s.options.max_binding_bytes;
+        s.abuffer = std::make_unique<ssdf::ABuffer>(s.context, opt);
+        s.abuffer_mode = mode;
+        s.abuffer_triangle_refs = with_refs;
+      }
+    };
+    // The raster capture's triangle table holds every drawn triangle (36 B
+    // each) in at most kMaxFragmentBindings SSBOs: a large D on a big scene
+    // can draw more. Auto then refines on the fragment mesh (stats.json
+    // subpixel.fallback says so); an explicit Triangles request is refused
+    // before any work, naming the limit. (The ray capture's table holds only
+    // the triangles its rays hit.)
+    const uint64_t table_capacity = [&] {
+      long long limit = s.context.limits().max_ssbo_block_bytes;
+      if (s.options.max_binding_bytes > 0) limit = std::min(limit, s.options.max_binding_bytes);
+      const uint64_t per_binding_bytes = uint64_t(std::max<long long>(limit, 36));
+      uint64_t per = 1;
+      while (per * 2 * ssdf::kTriangleFloats * sizeof(float) <= per_binding_bytes) per *= 2;
+      return per * uint64_t(ssdf::kMaxFragmentBindings);
+    }();
     // The capture backend (CaptureBackend): the rays plan with the ray
     // visibility pass too, so no step rasterises triangles. Auto runs both
     // paths on its first frame, times each (planning + capture) and keeps the
@@ -425,6 +443,21 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
         si.per_pass_ms = si.visible_ms = 0.0;
         abuffer_stats.reset();
       } else {
+        bool with_refs = refs;
+        if (refs && fs.triangles_drawn > table_capacity) {
+          if (req.params.subpixel_source == Source::Triangles)
+            throw std::invalid_argument("subpixel source triangles: the frame draws " +
+                                        std::to_string(fs.triangles_drawn) + " triangles, the A-buffer's triangle "
+                                        "table holds at most " + std::to_string(table_capacity) +
+                                        " on this driver (GL_MAX_SHADER_STORAGE_BLOCK_SIZE x " +
+                                        std::to_string(ssdf::kMaxFragmentBindings) +
+                                        " SSBOs); use a smaller D, subpixel source auto or mesh, or --capture rays");
+          with_refs = false;
+          subpixel_fallback = "the frame draws " + std::to_string(fs.triangles_drawn) +
+                              " triangles, more than the raster triangle table holds (" +
+                              std::to_string(table_capacity) + "): refined on the fragment mesh";
+        }
+        ensure_abuffer(with_refs);
         fb = &s.abuffer->capture(view, draws);
         glFinish();
         const ssdf::ABufferStats& ab = s.abuffer->stats();
@@ -514,6 +547,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   si.manifest = &m;
   si.abuffer = abuffer_stats ? &*abuffer_stats : nullptr;
   si.capture = req.groundtruth ? nullptr : &capture;
+  si.subpixel_fallback = subpixel_fallback;
   si.kernel = kernel_stats ? &*kernel_stats : nullptr;
   si.truth_build_ms = s.truth.build_ms();
   si.truth_decode_ms = s.truth.decode_ms();

@@ -156,6 +156,9 @@ struct SceneRendererOptions {
   // The ray-cast capture's per-chunk Embree BVHs (object space, LRU) and the
   // out-of-core point queries' (they share them), bytes.
   uint64_t ray_bvh_budget_bytes = 1024ull << 20;
+  // Largest SSBO of the raster A-buffer (ssdf::ABufferOptions::max_binding_bytes);
+  // 0 = the driver's limit. Tests lower it to reach the triangle table's limit.
+  long long max_binding_bytes = 0;
 };
 
 class SceneRenderer {
