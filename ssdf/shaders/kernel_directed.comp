@@ -3,12 +3,27 @@
 // DIRECTED_CONE, along u_samples Halton directions in a cone of half-angle
 // u_cone_cos around it, looked up in a latitude-longitude LUT of unit
 // vectors as the paper does. Step = the view-space length of one pixel at
-// the ray point's depth, so every pixel the ray crosses is visited; a hit is
-// a fragment of another object at the pixel the ray point projects to whose
-// depth is within one step of the point's depth. The reported distance is
-// |P(f) - p| of the hit fragment (a true point-to-surface-point distance,
-// hence never below exact-image), minimised over directions; +inf if none
-// within D. Sources: common.glsl, kernel_common.glsl, this file.
+// the ray point's depth, so every pixel the ray crosses is visited. A hit is
+//   * a fragment of another object at the pixel the ray point projects to
+//     whose depth is within one step of the point's depth: the distance is
+//     |P(f) - p| of that fragment (a true point-to-surface-point distance);
+//   * or a ray point inside another object (solid-aware): at its pixel, the
+//     nearest fragment in front of the point (of the objects other than
+//     A(x), in the environment) is front-facing, the nearest one behind it
+//     is back-facing, and both are that object's. That catches a ray that
+//     enters an object through a face seen edge-on (which leaves no
+//     fragment) between the object's front and back fragments. The entry is
+//     then refined by kBisections halvings of the last step with the same
+//     inside test; the distance is that of the innermost point found inside,
+//     so it lies within a pixel footprint of the image-space solid's
+//     boundary (it may be up to that much below exact-image, which only
+//     knows fragment points). Open sheets have no back face behind them and
+//     never count as solids; a wrongly wound (inside-out) object is never
+//     inside either, so it only loses the solid hits.
+// Fragments need no order: the nearest ones in front and behind are a
+// minimum over the pixel's fragments (ties by id_flags). Minimised over
+// directions; +inf if none within D. Sources: common.glsl,
+// kernel_common.glsl, this file.
 layout(local_size_x = 8, local_size_y = 8) in;
 
 #ifdef DIRECTED_CONE
@@ -17,23 +32,91 @@ layout(binding = UNIT_DIRECTION_LUT) uniform sampler2D u_dir_lut;
 uniform float u_cone_cos;  // cos(half angle)
 #endif
 
-// Fragments [i, min(i + 8, end)) of pixel q within tol of depth zq: each
-// one a hit candidate. Returns whether any was.
-#define KD_SCAN1(K)                                                              \
-  if (i + (K) < end) {                                                            \
-    Fragment f = load_fragment(i + (K));                                          \
-    uint id = f.id_flags & kObjectIdMask;                                         \
-    if (id != v.id && in_env(id) && abs(f.depth - zq) <= tol) {                   \
-      vec3 P = frag_point(qf, f.depth);                                           \
-      consider(b, point_distance(v.p, P), id, P);                                 \
-      hit = true;                                                                 \
-    }                                                                             \
+// Resume state (u_state, kernel_common.glsl): x = direction s (bits 0-27)
+// | bisection halvings left (bits 28-30; 0 = marching) | a hit at the
+// current pixel (bit 31); y = ray length t (marching) or the inside end of
+// the bisection interval; z = fragment cursor at the current pixel (0 = take
+// a step). u_solid_state: x = the ray length before the last step
+// (marching) or the outside end of the interval; y, z = pool indices of the
+// nearest fragments in front of / behind the point found so far at the
+// current pixel (kNone: none), reloaded on resume.
+layout(rgba32ui, binding = IMAGE_RESUME_SOLID) uniform uimage2D u_solid_state;
+const uint kBisections = 6u;  // the entry to 1/64 of a step
+const uint kNone = 0xffffffffu;
+
+// The nearest fragments in front of (b) and behind (a) the ray point at its
+// pixel: depth, id_flags (0: none; object ids are >= 1), pool index.
+struct Solid {
+  float zb, za;
+  uint fb, fa;
+  uint ib, ia;
+};
+Solid solid_none() { return Solid(-1.0, kInf, 0u, 0u, kNone, kNone); }
+Solid solid_reload(uint ib, uint ia) {
+  Solid s = solid_none();
+  if (ib != kNone) {
+    Fragment f = load_fragment(ib);
+    s.zb = f.depth;
+    s.fb = f.id_flags;
+    s.ib = ib;
   }
-bool scan_hits(ivec2 q, uint i, uint end, float zq, float tol, Visible v, inout Best b) {
+  if (ia != kNone) {
+    Fragment f = load_fragment(ia);
+    s.za = f.depth;
+    s.fa = f.id_flags;
+    s.ia = ia;
+  }
+  return s;
+}
+// Inside one object: entered (front-facing in front) and not yet left
+// (back-facing behind), the same object on both sides.
+bool solid_inside(Solid s) {
+  return s.fb != 0u && s.fa != 0u && (s.fb & kFrontFacingBit) != 0u && (s.fa & kFrontFacingBit) == 0u &&
+         (s.fb & kObjectIdMask) == (s.fa & kObjectIdMask);
+}
+
+// Fragments [i, min(i + 8, end)) of pixel q against the ray point at depth
+// zq: with `hits`, each fragment of another object within tol of zq is a hit
+// candidate; every one of them updates the nearest in front / behind.
+// Returns whether any was a hit.
+#define KD_SCAN1(K)                                                                    \
+  if (i + (K) < end) {                                                                  \
+    Fragment f = load_fragment(i + (K));                                                \
+    uint id = f.id_flags & kObjectIdMask;                                               \
+    if (id != v.id && in_env(id)) {                                                     \
+      if (hits && abs(f.depth - zq) <= tol) {                                           \
+        vec3 P = frag_point(qf, f.depth);                                               \
+        consider(b, point_distance(v.p, P), id, P);                                     \
+        hit = true;                                                                     \
+      }                                                                                 \
+      if (f.depth < zq) {                                                               \
+        if (f.depth > sol.zb || (f.depth == sol.zb && f.id_flags < sol.fb)) {           \
+          sol.zb = f.depth;                                                             \
+          sol.fb = f.id_flags;                                                          \
+          sol.ib = i + (K);                                                             \
+        }                                                                               \
+      } else if (f.depth > zq) {                                                        \
+        if (f.depth < sol.za || (f.depth == sol.za && f.id_flags < sol.fa)) {           \
+          sol.za = f.depth;                                                             \
+          sol.fa = f.id_flags;                                                          \
+          sol.ia = i + (K);                                                             \
+        }                                                                               \
+      }                                                                                 \
+    }                                                                                   \
+  }
+bool scan_chunk(ivec2 q, uint i, uint end, float zq, float tol, bool hits, Visible v, inout Best b,
+                inout Solid sol) {
   vec2 qf = vec2(q);
   bool hit = false;
   KD_SCAN1(0u) KD_SCAN1(1u) KD_SCAN1(2u) KD_SCAN1(3u) KD_SCAN1(4u) KD_SCAN1(5u) KD_SCAN1(6u) KD_SCAN1(7u)
   return hit;
+}
+
+// The one-pixel step at ray length t: the view-space length of a pixel at
+// the ray point's depth.
+float step_length(Visible v, vec3 dir, float t) {
+  float zc = -(v.p.z + t * dir.z);
+  return 1.0 / pixels_per_metre(max(zc, u_near));
 }
 
 void main() {
@@ -61,16 +144,25 @@ void main() {
 #else
   uint dirs = 1u;
 #endif
-  // One flat loop; state: direction (bit 31: a hit at the current pixel),
-  // ray length t, fragment cursor at the current pixel (0 = take a step).
-  uint s = st.x & 0x7fffffffu;
+  // One flat loop over (direction, step or halving, chunk of 8 fragments);
+  // the state is described above the Solid struct.
+  uint s = st.x & 0x0fffffffu;
+  uint bis = (st.x >> 28u) & 7u;
   bool hit = (st.x & 0x80000000u) != 0u;
   float t = uintBitsToFloat(st.y);
   uint cursor = st.z;
+  float lo = 0.0;
+  Solid sol = solid_none();
+  if (u_resume) {
+    uvec4 e = imageLoad(u_solid_state, o);
+    lo = uintBitsToFloat(e.x);
+    sol = solid_reload(e.y, e.z);
+  }
   uint it = 0u;
   while (s < dirs) {
     if (it++ >= u_budget) {
-      suspend_pixel(o, b, uvec3(s | (hit ? 0x80000000u : 0u), floatBitsToUint(t), cursor));
+      imageStore(u_solid_state, o, uvec4(floatBitsToUint(lo), sol.ib, sol.ia, 0u));
+      suspend_pixel(o, b, uvec3(s | (bis << 28u) | (hit ? 0x80000000u : 0u), floatBitsToUint(t), cursor));
       return;
     }
 #ifdef DIRECTED_CONE
@@ -83,33 +175,54 @@ void main() {
 #else
     vec3 dir = n;
 #endif
-    if (cursor == 0u) {  // next step: one pixel's view-space length at the current depth
-      float zc = -(v.p.z + t * dir.z);
-      t += 1.0 / pixels_per_metre(max(zc, u_near));
+    bool marching = bis == 0u;
+    if (marching && cursor == 0u) {  // next step
+      lo = t;
+      t += step_length(v, dir, t);
     }
-    vec3 q = v.p + t * dir;
+    float tq = marching ? t : 0.5 * (lo + t);  // bisection: the middle of (outside lo, inside t)
+    vec3 q = v.p + tq * dir;
     float zq = -q.z;
     ivec2 qi = ivec2(floor(project_to_pixel(q) + 0.5));
-    if (!(t < b.d) || zq <= u_near || !inside_buffer(qi)) {  // b.d <= D: nothing nearer can follow
+    bool usable = zq > u_near && inside_buffer(qi);
+    if (marching && (!(t < b.d) || !usable)) {  // b.d <= D: nothing nearer can follow
       ++s;
       t = 0.0;
       cursor = 0u;
       hit = false;
       continue;
     }
-    float tol = 1.0 / pixels_per_metre(zq);
-    uint i0 = frag_offset(pixel_index(qi)) + cursor;
-    uint i1 = frag_offset(pixel_index(qi) + 1u);
-    hit = scan_hits(qi, i0, i1, zq, tol, v, b) || hit;
-    if (i0 + 8u < i1) {
-      cursor += 8u;
-    } else if (hit) {  // the first pixel with a hit ends this direction
-      ++s;
-      t = 0.0;
-      cursor = 0u;
-      hit = false;
+    bool inside = false;
+    if (usable) {
+      float tol = 1.0 / pixels_per_metre(zq);
+      uint i0 = frag_offset(pixel_index(qi)) + cursor;
+      uint i1 = frag_offset(pixel_index(qi) + 1u);
+      hit = scan_chunk(qi, i0, i1, zq, tol, marching, v, b, sol) || hit;
+      if (i0 + 8u < i1) {
+        cursor += 8u;
+        continue;
+      }
+      inside = solid_inside(sol);  // the pixel is scanned
+      if (inside) consider(b, point_distance(v.p, q), sol.fb & kObjectIdMask, q);
+    }  // a halving point off the buffer or before the near plane counts as outside
+    sol = solid_none();
+    cursor = 0u;
+    if (marching) {
+      if (inside) {
+        bis = kBisections;  // entered during the last step: halve (lo, t)
+        hit = false;
+      } else if (hit) {  // the first pixel with a hit ends this direction
+        ++s;
+        t = 0.0;
+        hit = false;
+      }
     } else {
-      cursor = 0u;
+      if (inside) t = tq;
+      else lo = tq;
+      if (--bis == 0u) {
+        ++s;
+        t = 0.0;
+      }
     }
   }
   finish_pixel(o, b);

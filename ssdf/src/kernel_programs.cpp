@@ -142,6 +142,7 @@ void DistanceKernels::Impl::ensure_outputs(int w, int h) {
   distance = make_image(GL_R32F, w, h);
   nearest_id = make_image(GL_R32UI, w, h);
   state = make_image(GL_RGBA32UI, w, h);
+  solid_state = make_image(GL_RGBA32UI, w, h);
   point = make_image(GL_RGBA32F, w, h);
   witness = make_image(GL_RGBA32F, w, h);
   out_w = w;

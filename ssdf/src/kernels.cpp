@@ -130,6 +130,9 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
   const bool sampled = params.kernel == KernelType::Random || params.kernel == KernelType::Halton ||
                        (params.kernel == KernelType::Directed && params.directed_cone);
   if (sampled && params.samples < 1) throw std::invalid_argument("DistanceKernels::run: samples must be >= 1");
+  // kernel_directed.comp keeps the direction index in 28 bits of its resume state.
+  if (params.kernel == KernelType::Directed && params.directed_cone && params.samples >= (1 << 28))
+    throw std::invalid_argument("DistanceKernels::run: the directed cone takes fewer than 2^28 directions");
   if (params.kernel == KernelType::Directed && params.directed_cone &&
       !(params.cone_half_angle_deg > 0.0f && params.cone_half_angle_deg <= 180.0f))
     throw std::invalid_argument("DistanceKernels::run: cone_half_angle_deg must be in (0, 180]");
@@ -184,6 +187,7 @@ void DistanceKernels::run(const FragmentBuffer& fb, const ViewParams& view, cons
     case KernelType::XRayBack: prog = &m.xray_back.pick(m.pool_textures); break;
     case KernelType::Directed:
       prog = &(params.directed_cone ? m.directed_cone : m.directed).pick(m.pool_textures);
+      glBindImageTexture(kImageResumeSolid, m.solid_state.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_RGBA32UI);
       if (params.directed_cone) {
         glBindTextureUnit(kUnitDirectionLut, m.dir_lut.id());
         glBindSampler(kUnitDirectionLut, 0);

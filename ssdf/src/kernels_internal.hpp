@@ -86,6 +86,7 @@ struct DistanceKernels::Impl {
   detail::Sampler nearest;
   gl::Texture dir_lut;
   gl::Texture distance, nearest_id, state;
+  gl::Texture solid_state;  // kImageResumeSolid (kernel_directed.comp)
   gl::Buffer counters;  // PassCounters (kernel_common.glsl)
   // Loop iterations per invocation per pass. gallivm's cap of 65535
   // (LP_MAX_TGSI_LOOP_ITERATIONS) is a counter initialised once per jitted

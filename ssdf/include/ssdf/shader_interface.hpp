@@ -176,6 +176,7 @@ inline constexpr uint32_t kBindingTriangles0 = 12;     // read side of the trian
 inline constexpr uint32_t kImageHeads = 0;          // A-buffer list heads (R32UI)
 inline constexpr uint32_t kImageDistance = 0;       // kernels: distance (R32F)
 inline constexpr uint32_t kImageNearestId = 1;      // nearest id (R32UI)
+inline constexpr uint32_t kImageResumeSolid = 2;    // directed: the solid test's resume state (RGBA32UI)
 inline constexpr uint32_t kImageResumeState = 3;    // resume state (RGBA32UI)
 inline constexpr uint32_t kImageNearestPoint = 4;   // nearest point P(f) (RGBA32F)
 inline constexpr uint32_t kImageWitness = 5;        // sub-pixel witness point (RGBA32F)
@@ -350,6 +351,7 @@ inline constexpr ShaderSymbol kTable[] = {
     image("IMAGE_DISTANCE", kImageDistance, "u_out_distance", "kernels: distance"),
     image("IMAGE_NEAREST_ID", kImageNearestId, "u_out_nearest", "kernels: nearest id"),
     image("IMAGE_RESUME_STATE", kImageResumeState, "u_state", "kernels: resume state"),
+    image("IMAGE_RESUME_SOLID", kImageResumeSolid, "u_solid_state", "directed: solid test resume state"),
     image("IMAGE_NEAREST_POINT", kImageNearestPoint, "u_out_point", "kernels: nearest point"),
     image("IMAGE_WITNESS", kImageWitness, "u_out_witness", "sub-pixel: witness point"),
     // Texture units:
