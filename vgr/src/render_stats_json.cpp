@@ -201,8 +201,9 @@ std::string render_stats_json(const RenderRequest& req, const RenderResult& r, c
                                                              "(<= visible depth + d); holds where that point is "
                                                              "inside the view (guard band)"}}
                           : json{{"stated", false},
-                                 {"basis", "no bound for this kernel (sampling, directed and X-ray kernels are "
-                                           "upper bounds of exact-image only)"}}},
+                                 {"basis", "no bound for this kernel (sampling and X-ray kernels are upper "
+                                           "bounds of exact-image only; directed too, except that an entry "
+                                           "into a solid may lie up to a pixel footprint below it)"}}},
   };
   return stats.dump(2);
 }
