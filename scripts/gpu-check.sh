@@ -131,13 +131,12 @@ IFS=, read -r -a capture_list <<<"$captures"
 for c in "${capture_list[@]}"; do
   case $c in raster|rays|auto) ;; *) echo "gpu-check.sh: unknown capture backend '$c' (raster, rays, auto)" >&2; exit 2 ;; esac
 done
-# capture_args TOOL CAPTURE: prints the arguments, or returns 1 (with the
-# reason in $skip_reason) when TOOL cannot run that backend.
+# capture_args TOOL CAPTURE: prints TOOL's arguments for that backend, or
+# the reason it cannot run it and returns 1.
 capture_args() {
-  skip_reason=
   if knows_capture "$1"; then echo "--capture $2"; return 0; fi
   if [ "$2" = raster ]; then return 0; fi  # the only backend there was before --capture
-  skip_reason="$1 has no --capture option yet (raster only)"
+  echo "$1 has no --capture option yet (raster only)"
   return 1
 }
 
@@ -225,7 +224,7 @@ echo >>"$sections"
 # --- grid == exact-image ---------------------------------------------------------
 for c in "${capture_list[@]}"; do
   t=$(date +%s)
-  if ! ca=$(capture_args ssdf-render "$c"); then record grid-exact "$c" SKIP 0 "$skip_reason"; continue; fi
+  if ! ca=$(capture_args ssdf-render "$c"); then record grid-exact "$c" SKIP 0 "$ca"; continue; fi
   # shellcheck disable=SC2086
   if render "grid-$c" 120 --kernel grid --radius 1 --width $res_exact --height $res_exact $ca &&
      render "exact-$c" 240 --kernel exact-image --radius 1 --width $res_exact --height $res_exact $ca; then
@@ -275,7 +274,7 @@ fi
 # --- directed vs the Embree truth ---------------------------------------------------
 for c in "${capture_list[@]}"; do
   t=$(date +%s)
-  if ! ca=$(capture_args ssdf-render "$c"); then record directed "$c" SKIP 0 "$skip_reason"; continue; fi
+  if ! ca=$(capture_args ssdf-render "$c"); then record directed "$c" SKIP 0 "$ca"; continue; fi
   # shellcheck disable=SC2086
   if render "dir-$c" 120 --kernel directed --radius 0.5 --width $res_directed --height $res_directed $ca &&
      render "dir-truth" 120 --kernel groundtruth --truth-of directed --radius 0.5 --width $res_directed --height $res_directed; then
@@ -307,7 +306,7 @@ scene_args=(--scene "$factory" --radius 1)
 [ -n "$engine" ] && scene_args+=(--scene "$engine" --radius 40)
 for c in "${capture_list[@]}"; do
   t=$(date +%s)
-  if ! ca=$(capture_args bench_table1 "$c"); then record table1 "$c" SKIP 0 "$skip_reason"; continue; fi
+  if ! ca=$(capture_args bench_table1 "$c"); then record table1 "$c" SKIP 0 "$ca"; continue; fi
   # shellcheck disable=SC2086
   if run_step 200 "table1-$c" "$bin/bench_table1" "${scene_args[@]}" --res $table_res --exact-max-res 200 \
        --reps $table_reps $ca; then
@@ -322,7 +321,7 @@ done
 # --- data-cold first frame (bench_vgr) ---------------------------------------------------
 for c in "${capture_list[@]}"; do
   t=$(date +%s)
-  if ! ca=$(capture_args bench_vgr "$c"); then record cold-frame "$c" SKIP 0 "$skip_reason"; continue; fi
+  if ! ca=$(capture_args bench_vgr "$c"); then record cold-frame "$c" SKIP 0 "$ca"; continue; fi
   if [ $quick = 1 ]; then vgr_scenes=(--scene "$factory"); else vgr_scenes=(--generate); fi
   # shellcheck disable=SC2086
   if run_step 240 "vgr-$c" env TMPDIR="$work" "$bin/bench_vgr" "${vgr_scenes[@]}" --skip-all --size $vgr_size $ca; then

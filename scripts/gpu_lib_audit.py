@@ -16,11 +16,14 @@ def is_host(n):
     return any(fnmatch.fnmatch(os.path.basename(n), h) for h in host)
 bundled = set(os.listdir(os.path.join(bundle, "lib")))
 load = re.compile(r"file=(\S+) \[\d+\];\s+(needed by|dynamically loaded by) (\S+)")
+mapped = re.compile(r"file=(\S+) \[\d+\];\s+generating link map")
 init = re.compile(r"calling init: (\S+)")
 bad, used_host, objects, procs = set(), set(), 0, 0
 for f in sorted(os.listdir(logs)):
     procs += 1
     side = {}  # name or path -> "bundle" | "host"
+    asked = {}  # name -> who asked for it, until it is mapped (a failed
+                # dlopen, such as TBB probing for libirml, is never mapped)
     def side_of(who):
         w = os.path.realpath(who) if who.startswith("/") else who
         if w.startswith(bundle + "/"):
@@ -29,7 +32,11 @@ for f in sorted(os.listdir(logs)):
     for line in open(os.path.join(logs, f), errors="replace"):
         m = load.search(line)
         if m:
-            name, who = m.group(1), m.group(3)
+            asked[m.group(1)] = m.group(3)
+            continue
+        m = mapped.search(line)
+        if m and m.group(1) in asked:
+            name, who = m.group(1), asked.pop(m.group(1))
             objects += 1
             s = "host" if is_host(name) or side_of(who) == "host" else "bundle"
             side[name] = side[os.path.basename(name)] = s
