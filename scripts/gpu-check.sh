@@ -5,6 +5,7 @@
 #   * env            driver, GL renderer, which EGL/GL loaders were used
 #   * grid-exact     ssdf-render grid == exact-image, bit for bit (distance
 #                    and nearest id), on the factory view, per capture backend
+#   * capture-equiv  the grid image of each other capture vs the raster one
 #   * stencil        the stencil-routed A-buffer is exact on this driver (its
 #                    start-up self-test, stats.json stencil_exact) and gives
 #                    the same images as two-pass and linked lists
@@ -235,6 +236,34 @@ for c in "${capture_list[@]}"; do
     fi
   else
     record grid-exact "$c" FAIL "$(elapsed_since $t)" "a render failed or timed out: $(tail -1 "$work/exact-$c.out" 2>/dev/null)"
+  fi
+done
+
+# --- ray-cast vs raster capture: the grid images of the step above -----------------------
+for c in "${capture_list[@]}"; do
+  [ "$c" = raster ] && continue
+  [ -f "$work/grid-$c/distance.npy" ] && [ -f "$work/grid-raster/distance.npy" ] || continue
+  t=$(date +%s)
+  if same_images "$work/grid-$c" "$work/grid-raster"; then
+    record capture-equiv "$c" PASS 0 "${res_exact}² grid: bit-identical to the raster capture"
+  elif command -v python3 >/dev/null && python3 -c 'import numpy' 2>/dev/null; then
+    # The issue's criterion: equal apart from edge pixels where the two fill
+    # rules differ; distances within one pixel footprint at the visible depth
+    # (the footprint is not known here: the share and the largest
+    # difference are reported, the judgement is the reader's).
+    note=$(python3 - "$work/grid-$c" "$work/grid-raster" <<'EOF'
+import numpy as np, sys
+a, b = (np.load(d + '/distance.npy') for d in sys.argv[1:3])
+same = (a == b) | (np.isnan(a) & np.isnan(b)) | (np.isinf(a) & np.isinf(b) & (np.sign(a) == np.sign(b)))
+fin = np.isfinite(a) & np.isfinite(b)
+d = np.abs(a[fin] - b[fin])
+print(f"{100.0 * same.mean():.2f} % of pixels identical, {(~same & ~fin).sum()} differ in kind (surface/clear), "
+      f"finite in both: max |diff| {d.max() if d.size else 0:.4f} m, p99 {np.percentile(d, 99) if d.size else 0:.4f} m")
+EOF
+)
+    record capture-equiv "$c" INFO "$(elapsed_since $t)" "${res_exact}² grid vs raster: $note"
+  else
+    record capture-equiv "$c" INFO 0 "${res_exact}² grid images differ from raster (no numpy to measure how much)"
   fi
 done
 
