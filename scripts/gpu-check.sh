@@ -179,11 +179,19 @@ run_step() {
   fi
   timeout --kill-after=5 "$limit" "${pre[@]}" "$@" >"$work/$name.out" 2>&1
   local rc=$?
+  case $rc in 124|137) echo "timed out after $limit s" >>"$work/$name.out" ;; esac
   cat "$work/$name.out" >>"$log"
   echo "(exit $rc)" >>"$log"
   return $rc
 }
 elapsed_since() { echo $(( $(date +%s) - $1 )); }
+# out_of_time STEP CAPTURE: records the step as SKIPPED when less than 10 s
+# of the budget is left.
+out_of_time() {
+  [ $(( budget - ($(date +%s) - t_start) )) -ge 10 ] && return 1
+  record "$1" "$2" SKIP 0 "out of the ${budget} s budget"
+  return 0
+}
 json_field() {  # FILE EXPR: a value from stats.json (python3 where there is one, else grep)
   if command -v python3 >/dev/null; then
     python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(eval(sys.argv[2], {'d': d}))" "$1" "$2" 2>/dev/null
@@ -225,6 +233,7 @@ echo >>"$sections"
 # --- grid == exact-image ---------------------------------------------------------
 for c in "${capture_list[@]}"; do
   t=$(date +%s)
+  out_of_time grid-exact "$c" && continue
   if ! ca=$(capture_args ssdf-render "$c"); then record grid-exact "$c" SKIP 0 "$ca"; continue; fi
   # shellcheck disable=SC2086
   if render "grid-$c" 120 --kernel grid --radius 1 --width $res_exact --height $res_exact $ca &&
@@ -270,10 +279,12 @@ done
 # --- exact stencil capture (raster only) --------------------------------------------
 t=$(date +%s)
 ok=1
-for m in stencil two-pass list; do
+out_of_time stencil raster && ok=skip
+[ $ok = 1 ] && for m in stencil two-pass list; do
   render "ab-$m" 120 --kernel grid --radius 1 --abuffer $m --width $res_stencil --height $res_stencil || ok=0
 done
-if [ $ok = 1 ]; then
+if [ $ok = skip ]; then :
+elif [ $ok = 1 ]; then
   exact=$(json_field "$work/ab-stencil/stats.json" "d['abuffer']['stencil_exact']")
   misrouted=$(json_field "$work/ab-stencil/stats.json" "d['abuffer']['misrouted_pixels']")
   passes=$(json_field "$work/ab-stencil/stats.json" "d['abuffer']['passes']")
@@ -290,7 +301,8 @@ fi
 
 # --- test_ssdf's GL suites ---------------------------------------------------------
 t=$(date +%s)
-if [ -x "$bin/test_ssdf" ]; then
+if out_of_time gl-tests ""; then :
+elif [ -x "$bin/test_ssdf" ]; then
   if run_step 150 gl-tests "$bin/test_ssdf" --gtest_filter="$gl_filter" --gtest_brief=1; then
     record gl-tests "" PASS "$(elapsed_since $t)" "$(grep -E '^\[  PASSED  \]' "$work/gl-tests.out" | tail -1) ($gl_filter)"
   else
@@ -303,6 +315,7 @@ fi
 # --- directed vs the Embree truth ---------------------------------------------------
 for c in "${capture_list[@]}"; do
   t=$(date +%s)
+  out_of_time directed "$c" && continue
   if ! ca=$(capture_args ssdf-render "$c"); then record directed "$c" SKIP 0 "$ca"; continue; fi
   # shellcheck disable=SC2086
   if render "dir-$c" 120 --kernel directed --radius 0.5 --width $res_directed --height $res_directed $ca &&
@@ -335,6 +348,7 @@ scene_args=(--scene "$factory" --radius 1)
 [ -n "$engine" ] && scene_args+=(--scene "$engine" --radius 40)
 for c in "${capture_list[@]}"; do
   t=$(date +%s)
+  out_of_time table1 "$c" && continue
   if ! ca=$(capture_args bench_table1 "$c"); then record table1 "$c" SKIP 0 "$ca"; continue; fi
   # shellcheck disable=SC2086
   if run_step 200 "table1-$c" "$bin/bench_table1" "${scene_args[@]}" --res $table_res --exact-max-res 200 \
@@ -350,6 +364,7 @@ done
 # --- data-cold first frame (bench_vgr) ---------------------------------------------------
 for c in "${capture_list[@]}"; do
   t=$(date +%s)
+  out_of_time cold-frame "$c" && continue
   if ! ca=$(capture_args bench_vgr "$c"); then record cold-frame "$c" SKIP 0 "$ca"; continue; fi
   if [ $quick = 1 ]; then vgr_scenes=(--scene "$factory"); else vgr_scenes=(--generate); fi
   # shellcheck disable=SC2086
