@@ -190,6 +190,7 @@ void main() {
       t = 0.0;
       cursor = 0u;
       hit = false;
+      sol = solid_none();  // a hit earlier in this pixel may end it halfway through its fragments
       continue;
     }
     bool inside = false;
