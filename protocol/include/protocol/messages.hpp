@@ -81,6 +81,13 @@ struct ObjectEntry {
   std::string source_path{};        // site/building/storey, parent assembly
 };
 
+struct CameraMsg {                  // docs/architecture.md §2 camera
+  Vec3 position{0, 0, 5}, target{0, 0, 0}, up{0, 1, 0};
+  float fov_y_deg = 60.0f;
+  float near = 0.05f, far = 1000.0f;
+  int width = 400, height = 400;
+};
+
 struct SceneInfo {
   std::vector<ObjectEntry> objects;
   uint32_t chunks = 0;
@@ -90,13 +97,11 @@ struct SceneInfo {
   std::string source_format;        // "IFC4", "STEP AP214"; "" for mesh formats
   std::string up_axis_conversion = "none";  // none | z_up_to_y_up
   float tessellation_error_m = 0.0f;
-};
-
-struct CameraMsg {                  // docs/architecture.md §2 camera
-  Vec3 position{0, 0, 5}, target{0, 0, 0}, up{0, 1, 0};
-  float fov_y_deg = 60.0f;
-  float near = 0.05f, far = 1000.0f;
-  int width = 400, height = 400;
+  // A camera a client can start from (docs/architecture.md §7): the
+  // package's cameras/default.json ("package"), else a view framing the
+  // scene bounds ("bounds"); "" = an older server sent none.
+  CameraMsg default_camera{};
+  std::string default_camera_source{};
 };
 
 struct RenderRequest {
@@ -116,6 +121,7 @@ struct RenderRequest {
   bool directed_cone = false;
   float cone_half_angle_deg = 30.0f;
   bool subpixel = true;             // exact-image / grid: sub-pixel surface refinement
+  std::string capture;              // "" = server default, else raster | rays | auto
 };
 
 struct RenderResult {
@@ -275,6 +281,7 @@ Decoded<ClearanceResult> decode_clearance_result(const Frame& f, const Limits& l
 // Known kernel / A-buffer names (validated by decode_render_request).
 bool is_known_kernel(const std::string& name);
 bool is_known_abuffer(const std::string& name);  // "" included
+bool is_known_capture(const std::string& name);  // "" included
 
 // Validates a camera: finite vectors, position != target, up not parallel to
 // the view direction, 0 < fov < 180, 0 < near < far, 1 <= width/height <= max.

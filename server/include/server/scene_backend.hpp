@@ -17,6 +17,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <string>
 
 namespace server {
 
@@ -25,7 +26,14 @@ struct SceneBackendOptions {
   uint64_t cache_budget_bytes = 1024ull << 20;
   unsigned decode_workers = 0;                 // 0 = hardware threads
   uint64_t clearance_cache_bytes = 256ull << 20;  // vgr::ClearanceOptions::cache_budget_bytes
+  std::string capture = "raster";
+  uint64_t ray_bvh_budget_bytes = 1024ull << 20;  // vgr::SceneRendererOptions::ray_bvh_budget_bytes  // raster | rays | auto: for requests that name none (ssdfd --capture)
 };
+
+// The default camera of a package without cameras/default.json: a
+// three-quarter view from above that frames the bounds' sphere at 400x400,
+// 60° (docs/architecture.md §7). Degenerate bounds get a 1 m sphere.
+protocol::CameraMsg camera_framing(const protocol::Vec3& bounds_min, const protocol::Vec3& bounds_max);
 
 // Opens the package now (throws vgr::PackageError naming the file/field);
 // GL and chunk upload happen in start() on the render thread.
