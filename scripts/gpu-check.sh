@@ -266,8 +266,9 @@ a, b = (np.load(d + '/distance.npy') for d in sys.argv[1:3])
 same = (a == b) | (np.isnan(a) & np.isnan(b)) | (np.isinf(a) & np.isinf(b) & (np.sign(a) == np.sign(b)))
 fin = np.isfinite(a) & np.isfinite(b)
 d = np.abs(a[fin] - b[fin])
-print(f"{100.0 * same.mean():.2f} % of pixels identical, {(~same & ~fin).sum()} differ in kind (surface/clear), "
-      f"finite in both: max |diff| {d.max() if d.size else 0:.4f} m, p99 {np.percentile(d, 99) if d.size else 0:.4f} m")
+print(f"{100.0 * same.mean():.2f} % of pixels identical, {(~same & ~fin).sum()} differ in kind (surface/clear); "
+      f"finite in both: {100.0 * (d <= 1e-4).mean() if d.size else 100.0:.2f} % within 0.1 mm, "
+      f"max |diff| {d.max() if d.size else 0:.4f} m, p99 {np.percentile(d, 99) if d.size else 0:.5f} m")
 EOF
 )
     record capture-equiv "$c" INFO "$(elapsed_since $t)" "${res_exact}² grid vs raster: $note"
