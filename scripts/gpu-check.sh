@@ -14,6 +14,8 @@
 #   * table1         the paper's Table 1 (bench_table1) at 400^2 and 800^2
 #   * cold-frame     bench_vgr: data-cold first frame (1 M, 4 M, 16 M
 #                    factories generated on the spot), culling, dynamics
+#   * capture-walk   bench_capture (if bundled): the camera walk with the
+#                    raster and the ray-cast capture paired, their ratios
 # Capture backends: --capture raster,rays (default). A binary that does not
 # know `--capture` yet runs raster only and every rays step is SKIPPED with
 # that reason.
@@ -377,6 +379,22 @@ for c in "${capture_list[@]}"; do
   { echo "## bench_vgr ($c capture)"; echo; grep -v '^bench_vgr: \|^generated ' "$work/vgr-$c.out"; echo; } >>"$sections"
   write_summary
 done
+
+# --- the capture walk: raster and rays paired (bench_capture) ----------------------------
+t=$(date +%s)
+if out_of_time capture-walk ""; then :
+elif [ ! -x "$bin/bench_capture" ]; then
+  record capture-walk "" SKIP 0 "bench_capture not in the bundle"
+else
+  if [ $quick = 1 ]; then walk=(--size 96 96 --frames 3); else walk=(--size 400 400 --frames 20); fi
+  if run_step 150 capture-walk "$bin/bench_capture" --scene "$factory" "${walk[@]}"; then
+    record capture-walk "" PASS "$(elapsed_since $t)" "bench_capture ${walk[*]} (tables below)"
+  else
+    record capture-walk "" FAIL "$(elapsed_since $t)" "bench_capture failed or timed out: $(tail -1 "$work/capture-walk.out")"
+  fi
+  { echo "## bench_capture (raster and rays paired)"; echo; cat "$work/capture-walk.out"; echo; } >>"$sections"
+  write_summary
+fi
 
 # --- library audit -----------------------------------------------------------------------
 if [ $audit = 1 ]; then

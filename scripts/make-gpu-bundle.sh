@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # make-gpu-bundle.sh — a self-contained bundle for scripts/gpu-check.sh on a
 # bare x86-64 machine with an NVIDIA driver and no network (docs/gpu-check.md):
-#   bin/          ssdf-render, bench_table1, bench_vgr, test_ssdf (stripped)
+#   bin/          ssdf-render, bench_table1, bench_vgr, test_ssdf and, where
+#                 built, bench_capture (stripped)
 #   lib/          every shared library they need that is not the host's own
 #                 (found with ldd; the host's: glibc, the GL/EGL/GLX loaders
 #                 and the GPU driver's libraries)
@@ -31,6 +32,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 programs=(ssdf-render bench_table1 bench_vgr test_ssdf)
+[ -x "$build/bin/bench_capture" ] && programs+=(bench_capture)  # the capture walk (optional)
 for p in "${programs[@]}" ssdf-data; do
   if [ ! -x "$build/bin/$p" ]; then
     echo "make-gpu-bundle.sh: $build/bin/$p missing: ninja -C $build ${programs[*]} ssdf-data" >&2
