@@ -206,7 +206,21 @@ TEST(VgrStatsJson, GlRenderCarriesTheABufferAndSubpixelSections) {
                         "triangle_ref_bytes", "ref_bytes_per_fragment", "node_bytes", "triangle_table_ms"})
     EXPECT_TRUE(j["abuffer"].contains(k)) << k;
   EXPECT_EQ(j["subpixel"], json::parse(R"({"enabled": true, "ms": 0.5, "examined_pixels": 0, "refined_pixels": 4,
-                                           "over_budget_pixels": 0, "triangles": false, "triangle_tests": 0})"));
+                                           "over_budget_pixels": 0, "triangles": false, "triangle_tests": 0,
+                                           "fallback": null})"));
+  EXPECT_TRUE(j["capture"].is_null());  // no CaptureReport given
+  in.subpixel_fallback = "the frame draws too many triangles";
+  vgr::CaptureReport cap;
+  cap.requested = "auto";
+  cap.backend = "rays";
+  cap.rays = true;
+  cap.fragments = 99;
+  in.capture = &cap;
+  const json k = json::parse(vgr::render_stats_json(req, r, in));
+  EXPECT_EQ(k["subpixel"]["fallback"], "the frame draws too many triangles");
+  EXPECT_EQ(k["capture"]["backend"], "rays");
+  EXPECT_EQ(k["capture"]["rays"]["fragments"], 99);
+  EXPECT_TRUE(k["capture"]["auto"].contains("raster_ms"));
   EXPECT_EQ(j["per_frame"], json::parse(R"([{"frame": 0, "ms": 3.0, "kernel_ms": 2.5},
                                             {"frame": 1, "ms": 2.0, "kernel_ms": 1.5}])"));
   EXPECT_EQ(j["exact_capture"], false);
