@@ -35,8 +35,10 @@ try:
     for i in range(N + 1):  # the first of each is a warm-up
         r = d.execute_async_script("window.ssdf.timedRender().then(arguments[0])")
         t = time.perf_counter()
+        # --threshold (the page's 50 mm) makes ssdf-client ask for the same outputs as the page: distance,
+        # nearest id, colour, and the per-pixel truth (visible id, depth, witness) its report needs.
         subprocess.run([f"{BIN}/ssdf-client", "--server", tcp, "render", "--camera", f"{work}/cam.json", "--kernel", "grid",
-                        "--radius", "1", "--no-clearance", "--out", f"{work}/out"], check=True, capture_output=True)
+                        "--radius", "1", "--threshold", "50", "--out", f"{work}/out"], check=True, capture_output=True)
         c = (time.perf_counter() - t) * 1000
         if i:
             page.append(r["ms"]); cli.append(c)
