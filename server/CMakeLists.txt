@@ -9,6 +9,8 @@ find_package(spdlog CONFIG REQUIRED)   # Debian libspdlog-dev (compiled, externa
 add_library(server
   src/version.cpp
   src/log.cpp
+  src/backend.cpp
+  src/health.cpp
   src/job_queue.cpp
   src/server.cpp
   src/sessions.cpp

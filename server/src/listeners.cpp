@@ -36,7 +36,14 @@ void Server::Impl::sweep() {
   if (shutting_down) {
     bool drained = queue.idle() && analysis_queue.idle();
     for (auto& [id, s] : sessions) drained = drained && s->pending.empty() && s->wq.empty();
-    if (drained || now - shutdown_started > cfg.drain_timeout) {
+    // Drained: linger so that a client that sends its next request now is
+    // answered ShuttingDown instead of finding the connection gone (it
+    // cannot tell whether a request lost that way was served). Over as soon
+    // as every client has gone.
+    if (!drained) drained_since.reset();
+    else if (!drained_since) drained_since = now;
+    const bool lingered = drained && (sessions.empty() || now - *drained_since >= cfg.drain_linger);
+    if (lingered || now - shutdown_started > cfg.drain_timeout) {
       finish_shutdown(drained);
       return;
     }
@@ -50,6 +57,7 @@ void Server::Impl::sweep() {
 void Server::Impl::begin_shutdown(const std::string& why) {
   if (shutting_down) return;
   shutting_down = true;
+  draining = true;  // the health check answers 503 from now on
   shutdown_started = Clock::now();
   log_event(LogLevel::Info, "shutdown_begin",
             {{"reason", why}, {"sessions", sessions.size()}, {"queue_depth", queue.depth()}});
@@ -64,6 +72,7 @@ void Server::Impl::finish_shutdown(bool drained) {
   std::vector<SessionPtr> all;
   for (auto& [id, s] : sessions) all.push_back(s);
   for (auto& s : all) close_session(s, "server shutdown");
+  close_health();
   queue.stop();
   analysis_queue.stop();
   asio::error_code ignored;
@@ -140,6 +149,7 @@ void Server::Impl::listen() {
     accept_unix();
   }
   if (!tcp_acceptor && !unix_acceptor) throw std::runtime_error("no listener configured");
+  listen_health();
 }
 
 }  // namespace server

@@ -66,6 +66,7 @@ void Server::Impl::render_loop(std::promise<void>& ready) {
     ready.set_exception(std::current_exception());
     return;
   }
+  run_probe();  // before any job: the health check's proof that the renderer works
   std::unordered_map<uint64_t, RefineState> refine;
   std::optional<Job> job;
   std::vector<uint64_t> dropped;
@@ -104,6 +105,29 @@ void Server::Impl::render_loop(std::promise<void>& ready) {
   } catch (const std::exception& e) {
     log_event(LogLevel::Error, "backend_stop_failed", {{"what", e.what()}});
   }
+}
+
+void Server::Impl::run_probe() {
+  const auto t0 = Clock::now();
+  std::string failure;
+  try {
+    backend->probe();
+  } catch (const BackendError& e) {
+    failure = e.message;
+  } catch (const std::exception& e) {
+    failure = e.what();
+  }
+  const double ms = ms_between(t0, Clock::now());
+  {
+    std::lock_guard lock(stats_mutex);
+    probe_ms = ms;
+    probe_message = failure;
+  }
+  probe_state = int(failure.empty() ? ProbeState::Ok : ProbeState::Failed);
+  if (failure.empty())
+    log_event(LogLevel::Info, "probe_ok", {{"ms", std::to_string(ms)}});
+  else
+    log_event(LogLevel::Error, "probe_failed", {{"ms", std::to_string(ms)}, {"error", failure}});
 }
 
 std::vector<uint8_t> Server::Impl::run_render(const Job& job, RefineState& st, Clock::time_point t0) {

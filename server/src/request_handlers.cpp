@@ -252,6 +252,7 @@ protocol::Stats Server::Impl::make_stats() {
     << ",\"renderer_gpu_resident_bytes\":" << renderer_gpu_bytes.load()
     << ",\"write_queue_bytes\":" << write_bytes << ",\"paused_sessions\":" << paused
     << ",\"uptime_s\":" << st.uptime_s << ",\"shutting_down\":" << (shutting_down ? "true" : "false")
+    << ",\"ready\":" << (is_ready() ? "true" : "false") << ",\"health_checks\":" << health_checks
     << ",\"errors\":{";
   bool first = true;
   for (auto& [code, n] : errors_by_code) {

@@ -29,6 +29,11 @@ bool constant_time_equal(const std::string& a, const std::string& b) {
 }
 
 void check_listen_policy(const ServerConfig& c) {
+  if (c.health_port >= 0 && c.health_host != "localhost") {
+    asio::error_code ec;
+    asio::ip::make_address(c.health_host, ec);
+    if (ec) throw std::invalid_argument("--health: \"" + c.health_host + "\" is not an IP address (or localhost)");
+  }
   if (c.listen_host.empty()) return;
   bool loopback = false;
   if (c.listen_host == "localhost") {
@@ -96,11 +101,17 @@ void Server::start() {
             {{"tcp", m.bound_port >= 0 ? m.cfg.listen_host + ":" + std::to_string(m.bound_port) : std::string("-")},
              {"unix", m.cfg.unix_path.empty() ? std::string("-") : m.cfg.unix_path},
              {"backend", m.backend->describe()},
-             {"token", m.cfg.token.empty() ? "off" : "on"}});
+             {"token", m.cfg.token.empty() ? "off" : "on"},
+             {"health", m.bound_health_port >= 0 ? m.cfg.health_host + ":" + std::to_string(m.bound_health_port)
+                                                 : std::string("-")}});
   m.loop_thread = std::thread([&m] { m.io.run(); });
 }
 
 int Server::port() const { return impl_->bound_port; }
+
+int Server::health_port() const { return impl_->bound_health_port; }
+
+bool Server::ready() const { return impl_->is_ready(); }
 
 std::string Server::tcp_endpoint() const {
   return impl_->bound_port < 0 ? std::string() : impl_->cfg.listen_host + ":" + std::to_string(impl_->bound_port);

@@ -5,6 +5,7 @@
 //   render_thread.cpp     the render thread: backend calls, refinement
 //   analysis_thread.cpp   the analysis thread: clearance analyses, progress
 //   listeners.cpp         acceptors, the sweep timer, graceful shutdown
+//   health.cpp            the HTTP health listener (ready / draining)
 //   server.cpp            Server's public methods, auth and listen policy
 // Threads: everything here is the event-loop thread's, except `queue`,
 // `analysis_queue` and the stats under `stats_mutex` (shared with the render
@@ -76,6 +77,8 @@ struct RefineState {
   BackendImage image;              // min-combined image
 };
 
+struct HealthConn;  // health.cpp
+
 struct Server::Impl {
   ServerConfig cfg;
   std::unique_ptr<RenderBackend> backend;
@@ -93,6 +96,8 @@ struct Server::Impl {
   bool shutting_down = false;
   bool finished = false;
   Clock::time_point shutdown_started{};
+  std::optional<Clock::time_point> drained_since;  // shutdown: when nothing was left to do
+  std::atomic<bool> draining{false};               // shutting_down, readable from any thread
   const Clock::time_point started_at = Clock::now();
   int bound_port = -1;
 
@@ -155,6 +160,27 @@ struct Server::Impl {
   // analysis_thread.cpp
   void analysis_loop();
   void on_clearance_progress(uint64_t session, uint64_t request, std::vector<uint8_t> frame);
+
+  // health.cpp. The start-up probe (RenderBackend::probe) runs on the render
+  // thread; its outcome is read by the health listener on the loop thread.
+  enum class ProbeState : int { Pending, Ok, Failed };
+  std::atomic<int> probe_state{int(ProbeState::Pending)};
+  std::string probe_message;       // under stats_mutex: why the probe failed
+  double probe_ms = 0.0;           // under stats_mutex
+  std::optional<asio::ip::tcp::acceptor> health_acceptor;
+  int bound_health_port = -1;
+  std::unordered_set<std::shared_ptr<HealthConn>> health_conns;
+  uint64_t health_checks = 0;
+  bool is_ready() const {
+    return probe_state.load() == int(ProbeState::Ok) && !draining.load();
+  }
+  void listen_health();
+  void accept_health();
+  void serve_health(const std::shared_ptr<HealthConn>& c);
+  std::string health_reply(const std::string& head);
+  void close_health();
+  // render_thread.cpp
+  void run_probe();
 
   // listeners.cpp
   void sweep();

@@ -39,6 +39,8 @@ int main(int argc, char** argv) {
   double max_write_queue_mb = 64.0;
   double gpu_budget_mb = 2048.0, cache_budget_mb = 1024.0, clearance_cache_mb = 256.0;
   unsigned decode_workers = 0;
+  std::string health;
+  double drain_linger_s = 0.5;
   app.add_option("--scene", scene, "scene package directory")->required();
   auto* listen_opt = app.add_option("--listen", listen, "TCP listen address HOST:PORT (default 127.0.0.1:7450; "
                                                         "port 0 = ephemeral)");
@@ -77,6 +79,12 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.01, 1e7));
   app.add_option("--drain-timeout", drain_timeout_s, "on SIGTERM/SIGINT, wait at most this long for in-flight work")
       ->check(CLI::Range(0.0, 1e6));
+  app.add_option("--health", health,
+                 "HTTP health endpoint HOST:PORT: GET /health 200 once the start-up probe render succeeded, 503 "
+                 "while starting or draining; GET /live 200 unless the probe failed");
+  app.add_option("--drain-linger", drain_linger_s,
+                 "on shutdown, after the drain, keep sessions open this long answering ShuttingDown, seconds")
+      ->check(CLI::Range(0.0, 600.0));
   app.add_option("--gpu-budget-mb", gpu_budget_mb, "GPU memory for resident chunk meshes, MiB (LRU beyond it)")
       ->check(CLI::Range(1.0, 1048576.0));
   app.add_option("--cache-budget-mb", cache_budget_mb, "CPU cache of decoded chunks, MiB (LRU beyond it)")
@@ -105,6 +113,11 @@ int main(int argc, char** argv) {
     cfg.listen_host.clear();  // Unix socket only
   }
   cfg.unix_path = unix_path;
+  if (!health.empty() && !parse_listen(health, cfg.health_host, cfg.health_port)) {
+    std::cerr << "ssdfd: --health \"" << health << "\": expected HOST:PORT\n";
+    return 2;
+  }
+  cfg.drain_linger = std::chrono::milliseconds(int64_t(drain_linger_s * 1000.0));
   cfg.limits.max_width = cfg.limits.max_height = max_resolution;
   cfg.idle_timeout = std::chrono::milliseconds(int64_t(idle_timeout_s * 1000.0));
   cfg.handshake_timeout = std::chrono::milliseconds(int64_t(handshake_timeout_s * 1000.0));
@@ -142,6 +155,9 @@ int main(int argc, char** argv) {
     bo.clearance_cache_bytes = uint64_t(clearance_cache_mb * 1024.0 * 1024.0);
     server::Server srv(cfg, server::make_scene_backend(scene, bo));
     srv.start();
+    // Before the listening line: tools that wait for that line stop reading there.
+    if (srv.health_port() >= 0)
+      std::printf("ssdfd: health on %s:%d\n", cfg.health_host.c_str(), srv.health_port());
     if (srv.port() >= 0) std::printf("ssdfd: listening on %s\n", srv.tcp_endpoint().c_str());
     if (!cfg.unix_path.empty()) std::printf("ssdfd: listening on unix:%s\n", cfg.unix_path.c_str());
     std::fflush(stdout);

@@ -36,6 +36,15 @@ class FakeBackend final : public server::RenderBackend {
 
   void start() override {}
   void stop() override {}
+  // The start-up probe (health check) without touching the render counters
+  // tests wait on; fail_probe_ / probe_delay_ms_ are set before start().
+  void probe() override {
+    if (probe_delay_ms_ > 0) std::this_thread::sleep_for(std::chrono::milliseconds(probe_delay_ms_.load()));
+    ++probes_;
+    if (fail_probe_) throw std::runtime_error("fake probe failure");
+  }
+  std::atomic<bool> fail_probe_{false};
+  std::atomic<int> probe_delay_ms_{0}, probes_{0};
 
   server::BackendImage render(const protocol::RenderRequest& r, const server::SessionScene& scene, uint32_t seed,
                               double wait_ms) override {

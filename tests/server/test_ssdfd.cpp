@@ -19,6 +19,8 @@
 #include <fstream>
 #include <future>
 #include <random>
+#include <set>
+#include <atomic>
 
 #include <fcntl.h>
 #include <poll.h>
@@ -26,6 +28,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "support/http_get.hpp"
 #include "support/ssdfd_process.hpp"
 
 #ifdef SSDF_HAVE_SSDFD
@@ -417,6 +420,108 @@ TEST(Ssdfd, UnixSocket) {
   EXPECT_EQ(must_render(c, view(16)).distance.size(), 256u);
   EXPECT_EQ(d.terminate(SIGINT), 0);
   EXPECT_FALSE(fs::exists(path));  // removed on shutdown
+}
+
+// SIGTERM under load on the real server: eight clients (four with one
+// request in flight, four pipelining three), renders of the real renderer.
+// Every request sent is answered — its result, bit-identical to the
+// reference of its view, or ShuttingDown once the drain began — and no
+// connection closes before its requests are answered. The health endpoint
+// says ready before and 503 (draining) during the drain; exit code 0.
+TEST(Ssdfd, SigtermUnderLoadAnswersEveryRequest) {
+  Ssdfd d({"--health", "127.0.0.1:0", "--drain-linger", "0.5"});
+  ASSERT_FALSE(d.address.empty());
+  ASSERT_FALSE(d.health_address.empty());
+  ssdf_test::HttpAnswer h;
+  for (int i = 0; i < 500 && h.status != 200; ++i) {
+    h = ssdf_test::http_get(d.health_address, "/health");
+    if (h.status != 200) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(h.status, 200) << h.body;
+  std::vector<std::vector<float>> ref(8);
+  {
+    SyncClient c = d.client();
+    for (int k = 0; k < 8; ++k) ref[size_t(k)] = must_render(c, view(24, 0.05f * float(k))).distance;
+  }
+  struct Tally {
+    int sent = 0, results = 0, refused = 0, superseded = 0, wrong = 0;
+    bool cut_off = false;
+  };
+  std::atomic<int> answered{0};
+  auto client_loop = [&](int k, int in_flight) {
+    Tally t;
+    SyncClient c = d.client();
+    uint64_t next = 1;
+    std::set<uint64_t> outstanding;
+    bool stop = false;
+    while (!stop || !outstanding.empty()) {
+      while (!stop && int(outstanding.size()) < in_flight) {
+        try {
+          // Pipelined clients mix in stats requests (a session keeps one queued render: more would supersede).
+          if (in_flight > 1 && next % 2 == 0)
+            c.send(encode(next, StatsRequest{}));
+          else
+            c.send(encode(next, view(24, 0.05f * float(k))));
+        } catch (const ClientError&) {
+          t.cut_off = true;
+          return t;
+        }
+        outstanding.insert(next++);
+        ++t.sent;
+      }
+      Frame f;
+      try {
+        f = c.receive(30000);
+      } catch (const ClientError&) {
+        t.cut_off = true;
+        return t;
+      }
+      if (!outstanding.erase(f.request_id())) {
+        ++t.wrong;
+        continue;
+      }
+      ++answered;
+      if (f.type() == MessageType::RenderResult) {
+        auto r = decode_render_result(f);
+        if (r.ok() && same_bits(r.value().distance, ref[size_t(k)])) ++t.results;
+        else ++t.wrong;
+      } else if (f.type() == MessageType::Stats) {
+        ++t.results;
+      } else if (code_of(f) == ErrorCode::ShuttingDown) {
+        ++t.refused;
+        stop = true;
+      } else if (code_of(f) == ErrorCode::Superseded) {
+        ++t.superseded;  // a pipelined render replaced by the next one: answered too
+      } else {
+        ++t.wrong;
+      }
+    }
+    t.cut_off = !c.wait_closed(10000);
+    return t;
+  };
+  std::vector<std::future<Tally>> clients;
+  for (int k = 0; k < 8; ++k) clients.push_back(std::async(std::launch::async, client_loop, k, k < 4 ? 1 : 3));
+  while (answered.load() < 40) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ::kill(d.pid, SIGTERM);
+  bool saw_draining = false;
+  for (int i = 0; i < 100 && !saw_draining; ++i) {
+    h = ssdf_test::http_get(d.health_address, "/health", 1000);
+    saw_draining = h.status == 503 && h.body.find("draining") != std::string::npos;
+    if (h.status == 0) break;  // already gone
+  }
+  int results = 0;
+  for (auto& f : clients) {
+    const Tally t = f.get();
+    EXPECT_FALSE(t.cut_off) << "a connection closed with requests unanswered";
+    EXPECT_EQ(t.wrong, 0);
+    EXPECT_EQ(t.sent, t.results + t.refused + t.superseded);
+    EXPECT_GE(t.refused, 1);
+    results += t.results;
+  }
+  EXPECT_GE(results, 10);
+  EXPECT_TRUE(saw_draining) << "the health endpoint never said draining";
+  ::waitpid(d.pid, &d.status, 0);
+  EXPECT_TRUE(WIFEXITED(d.status) && WEXITSTATUS(d.status) == 0) << d.log_text();
 }
 
 #endif  // SSDF_HAVE_SSDFD

@@ -36,20 +36,25 @@ inline void add_box(data_tools::PackageWriter& w, uint32_t id, glm::vec3 lo, glm
   w.add_mesh(id, p, idx);
 }
 
-// `ssdfd --scene SCENE --listen 127.0.0.1:0 EXTRA...` as a child process.
-// address is taken from its "ssdfd: listening on HOST:PORT" line (empty if
-// it did not start within startup_timeout_ms); stderr goes to stderr_path
-// (or /dev/null). The destructor stops a still-running server with SIGTERM,
-// then SIGKILL after 10 s, and always reaps it.
+// `ssdfd --scene SCENE --listen 127.0.0.1:0 EXTRA...` as a child process
+// (EXTRA may give its own --listen). address is taken from its "ssdfd:
+// listening on HOST:PORT" line (empty if it did not start within
+// startup_timeout_ms), health_address from "ssdfd: health on HOST:PORT" (with
+// --health); stderr goes to stderr_path (or /dev/null). The destructor stops
+// a still-running server with SIGTERM, then SIGKILL after 10 s, and always
+// reaps it.
 class SsdfdProcess {
  public:
   pid_t pid = -1;
-  std::string address;
+  std::string address, health_address;
   int status = -1;  // waitpid status once reaped
 
   SsdfdProcess(const std::string& binary, const std::filesystem::path& scene, std::vector<std::string> extra = {},
                const std::filesystem::path& stderr_path = {}, int startup_timeout_ms = 60000) {
-    std::vector<std::string> args = {binary, "--scene", scene.string(), "--listen", "127.0.0.1:0"};
+    std::vector<std::string> args = {binary, "--scene", scene.string()};
+    bool own_listen = false;
+    for (const std::string& a : extra) own_listen = own_listen || a == "--listen";
+    if (!own_listen) args.insert(args.end(), {"--listen", "127.0.0.1:0"});
     args.insert(args.end(), extra.begin(), extra.end());
     int out[2];
     if (::pipe(out) != 0) throw std::runtime_error("pipe failed");
@@ -78,6 +83,8 @@ class SsdfdProcess {
         line += c;
         continue;
       }
+      static constexpr const char* kHealth = "ssdfd: health on ";
+      if (line.rfind(kHealth, 0) == 0) health_address = line.substr(std::strlen(kHealth));
       if (line.rfind(kPrefix, 0) == 0) {
         address = line.substr(std::strlen(kPrefix));
         break;

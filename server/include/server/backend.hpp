@@ -91,6 +91,12 @@ class RenderBackend {
     (void)request, (void)scene, (void)progress;
     throw BackendError{protocol::ErrorCode::Unsupported, "clearance: not supported by this backend"};
   }
+  // Render thread, once, after start() and before any job: the health
+  // check's proof that the renderer works (server.hpp, health). The default
+  // renders one 8 x 8 view of the scene's smallest object through render()
+  // (a real cull, stream, decode, draw and kernel) and checks the image's
+  // size; throws with what failed.
+  virtual void probe();
   // Render thread, once, last: release GL objects and the context.
   virtual void stop() = 0;
 

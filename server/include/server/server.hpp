@@ -43,7 +43,15 @@
 //     refinement state;
 //   * shutdown (SIGTERM/SIGINT or request_shutdown()): stop accepting, refuse
 //     new requests (ShuttingDown), finish what is queued or running, flush,
-//     then exit.
+//     keep the sessions open for drain_linger more (every request that
+//     arrives meanwhile is answered ShuttingDown, so a client between two
+//     requests is told rather than cut off), then exit;
+//   * health (health_port >= 0): a plain HTTP listener of its own answers
+//     GET /health (or /ready, /) 200 once the start-up probe — one small
+//     real render of the scene on the render thread — succeeded, 503 while
+//     starting, after a failed probe and while draining; GET /live 200
+//     unless the probe failed (draining is alive). Load balancers and
+//     Kubernetes probe it (server/deploy/, docs/architecture.md §7).
 #pragma once
 
 #include <server/backend.hpp>
@@ -82,6 +90,13 @@ struct ServerConfig {
   int max_handshakes_per_peer = 32;
   int max_sessions_per_peer = 0;           // 0 = no per-address cap
   bool handle_signals = true;              // SIGTERM/SIGINT start a graceful shutdown
+  // After the drain (nothing queued, running or unsent) sessions stay open
+  // this long, answering ShuttingDown, before the server exits.
+  std::chrono::milliseconds drain_linger{std::chrono::milliseconds(500)};
+  // Health endpoint (see above): health_port < 0 = none, 0 = ephemeral. Not
+  // subject to the token policy: it says nothing but ready / not ready.
+  std::string health_host = "127.0.0.1";
+  int health_port = -1;
   std::string server_name = "ssdfd";
 };
 
@@ -104,6 +119,11 @@ class Server {
   // Bound TCP port (after start(); useful with port 0), or -1.
   int port() const;
   std::string tcp_endpoint() const;   // "127.0.0.1:PORT"
+  // Bound port of the health listener (after start()), or -1.
+  int health_port() const;
+  // True once the start-up probe render succeeded and while not draining
+  // (what GET /health answers 200 to). Any thread.
+  bool ready() const;
   // Blocks until the server has shut down (signal or request_shutdown()).
   void wait();
   // Starts a graceful shutdown from any thread.
