@@ -29,6 +29,9 @@ packages=(
   assimp-testmodels
   # peak-memory figures in benchmarks (/usr/bin/time -v)
   time
+  # replicas behind a load balancer (server/deploy/haproxy; its integration
+  # test and bench/bench_scale)
+  haproxy
   # Python client tests (client/python): pip for its PyPI packages below
   python3 python3-pip
   # IFC import: the virtual environment with ifcopenshell (below)

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 namespace client {
 
@@ -55,45 +56,153 @@ std::string read_token_file(const std::filesystem::path& path) {
   return t;
 }
 
+std::vector<std::string> split_addresses(const std::string& list) {
+  std::vector<std::string> out;
+  size_t at = 0;
+  while (at <= list.size()) {
+    const size_t comma = std::min(list.find(',', at), list.size());
+    std::string a = list.substr(at, comma - at);
+    while (!a.empty() && std::isspace(static_cast<unsigned char>(a.front()))) a.erase(a.begin());
+    while (!a.empty() && std::isspace(static_cast<unsigned char>(a.back()))) a.pop_back();
+    if (!a.empty()) out.push_back(a);
+    at = comma + 1;
+  }
+  return out;
+}
+
+namespace {
+// A refusal at connect time that another server (or the same one later) may
+// not give: try on.
+bool worth_another_server(const Error& e) {
+  return e.kind() == Error::Kind::Connect ||
+         (e.kind() == Error::Kind::Server &&
+          (e.code() == ErrorCode::ShuttingDown || e.code() == ErrorCode::TooManySessions)) ||
+         (e.kind() == Error::Kind::Io);  // lost while replaying the scene state
+}
+}  // namespace
+
 Client Client::connect(const ConnectOptions& options) {
   Client c;
   c.options_ = options;
-  c.reconnect();
+  c.addresses_ = {options.address};
+  for (const std::string& a : options.fallback_addresses)
+    if (!a.empty() && std::find(c.addresses_.begin(), c.addresses_.end(), a) == c.addresses_.end())
+      c.addresses_.push_back(a);
+  try {
+    c.connect_to(0);
+  } catch (const Error& e) {
+    if (options.reconnect_attempts <= 0 || !worth_another_server(e)) throw;
+    c.recover();
+  }
   return c;
 }
 
-void Client::reconnect() {
+void Client::reconnect() { connect_to(current_); }
+
+void Client::connect_to(size_t index) {
   sock_.close();
   outstanding_.clear();
   abandoned_.clear();
   stash_.clear();
+  current_ = index;
+  const std::string& address = addresses_[index];
   try {
-    sock_ = protocol::SyncClient::connect(options_.address, options_.timeout_ms);
+    sock_ = protocol::SyncClient::connect(address, options_.timeout_ms);
   } catch (const protocol::ClientError& e) {
-    throw Error(Error::Kind::Connect, "cannot connect to " + options_.address + ": " + os_reason(e.what()));
+    throw Error(Error::Kind::Connect, "cannot connect to " + address + ": " + os_reason(e.what()));
   }
   std::variant<protocol::Welcome, protocol::ProtocolError> w;
   try {
     w = sock_.hello(options_.token, options_.client_name);
   } catch (const protocol::ClientError& e) {
     sock_.close();
-    throw Error(Error::Kind::Connect, "handshake with " + options_.address + " failed: " + e.what());
+    throw Error(Error::Kind::Connect, "handshake with " + address + " failed: " + e.what());
   }
   if (w.index() == 1) {
     sock_.close();
     const auto& e = std::get<1>(w);
     if (e.code == ErrorCode::BadToken)
       throw Error(Error::Kind::Auth,
-                  "server " + options_.address + " refused the token (" +
+                  "server " + address + " refused the token (" +
                       (options_.token.empty() ? std::string("none given; use --token-file") : "wrong token") + ")",
                   e.code);
-    throw server_error(e, "handshake with " + options_.address);
+    throw server_error(e, "handshake with " + address);
   }
   welcome_ = std::get<0>(w);
 }
 
+void Client::replay_state() {
+  CallOptions call;
+  call.timeout_ms = std::max(options_.timeout_ms, 30000);
+  if (state_time_) {
+    const uint64_t id = sock_.next_id();
+    ack_call(protocol::encode(id, protocol::SetAnimationTime{*state_time_}), id, call, "replay animation time");
+  }
+  for (const auto& [object, m] : state_transforms_) {
+    const uint64_t id = sock_.next_id();
+    ack_call(protocol::encode(id, protocol::SetObjectTransform{object, m, false}), id, call,
+             "replay transform of object " + std::to_string(object));
+  }
+}
+
+void Client::recover() {
+  const std::string was = addresses_[current_];
+  const size_t first = current_;
+  const int attempts = std::max(1, options_.reconnect_attempts);
+  int backoff_ms = std::max(1, options_.reconnect_backoff_ms);
+  std::optional<Error> last;
+  for (int a = 0; a < attempts; ++a) {
+    if (a > 0) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(backoff_ms));
+      backoff_ms = std::min(2 * backoff_ms, 2000);
+    }
+    // The address it was on first (a proxy in front of replicas), then the others.
+    for (size_t k = 0; k < addresses_.size(); ++k) {
+      try {
+        connect_to((first + k) % addresses_.size());
+        replay_state();
+        ++reconnects_;
+        if (options_.on_reconnect) options_.on_reconnect("connection to " + was + " lost", connected_address());
+        return;
+      } catch (const Error& e) {
+        if (!worth_another_server(e)) throw;
+        last = e;
+      }
+    }
+  }
+  sock_.close();
+  throw Error(last->kind(),
+              std::string(last->what()) + " (gave up after " + std::to_string(attempts) + " reconnect attempt" +
+                  (attempts == 1 ? "" : "s") + ")",
+              last->code());
+}
+
+template <class Fn>
+auto Client::with_recovery(Fn&& fn) -> decltype(fn()) {
+  for (int attempt = 0;; ++attempt) {
+    try {
+      if (!sock_ && options_.reconnect_attempts > 0) recover();
+      return fn();
+    } catch (const Error& e) {
+      const bool lost = e.kind() == Error::Kind::Io && !sock_;
+      const bool draining = e.kind() == Error::Kind::Server && e.code() == ErrorCode::ShuttingDown;
+      if (!(lost || draining) || attempt >= options_.reconnect_attempts) throw;
+      recover();
+    }
+  }
+}
+
 void Client::require_connected() const {
-  if (!sock_) throw Error(Error::Kind::Io, "not connected to " + options_.address + " (call reconnect())");
+  if (!sock_) throw Error(Error::Kind::Io, "not connected to " + connected_address() + " (call reconnect())");
+}
+
+void Client::send_frame(const std::vector<uint8_t>& frame) {
+  try {
+    sock_.send(frame);
+  } catch (const protocol::ClientError& e) {
+    sock_.close();
+    throw Error(Error::Kind::Io, "connection to " + connected_address() + " lost: " + e.what());
+  }
 }
 
 std::optional<protocol::Frame> Client::next_frame(int timeout_ms) {
@@ -101,7 +210,7 @@ std::optional<protocol::Frame> Client::next_frame(int timeout_ms) {
     return sock_.try_receive(timeout_ms);
   } catch (const protocol::ClientError& e) {
     sock_.close();
-    throw Error(Error::Kind::Io, "connection to " + options_.address + " lost: " + e.what());
+    throw Error(Error::Kind::Io, "connection to " + connected_address() + " lost: " + e.what());
   }
 }
 
@@ -118,7 +227,7 @@ protocol::Frame Client::wait_for(uint64_t id, const CallOptions& call) {
       // Give the server a chance to drop the work; its late answer is ignored.
       if (!cancel_sent) cancel(id);
       abandoned_.insert(id);
-      throw Error(Error::Kind::Timeout, "request " + std::to_string(id) + " to " + options_.address +
+      throw Error(Error::Kind::Timeout, "request " + std::to_string(id) + " to " + connected_address() +
                                             ": no answer within " + std::to_string(call.timeout_ms) + " ms");
     }
     std::optional<protocol::Frame> f = next_frame(int(std::min<double>(left, std::max(1, call.poll_ms))));
@@ -133,23 +242,33 @@ protocol::Frame Client::wait_for(uint64_t id, const CallOptions& call) {
       continue;
     }
     throw Error(Error::Kind::Io, "unexpected " + std::string(protocol::to_string(f->type())) + " for request " +
-                                     std::to_string(rid) + " from " + options_.address);
+                                     std::to_string(rid) + " from " + connected_address());
   }
 }
 
-protocol::SceneInfo Client::scene_info(const CallOptions& call) {
+void Client::ack_call(const std::vector<uint8_t>& frame, uint64_t id, const CallOptions& call, const std::string& what) {
   require_connected();
-  const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, protocol::SceneInfoRequest{}));
-  return decode_or_throw<protocol::SceneInfo>(wait_for(id, call), protocol::decode_scene_info, sock_.limits,
-                                              "scene info");
+  send_frame(frame);
+  decode_or_throw<protocol::Ack>(wait_for(id, call), protocol::decode_ack, sock_.limits, what);
+}
+
+protocol::SceneInfo Client::scene_info(const CallOptions& call) {
+  return with_recovery([&] {
+    require_connected();
+    const uint64_t id = sock_.next_id();
+    send_frame(protocol::encode(id, protocol::SceneInfoRequest{}));
+    return decode_or_throw<protocol::SceneInfo>(wait_for(id, call), protocol::decode_scene_info, sock_.limits,
+                                                "scene info");
+  });
 }
 
 protocol::Stats Client::stats(const CallOptions& call) {
-  require_connected();
-  const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, protocol::StatsRequest{}));
-  return decode_or_throw<protocol::Stats>(wait_for(id, call), protocol::decode_stats, sock_.limits, "stats");
+  return with_recovery([&] {
+    require_connected();
+    const uint64_t id = sock_.next_id();
+    send_frame(protocol::encode(id, protocol::StatsRequest{}));
+    return decode_or_throw<protocol::Stats>(wait_for(id, call), protocol::decode_stats, sock_.limits, "stats");
+  });
 }
 
 RenderOutput to_output(protocol::RenderResult&& r) {
@@ -184,22 +303,26 @@ RenderOutput to_output(protocol::RenderResult&& r) {
 }
 
 RenderOutput Client::render(const protocol::RenderRequest& request, const CallOptions& call) {
-  require_connected();
-  const auto t0 = Clock::now();
-  const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, request));
-  RenderOutput o = to_output(decode_or_throw<protocol::RenderResult>(wait_for(id, call), protocol::decode_render_result,
-                                                                     sock_.limits, "render"));
-  o.round_trip_ms = ms_since(t0);
-  return o;
+  return with_recovery([&] {
+    require_connected();
+    const auto t0 = Clock::now();
+    const uint64_t id = sock_.next_id();
+    send_frame(protocol::encode(id, request));
+    RenderOutput o = to_output(decode_or_throw<protocol::RenderResult>(
+        wait_for(id, call), protocol::decode_render_result, sock_.limits, "render"));
+    o.round_trip_ms = ms_since(t0);
+    return o;
+  });
 }
 
 protocol::PointQueryResult Client::point_query(const protocol::PointQuery& query, const CallOptions& call) {
-  require_connected();
-  const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, query));
-  protocol::PointQueryResult r = decode_or_throw<protocol::PointQueryResult>(
-      wait_for(id, call), protocol::decode_point_query_result, sock_.limits, "point query");
+  protocol::PointQueryResult r = with_recovery([&] {
+    require_connected();
+    const uint64_t id = sock_.next_id();
+    send_frame(protocol::encode(id, query));
+    return decode_or_throw<protocol::PointQueryResult>(wait_for(id, call), protocol::decode_point_query_result,
+                                                       sock_.limits, "point query");
+  });
   if (r.distance.size() != query.points.size() || r.object_id.size() != query.points.size() ||
       r.closest.size() != query.points.size())
     throw Error(Error::Kind::Io, "point query: " + std::to_string(query.points.size()) + " points sent, " +
@@ -210,53 +333,60 @@ protocol::PointQueryResult Client::point_query(const protocol::PointQuery& query
 protocol::ClearanceResult Client::clearance(const protocol::ClearanceRequest& request,
                                             const std::function<void(const protocol::ClearanceProgress&)>& progress,
                                             const CallOptions& call) {
-  require_connected();
-  const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, request));
-  // Every frame gets the whole timeout (progress frames keep a long analysis
-  // alive); after a cancel the server answers with the partial report.
-  CallOptions each = call;
-  for (;;) {
-    protocol::Frame f = wait_for(id, each);
-    if (each.cancel && each.cancel->cancelled()) each.cancel.reset();  // wait_for sent the Cancel
-    if (f.type() == protocol::MessageType::ClearanceProgress) {
-      auto p = protocol::decode_clearance_progress(f, sock_.limits);
-      if (!p.ok()) throw server_error(p.error(), "clearance progress");
-      if (progress) progress(p.value());
-      continue;
+  // After a reconnect the analysis starts again on the new session.
+  return with_recovery([&] {
+    require_connected();
+    const uint64_t id = sock_.next_id();
+    send_frame(protocol::encode(id, request));
+    // Every frame gets the whole timeout (progress frames keep a long analysis
+    // alive); after a cancel the server answers with the partial report.
+    CallOptions each = call;
+    for (;;) {
+      protocol::Frame f = wait_for(id, each);
+      if (each.cancel && each.cancel->cancelled()) each.cancel.reset();  // wait_for sent the Cancel
+      if (f.type() == protocol::MessageType::ClearanceProgress) {
+        auto p = protocol::decode_clearance_progress(f, sock_.limits);
+        if (!p.ok()) throw server_error(p.error(), "clearance progress");
+        if (progress) progress(p.value());
+        continue;
+      }
+      return decode_or_throw<protocol::ClearanceResult>(f, protocol::decode_clearance_result, sock_.limits,
+                                                        "clearance");
     }
-    return decode_or_throw<protocol::ClearanceResult>(f, protocol::decode_clearance_result, sock_.limits,
-                                                      "clearance");
-  }
+  });
 }
 
+// The scene state is remembered once acknowledged, for replay_state().
 void Client::set_animation_time(double time_s, const CallOptions& call) {
-  require_connected();
-  const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, protocol::SetAnimationTime{time_s}));
-  decode_or_throw<protocol::Ack>(wait_for(id, call), protocol::decode_ack, sock_.limits, "set animation time");
+  with_recovery([&] {
+    const uint64_t id = sock_.next_id();
+    ack_call(protocol::encode(id, protocol::SetAnimationTime{time_s}), id, call, "set animation time");
+  });
+  state_time_ = time_s;
 }
 
 void Client::set_object_transform(uint32_t object_id, const std::array<float, 16>& matrix, const CallOptions& call) {
-  require_connected();
-  const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, protocol::SetObjectTransform{object_id, matrix, false}));
-  decode_or_throw<protocol::Ack>(wait_for(id, call), protocol::decode_ack, sock_.limits,
-                                 "set transform of object " + std::to_string(object_id));
+  with_recovery([&] {
+    const uint64_t id = sock_.next_id();
+    ack_call(protocol::encode(id, protocol::SetObjectTransform{object_id, matrix, false}), id, call,
+             "set transform of object " + std::to_string(object_id));
+  });
+  state_transforms_[object_id] = matrix;
 }
 
 void Client::reset_object_transform(uint32_t object_id, const CallOptions& call) {
-  require_connected();
-  const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, protocol::SetObjectTransform{object_id, {}, true}));
-  decode_or_throw<protocol::Ack>(wait_for(id, call), protocol::decode_ack, sock_.limits,
-                                 "reset transform of object " + std::to_string(object_id));
+  with_recovery([&] {
+    const uint64_t id = sock_.next_id();
+    ack_call(protocol::encode(id, protocol::SetObjectTransform{object_id, {}, true}), id, call,
+             "reset transform of object " + std::to_string(object_id));
+  });
+  state_transforms_.erase(object_id);
 }
 
 uint64_t Client::submit_render(const protocol::RenderRequest& request) {
   require_connected();
   const uint64_t id = sock_.next_id();
-  sock_.send(protocol::encode(id, request));
+  send_frame(protocol::encode(id, request));
   outstanding_.insert(id);
   return id;
 }
@@ -265,7 +395,7 @@ void Client::cancel(uint64_t request_id) {
   require_connected();
   const uint64_t id = sock_.next_id();
   abandoned_.insert(id);  // the CancelResult itself is of no interest
-  sock_.send(protocol::encode(id, protocol::Cancel{request_id}));
+  send_frame(protocol::encode(id, protocol::Cancel{request_id}));
 }
 
 std::optional<AsyncAnswer> Client::poll(int timeout_ms) {
@@ -285,7 +415,7 @@ std::optional<AsyncAnswer> Client::poll(int timeout_ms) {
     if (abandoned_.erase(rid)) continue;
     if (!outstanding_.erase(rid))
       throw Error(Error::Kind::Io, "unexpected " + std::string(protocol::to_string(f->type())) + " for request " +
-                                       std::to_string(rid) + " from " + options_.address);
+                                       std::to_string(rid) + " from " + connected_address());
     AsyncAnswer a{rid, Error(Error::Kind::Io, "")};
     try {
       a.result = to_output(

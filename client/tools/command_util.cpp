@@ -1,6 +1,8 @@
 // Helpers shared by ssdf-client's subcommands; see commands.hpp.
 #include "commands.hpp"
 
+#include <vgr/format/render_files.hpp>
+
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -19,14 +21,13 @@ std::string read_text(const fs::path& p) {
 }
 
 void write_text_atomic(const fs::path& p, const std::string& text) {
-  const fs::path tmp = p.string() + ".part";
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    if (!f) throw Error(Error::Kind::Io, tmp.string() + ": cannot create");
-    f << text;
-    if (!f) throw Error(Error::Kind::Io, tmp.string() + ": write failed");
+  // vgr's atomic writer: PATH.part, renamed over PATH; a full disk is an
+  // error naming the file, with no .part left behind.
+  try {
+    vgr::write_file_atomic(p, text);
+  } catch (const std::exception& e) {
+    throw Error(Error::Kind::Io, e.what());
   }
-  fs::rename(tmp, p);
 }
 
 std::string name_of(const protocol::SceneInfo& info, uint32_t id) {

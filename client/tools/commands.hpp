@@ -27,6 +27,7 @@ using client::ms_since;
 struct CommonOptions {
   std::string server = "127.0.0.1:7450", token_file;
   int timeout_s = 600;
+  int reconnect = 5;   // attempts per request after a lost connection (client::ConnectOptions)
   bool quiet = false;
 };
 

@@ -15,6 +15,7 @@ struct FlythroughOptions {
   RenderOptions render;
   std::string path_file;
   bool resume = false;
+  int parallel = 1;
   std::vector<client::PathFrame> path;  // loaded before connecting
 };
 }  // namespace
@@ -27,11 +28,15 @@ Command add_flythrough_command(CLI::App& app, CommonOptions&) {
   fly_cmd->add_option("--path", fo->path_file, "Path JSON: {\"frames\":[...]} or {\"fps\":F,\"keyframes\":[...]}")->required();
   add_render_options(fly_cmd, fo->render, false);
   fly_cmd->add_flag("--resume", fo->resume, "Skip frames already complete on disk");
+  fly_cmd->add_option("--parallel", fo->parallel,
+                      "Render over N connections (to the servers of --server a,b,c in turn, or N to one server or "
+                      "proxy); the frames are the same as a sequential run's")
+      ->check(CLI::Range(1, 256));
   cmd.check = [fo] { fo->path = client::load_path(fo->path_file); };
   cmd.run = [fo](Context& ctx) {
     ctx.what = "flythrough";
     const protocol::SceneInfo si = ctx.client.scene_info(ctx.call);
-    render_frame_sequence(ctx, si, fo->render, fo->path, fo->resume);
+    render_frame_sequence(ctx, si, fo->render, fo->path, fo->resume, fo->parallel);
   };
   return cmd;
 }

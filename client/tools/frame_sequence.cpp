@@ -12,6 +12,9 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <mutex>
+#include <thread>
+#include <atomic>
 
 #include <unistd.h>
 
@@ -84,9 +87,35 @@ class Progress {
 
 }  // namespace
 
+namespace {
+
+// Worker i's connection: the i-th server of the --server list first, the
+// others as its fallbacks.
+client::ConnectOptions worker_options(const client::ConnectOptions& base, size_t i) {
+  std::vector<std::string> all = {base.address};
+  all.insert(all.end(), base.fallback_addresses.begin(), base.fallback_addresses.end());
+  std::rotate(all.begin(), all.begin() + std::ptrdiff_t(i % all.size()), all.end());
+  client::ConnectOptions o = base;
+  o.address = all.front();
+  o.fallback_addresses.assign(all.begin() + 1, all.end());
+  return o;
+}
+
+// Moves the finished folder PART over DIR (a frame is on disk whole or not
+// at all: a killed run or a full disk leaves at most a *.part folder, which
+// the next run replaces).
+void publish_dir(const fs::path& part, const fs::path& dir) {
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  fs::rename(part, dir, ec);
+  if (ec) throw client::Error(client::Error::Kind::Io, dir.string() + ": cannot rename " + part.filename().string() +
+                                                           " over it: " + ec.message());
+}
+
+}  // namespace
+
 void render_frame_sequence(Context& ctx, const protocol::SceneInfo& si, const RenderOptions& run,
-                           const std::vector<client::PathFrame>& path, bool resume) {
-  client::Client& c = ctx.client;
+                           const std::vector<client::PathFrame>& path, bool resume, int parallel) {
   for (size_t k = 0; k < path.size(); ++k)
     for (const auto& [id, m] : path[k].objects) object_of(si, id, "path frame " + std::to_string(k));
   const fs::path dir = run.out;
@@ -117,30 +146,6 @@ void render_frame_sequence(Context& ctx, const protocol::SceneInfo& si, const Re
       have[k] = true;
       ++skipped;
     }
-  // The session's scene state as this run has set it: only changes are
-  // sent; objects a frame does not list go back to their own pose.
-  std::map<uint32_t, std::array<float, 16>> posed;
-  double posed_time = std::numeric_limits<double>::quiet_NaN();
-  auto pose_scene = [&](const client::PathFrame& f) {
-    if (f.has_time && !(f.time == posed_time)) {
-      c.set_animation_time(f.time, ctx.call);
-      posed_time = f.time;
-    }
-    for (auto it = posed.begin(); it != posed.end();) {
-      if (f.objects.count(it->first)) {
-        ++it;
-        continue;
-      }
-      c.reset_object_transform(it->first, ctx.call);
-      it = posed.erase(it);
-    }
-    for (const auto& [id, m] : f.objects) {
-      auto it = posed.find(id);
-      if (it != posed.end() && it->second == m) continue;
-      c.set_object_transform(id, m, ctx.call);
-      posed[id] = m;
-    }
-  };
   Progress progress(long(path.size()), ctx.common.quiet);
   long done = skipped, rendered = 0;
   if (skipped && !ctx.common.quiet) std::fprintf(stderr, "flythrough: --resume: %ld of %zu frames already on disk\n", skipped, path.size());
@@ -153,56 +158,134 @@ void render_frame_sequence(Context& ctx, const protocol::SceneInfo& si, const Re
   std::ofstream csv(dir / "frames.csv.part", std::ios::binary | std::ios::app);
   for (size_t k = 0; k < path.size(); ++k) {
     const fs::path fd = frame_dir(k);
-    if (have[k]) {
-      if (clearance && fs::is_regular_file(fd / "clearance.json")) {
-        // Fold the saved per-frame report into the whole-run one.
-        const auto j = nlohmann::json::parse(read_text(fd / "clearance.json"), nullptr, false);
-        client::ClearanceReport rep;
-        if (!j.is_discarded())
-          for (const auto& p : j.value("pairs", nlohmann::json::array())) {
-            client::ClearancePair cp;
-            cp.a = p["objects"][0];
-            cp.b = p["objects"][1];
-            cp.name_a = p["object_names"][0];
-            cp.name_b = p["object_names"][1];
-            cp.min_m = p["min_distance_m"];
-            cp.pixel_x = p["pixel"][0];
-            cp.pixel_y = p["pixel"][1];
-            cp.world = {p["world"][0], p["world"][1], p["world"][2]};
-            cp.pixels = p["pixels"];
-            rep.pairs.push_back(cp);
-          }
-        merge_clearance(long(k), rep);
+    if (!have[k] || !clearance || !fs::is_regular_file(fd / "clearance.json")) continue;
+    // Fold the saved per-frame report into the whole-run one.
+    const auto j = nlohmann::json::parse(read_text(fd / "clearance.json"), nullptr, false);
+    client::ClearanceReport rep;
+    if (!j.is_discarded())
+      for (const auto& p : j.value("pairs", nlohmann::json::array())) {
+        client::ClearancePair cp;
+        cp.a = p["objects"][0];
+        cp.b = p["objects"][1];
+        cp.name_a = p["object_names"][0];
+        cp.name_b = p["object_names"][1];
+        cp.min_m = p["min_distance_m"];
+        cp.pixel_x = p["pixel"][0];
+        cp.pixel_y = p["pixel"][1];
+        cp.world = {p["world"][0], p["world"][1], p["world"][2]};
+        cp.pixels = p["pixels"];
+        rep.pairs.push_back(cp);
       }
-      continue;
+    merge_clearance(long(k), rep);
+  }
+
+  // One worker per connection; each poses its own session per frame (the
+  // scene state is per session on the server: only changes are sent;
+  // objects a frame does not list go back to their own pose). Frames are
+  // handed out in order; each is a pure function of its path entry, so the
+  // files do not depend on which connection rendered them.
+  struct Worker {
+    client::Client* c = nullptr;
+    std::map<uint32_t, std::array<float, 16>> posed;
+    double posed_time = std::numeric_limits<double>::quiet_NaN();
+  };
+  std::mutex m;  // rows, have, worst_pairs, csv, progress, counters, failure
+  std::atomic<size_t> next{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr failure;
+  auto render_frame = [&](Worker& w, size_t k) {
+    client::Client& c = *w.c;
+    const client::PathFrame& f = path[k];
+    if (f.has_time && !(f.time == w.posed_time)) {
+      c.set_animation_time(f.time, ctx.call);
+      w.posed_time = f.time;
     }
-    ctx.what = "flythrough frame";
-    pose_scene(path[k]);
+    for (auto it = w.posed.begin(); it != w.posed.end();) {
+      if (f.objects.count(it->first)) {
+        ++it;
+        continue;
+      }
+      c.reset_object_transform(it->first, ctx.call);
+      it = w.posed.erase(it);
+    }
+    for (const auto& [id, mat] : f.objects) {
+      auto it = w.posed.find(id);
+      if (it != w.posed.end() && it->second == mat) continue;
+      c.set_object_transform(id, mat, ctx.call);
+      w.posed[id] = mat;
+    }
     const auto tf = Clock::now();
-    protocol::RenderRequest req = make_request(run, path[k].camera);
+    protocol::RenderRequest req = make_request(run, f.camera);
     if (clearance) ask_for_truth(req, c);
     const client::RenderOutput out = c.render(req, ctx.call);
     const double ms = ms_since(tf);
-    if (clearance) {
-      const client::ClearanceReport rep = client::clearance_report(c, req.camera, out, threshold_m, &si);
-      client::write_clearance(fd, rep);
-      merge_clearance(long(k), rep);
+    const fs::path fd = frame_dir(k), part = fd.string() + ".part";
+    std::error_code ec;
+    fs::remove_all(part, ec);
+    client::ClearanceReport rep;
+    try {
+      if (clearance) {
+        rep = client::clearance_report(c, req.camera, out, threshold_m, &si);
+        client::write_clearance(part, rep);
+      }
+      fs::create_directories(part);
+      nlohmann::json objects = nlohmann::json::array();
+      for (const auto& [id, mat] : f.objects) objects.push_back({{"id", id}, {"matrix", mat}});
+      write_text_atomic(part / "frame.json",
+                        nlohmann::json({{"frame", k}, {"ms", ms}, {"time", f.time},
+                                        {"camera", nlohmann::json::parse(client::camera_to_json(req.camera))},
+                                        {"objects", objects}})
+                                .dump(2) + "\n");
+      client::write_render_files(part, out);  // stats.json last: the frame is whole
+      publish_dir(part, fd);
+    } catch (...) {
+      fs::remove_all(part, ec);  // no partial frame left behind (a full disk, say)
+      throw;
     }
-    fs::create_directories(fd);
-    nlohmann::json objects = nlohmann::json::array();
-    for (const auto& [id, m] : path[k].objects) objects.push_back({{"id", id}, {"matrix", m}});
-    write_text_atomic(fd / "frame.json",
-                      nlohmann::json({{"frame", k}, {"ms", ms}, {"time", path[k].time},
-                                      {"camera", nlohmann::json::parse(client::camera_to_json(req.camera))},
-                                      {"objects", objects}})
-                              .dump(2) + "\n");
-    client::write_render_files(fd, out);  // stats.json last: the frame is whole
+    std::lock_guard lock(m);
+    if (clearance) merge_clearance(long(k), rep);
     rows[k] = summarise(long(k), ms, out.stats_json);
     have[k] = true;
     csv << csv_row(rows[k]) << std::flush;
     ++done;
     ++rendered;
     progress.update(done, rendered);
+  };
+  const std::vector<bool> on_disk = have;  // read by every worker; `have` changes under m
+  auto work = [&](Worker& w) {
+    try {
+      for (size_t k; !failed && (k = next++) < path.size();)
+        if (!on_disk[k]) render_frame(w, k);
+    } catch (...) {
+      std::lock_guard lock(m);
+      if (!failure) failure = std::current_exception();
+      failed = true;
+    }
+  };
+  ctx.what = "flythrough frame";
+  const size_t todo = path.size() - size_t(skipped);
+  const size_t workers = std::max<size_t>(1, std::min(size_t(std::max(1, parallel)), todo));
+  std::vector<client::Client> extra;  // connections 2..N
+  try {
+    for (size_t i = 1; i < workers; ++i) extra.push_back(client::Client::connect(worker_options(ctx.client.options(), i)));
+  } catch (const client::Error&) {
+    ctx.what = "flythrough: --parallel connection";
+    throw;
+  }
+  std::vector<Worker> ws(workers);
+  ws[0].c = &ctx.client;
+  for (size_t i = 1; i < workers; ++i) ws[i].c = &extra[i - 1];
+  {
+    std::vector<std::thread> threads;
+    for (size_t i = 1; i < workers; ++i) threads.emplace_back(work, std::ref(ws[i]));
+    work(ws[0]);
+    for (auto& t : threads) t.join();
+  }
+  if (failure) {
+    csv.close();
+    std::error_code ec;
+    fs::remove(dir / "frames.csv.part", ec);  // the frames on disk are whole; --resume finds them
+    std::rethrow_exception(failure);
   }
   csv.close();
   {  // rows in frame order

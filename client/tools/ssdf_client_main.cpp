@@ -21,7 +21,15 @@ int main(int argc, char** argv) {
   CLI::App app{"ssdf-client — talk to an ssdfd server: scene info, distance images, point queries, fly-throughs"};
   app.require_subcommand(1);
   CommonOptions common;
-  app.add_option("--server", common.server, "HOST:PORT or unix:PATH")->capture_default_str();
+  app.add_option("--server", common.server,
+                 "HOST:PORT or unix:PATH; a comma-separated list: fail over to the next (and spread "
+                 "flythrough --parallel over them)")
+      ->capture_default_str();
+  app.add_option("--reconnect", common.reconnect,
+                 "After a lost connection (or a draining server), reconnect, replay the session's scene state and "
+                 "retry, up to N times per request (0 = fail at once)")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
   app.add_option("--token-file", common.token_file, "File holding the server's auth token");
   app.add_option("--timeout", common.timeout_s, "Seconds to wait for each answer")->check(CLI::Range(1, 86400))->capture_default_str();
   app.add_flag("-q,--quiet", common.quiet, "No progress on stderr");
@@ -45,7 +53,15 @@ int main(int argc, char** argv) {
   const char* what = "ssdf-client";
   try {
     client::ConnectOptions co;
-    co.address = common.server;
+    const std::vector<std::string> servers = client::split_addresses(common.server);
+    if (servers.empty()) throw UsageError("--server \"" + common.server + "\": no address");
+    co.address = servers.front();
+    co.fallback_addresses.assign(servers.begin() + 1, servers.end());
+    co.reconnect_attempts = common.reconnect;
+    if (!common.quiet)
+      co.on_reconnect = [](const std::string& why, const std::string& to) {
+        std::fprintf(stderr, "ssdf-client: %s; reconnected to %s, session state replayed\n", why.c_str(), to.c_str());
+      };
     if (!common.token_file.empty()) co.token = client::read_token_file(common.token_file);
     const Command* cmd = nullptr;
     for (const Command& c : commands)

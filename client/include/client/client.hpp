@@ -20,6 +20,7 @@
 #include <deque>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <set>
@@ -54,7 +55,24 @@ struct ConnectOptions {
   std::string token;                       // "" when the server runs without one
   std::string client_name = "ssdf-client";
   int timeout_ms = 5000;                   // connect + handshake
+  // Failover (docs/architecture.md §7): when the connection is lost, or a
+  // draining server answers ShuttingDown, a synchronous call reconnects —
+  // to the address it was on, then to the others of `address` +
+  // `fallback_addresses` in turn — replays the session's scene state
+  // (animation time, object transforms) on the new session and sends the
+  // request again, up to reconnect_attempts times per call (0 = never; a
+  // lost connection is then Error(Io)). Every request is idempotent in a
+  // given scene state, so a request whose answer was lost may be sent twice.
+  // A refinement series restarts on the new session (refined = false).
+  int reconnect_attempts = 0;
+  int reconnect_backoff_ms = 100;          // before the 2nd attempt; doubles, at most 2000
+  std::vector<std::string> fallback_addresses;
+  // Told after each reconnect (recover()): the reason and the new address.
+  std::function<void(const std::string& reason, const std::string& address)> on_reconnect;
 };
+
+// "a,b,c" -> {"a","b","c"} (empty items dropped): ssdf-client's --server list.
+std::vector<std::string> split_addresses(const std::string& list);
 
 // An H x W image, row 0 = top (docs/architecture.md §9).
 template <class T>
@@ -131,11 +149,20 @@ class Client {
   explicit operator bool() const { return bool(sock_); }
 
   // Drops the connection (and every outstanding request) and connects again
-  // with the same options.
+  // with the same options, to the address it was on. The session's scene
+  // state is not replayed (recover() does that).
   void reconnect();
+  // What a call does on a lost connection: reconnects (trying the addresses
+  // in turn, with back-off, up to reconnect_attempts times) and replays the
+  // scene state this client set. Throws the last Error if no server took it.
+  void recover();
 
   const protocol::Welcome& welcome() const { return welcome_; }
   const ConnectOptions& options() const { return options_; }
+  // The address of the current connection (address or a fallback).
+  const std::string& connected_address() const { return addresses_[current_]; }
+  // How many times a call reconnected (recover()) so far.
+  uint64_t reconnects() const { return reconnects_; }
 
   protocol::SceneInfo scene_info(const CallOptions& call = {});
   protocol::Stats stats(const CallOptions& call = {});
@@ -176,8 +203,23 @@ class Client {
   protocol::Frame wait_for(uint64_t id, const CallOptions& call);
   std::optional<protocol::Frame> next_frame(int timeout_ms);
   void require_connected() const;
+  void send_frame(const std::vector<uint8_t>& frame);
+  void connect_to(size_t index);
+  // Runs fn; when it fails because the connection was lost or the server is
+  // draining, recover()s and runs it again (options_.reconnect_attempts).
+  template <class Fn>
+  auto with_recovery(Fn&& fn) -> decltype(fn());
+  void ack_call(const std::vector<uint8_t>& frame, uint64_t id, const CallOptions& call, const std::string& what);
+  void replay_state();
 
   ConnectOptions options_;
+  std::vector<std::string> addresses_{std::string()};  // address, then the fallbacks
+  size_t current_ = 0;
+  uint64_t reconnects_ = 0;
+  // The scene state this client set on its session (acknowledged), replayed
+  // on a new session after a reconnect.
+  std::optional<double> state_time_;
+  std::map<uint32_t, std::array<float, 16>> state_transforms_;
   protocol::SyncClient sock_;
   protocol::Welcome welcome_;
   std::set<uint64_t> outstanding_;         // async renders not yet answered

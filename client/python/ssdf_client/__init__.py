@@ -78,14 +78,29 @@ class RenderResultData:
     error_bound_m: float = -1.0                # over the image's finite pixels; -1 = not stated
 
     def save(self, out_dir: str) -> None:
-        """Writes distance.npy, nearest_id.npy, color.png, stats.json like ssdf-render."""
+        """Writes distance.npy, nearest_id.npy, color.png, stats.json like ssdf-render: each file to NAME.part,
+        then renamed over NAME, stats.json last (its presence marks a whole frame); a failed write (a full disk)
+        raises SsdfError naming the file and leaves no .part file."""
         os.makedirs(out_dir, exist_ok=True)
-        np.save(os.path.join(out_dir, "distance.npy"), self.distance)
-        np.save(os.path.join(out_dir, "nearest_id.npy"), self.nearest_id)
-        with open(os.path.join(out_dir, "color.png"), "wb") as f:
-            f.write(self.color_png)
-        with open(os.path.join(out_dir, "stats.json"), "w") as f:
-            f.write(json.dumps(self.stats, indent=2) + "\n")
+
+        def publish(name, write):
+            final = os.path.join(out_dir, name)
+            part = final + ".part"
+            try:
+                with open(part, "wb") as f:
+                    write(f)
+                os.replace(part, final)
+            except OSError as e:
+                try:
+                    os.remove(part)
+                except OSError:
+                    pass
+                raise SsdfError(f"{part}: write failed: {(e.strerror or str(e)).lower()}") from None
+
+        publish("distance.npy", lambda f: np.save(f, self.distance))
+        publish("nearest_id.npy", lambda f: np.save(f, self.nearest_id))
+        publish("color.png", lambda f: f.write(self.color_png))
+        publish("stats.json", lambda f: f.write((json.dumps(self.stats, indent=2) + "\n").encode()))
 
 
 def _camera(c: dict) -> dict:
@@ -100,31 +115,85 @@ def _camera(c: dict) -> dict:
     return out
 
 
+def _animation_time_payload(time_s: float) -> bytes:
+    b = flatbuffers.Builder(32)
+    SetAnimationTime.SetAnimationTimeStart(b)
+    SetAnimationTime.SetAnimationTimeAddTimeS(b, float(time_s))
+    b.Finish(SetAnimationTime.SetAnimationTimeEnd(b))
+    return b.Output()
+
+
+def _transform_payload(object_id: int, m) -> bytes:
+    """m: float32 4x4 (m[row, col]) or None (back to the scene's own pose)."""
+    b = flatbuffers.Builder(128)
+    mv = None
+    if m is not None:
+        flat = np.asarray(m, dtype=np.float32).T.reshape(16)  # column-major on the wire
+        SetObjectTransform.SetObjectTransformStartMatrixVector(b, 16)
+        for v in flat[::-1]:
+            b.PrependFloat32(float(v))
+        mv = b.EndVector()
+    SetObjectTransform.SetObjectTransformStart(b)
+    SetObjectTransform.SetObjectTransformAddObjectId(b, int(object_id))
+    if mv is not None:
+        SetObjectTransform.SetObjectTransformAddMatrix(b, mv)
+    b.Finish(SetObjectTransform.SetObjectTransformEnd(b))
+    return b.Output()
+
+
+class ConnectionLost(SsdfError):
+    """The connection dropped (server killed, proxy closed it); with reconnect > 0 the client recovers from it."""
+
+
 class Client:
-    """A blocking connection to ssdfd. address: "HOST:PORT" or "unix:PATH"."""
+    """A blocking connection to ssdfd. address: "HOST:PORT" or "unix:PATH", or a comma-separated list of them
+    (failover order). reconnect > 0: when the connection is lost or a draining server answers ShuttingDown, a
+    request reconnects (the address it was on, then the others), replays this session's scene state (animation
+    time, object transforms) and is sent again, up to that many times (docs/architecture.md §7)."""
 
     def __init__(self, address: str = "127.0.0.1:7450", token: Optional[str] = None, timeout: float = 300.0,
-                 name: str = "ssdf-client-python"):
-        self.address = address
+                 name: str = "ssdf-client-python", reconnect: int = 0, reconnect_backoff: float = 0.1):
+        self.addresses = [a.strip() for a in address.split(",") if a.strip()]
+        if not self.addresses:
+            raise SsdfError(f'address "{address}": expected HOST:PORT or unix:PATH')
+        self.address = self.addresses[0]
         self.timeout = timeout
+        self.reconnect = int(reconnect)
+        self.reconnect_backoff = float(reconnect_backoff)
+        self.reconnects = 0
+        self._token, self._name = token, name
+        self._sock = None
+        self._state_time = None      # acknowledged scene state, replayed after a reconnect
+        self._state_transforms = {}
+        try:
+            self._connect(0)
+        except SsdfError as e:
+            if self.reconnect <= 0 or e.code == 10:
+                raise
+            self._recover()
+
+    def _connect(self, index: int) -> None:
+        self.close()
+        address = self.address = self.addresses[index]
         self._next_id = 0
         self.version = PROTOCOL_VERSION  # until the Welcome says what was agreed
         try:
             if address.startswith("unix:"):
                 self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-                self._sock.settimeout(timeout)
+                self._sock.settimeout(self.timeout)
                 self._sock.connect(address[5:])
             else:
                 host, _, port = address.rpartition(":")
                 if not host or not port.isdigit():
                     raise SsdfError(f'address "{address}": expected HOST:PORT or unix:PATH')
-                self._sock = socket.create_connection((host.strip("[]"), int(port)), timeout=timeout)
+                self._sock = socket.create_connection((host.strip("[]"), int(port)), timeout=self.timeout)
                 self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         except OSError as e:
+            self.close()
             raise SsdfError(f"cannot connect to {address}: {(e.strerror or str(e)).lower()}") from None
         b = flatbuffers.Builder(64)
-        tok = b.CreateString(token or "")
-        nm = b.CreateString(name)
+        tok = b.CreateString(self._token or "")
+        nm = b.CreateString(self._name)
         Hello.HelloStart(b)
         Hello.HelloAddMinVersion(b, MIN_PROTOCOL_VERSION)
         Hello.HelloAddMaxVersion(b, PROTOCOL_VERSION)
@@ -132,17 +201,65 @@ class Client:
         Hello.HelloAddClientName(b, nm)
         b.Finish(Hello.HelloEnd(b))
         try:
-            _, payload, _ = self._call(T_HELLO, b.Output(), T_WELCOME)
+            _, payload, _ = self._call_once(T_HELLO, b.Output(), T_WELCOME)
         except SsdfError as e:
             self.close()
             if e.code == 10:
-                raise SsdfError(f"server {address} refused the token ({'wrong token' if token else 'none given'})",
+                raise SsdfError(f"server {address} refused the token ({'wrong token' if self._token else 'none given'})",
                                 10) from None
+            if isinstance(e, ConnectionLost):
+                raise SsdfError(f"handshake with {address} failed: {e}") from None
             raise
         w = Welcome.Welcome.GetRootAs(payload, 0)
         self.version = w.Version()
         self.session_id = w.SessionId()
         self.server_name = (w.ServerName() or b"").decode()
+
+    def _replay_state(self) -> None:
+        if self._state_time is not None:
+            self._call_once(T_SET_ANIMATION_TIME, _animation_time_payload(self._state_time), T_ACK)
+        for oid, m in sorted(self._state_transforms.items()):
+            self._call_once(T_SET_OBJECT_TRANSFORM, _transform_payload(oid, m), T_ACK)
+
+    def _recover(self) -> None:
+        """Reconnects (the address it was on first, then the others; back-off between rounds) and replays the
+        scene state. Raises the last error if no server took the session."""
+        import time
+        was = self.address
+        first = self.addresses.index(self.address)
+        last, backoff = None, self.reconnect_backoff
+        for attempt in range(max(1, self.reconnect)):
+            if attempt:
+                time.sleep(backoff)
+                backoff = min(2 * backoff, 2.0)
+            for k in range(len(self.addresses)):
+                try:
+                    self._connect((first + k) % len(self.addresses))
+                    self._replay_state()
+                    self.reconnects += 1
+                    return
+                except SsdfError as e:
+                    if e.code not in (0, 16, 17):  # only lost/refused connections and full or draining servers
+                        raise
+                    last = e
+        self.close()
+        raise SsdfError(f"connection to {was} lost and no server took the session: {last} "
+                        f"(gave up after {max(1, self.reconnect)} attempts)", last.code if last else 0)
+
+    def _call(self, mtype: int, payload: bytes, answer: int):
+        """One request; with reconnect > 0 recovers from a lost connection or a draining server and retries."""
+        attempt = 0
+        while True:
+            try:
+                if self._sock is None and self.reconnect > 0:
+                    self._recover()
+                return self._call_once(mtype, payload, answer)
+            except SsdfError as e:
+                retry = isinstance(e, ConnectionLost) or e.code == 17
+                if not retry or attempt >= self.reconnect:
+                    raise
+                attempt += 1
+                self._recover()
 
     # -- framing ---------------------------------------------------------------
     def close(self) -> None:
@@ -159,19 +276,32 @@ class Client:
     def _recv_exact(self, n: int) -> bytes:
         chunks, got = [], 0
         while got < n:
-            part = self._sock.recv(min(n - got, 1 << 20))
+            try:
+                part = self._sock.recv(min(n - got, 1 << 20))
+            except socket.timeout:
+                raise
+            except OSError as e:
+                self.close()
+                raise ConnectionLost(f"connection to {self.address} lost: {(e.strerror or str(e)).lower()}") from None
             if not part:
-                raise SsdfError(f"connection to {self.address} lost: server closed the connection")
+                self.close()
+                raise ConnectionLost(f"connection to {self.address} lost: server closed the connection")
             chunks.append(part)
             got += len(part)
         return b"".join(chunks)
 
-    def _call(self, mtype: int, payload: bytes, answer: int):
+    def _call_once(self, mtype: int, payload: bytes, answer: int):
         if not self._sock:
             raise SsdfError("client is closed")
         self._next_id += 1
         rid = self._next_id
-        self._sock.sendall(_HEADER.pack(MAGIC, self.version, mtype, 0, len(payload), rid, 0, 0, 0, 0) + payload)
+        try:
+            self._sock.sendall(_HEADER.pack(MAGIC, self.version, mtype, 0, len(payload), rid, 0, 0, 0, 0) + payload)
+        except socket.timeout:
+            raise SsdfError(f"request {rid} to {self.address}: could not send within {self.timeout} s") from None
+        except OSError as e:
+            self.close()
+            raise ConnectionLost(f"connection to {self.address} lost: {(e.strerror or str(e)).lower()}") from None
         try:
             head = self._recv_exact(40)
         except socket.timeout:
@@ -346,32 +476,22 @@ class Client:
         """Animation time (seconds) for this session's later renders and point queries."""
         if not math.isfinite(time_s):
             raise SsdfError(f"animation time must be finite, got {time_s}")
-        b = flatbuffers.Builder(32)
-        SetAnimationTime.SetAnimationTimeStart(b)
-        SetAnimationTime.SetAnimationTimeAddTimeS(b, float(time_s))
-        b.Finish(SetAnimationTime.SetAnimationTimeEnd(b))
-        self._call(T_SET_ANIMATION_TIME, b.Output(), T_ACK)
+        self._call(T_SET_ANIMATION_TIME, _animation_time_payload(time_s), T_ACK)
+        self._state_time = float(time_s)
 
     def set_object_transform(self, object_id: int, matrix=None) -> None:
         """Object -> world pose for this session: a 4x4 (numpy, row-major indexing m[row, col]; affine,
         invertible), or None to put the object back in the scene's own pose."""
-        b = flatbuffers.Builder(128)
-        mv = None
+        m = None
         if matrix is not None:
             m = np.asarray(matrix, dtype=np.float32)
             if m.shape != (4, 4):
                 raise SsdfError(f"object transform must be 4x4, got shape {m.shape}")
-            flat = m.T.reshape(16)  # column-major on the wire
-            SetObjectTransform.SetObjectTransformStartMatrixVector(b, 16)
-            for v in flat[::-1]:
-                b.PrependFloat32(float(v))
-            mv = b.EndVector()
-        SetObjectTransform.SetObjectTransformStart(b)
-        SetObjectTransform.SetObjectTransformAddObjectId(b, int(object_id))
-        if mv is not None:
-            SetObjectTransform.SetObjectTransformAddMatrix(b, mv)
-        b.Finish(SetObjectTransform.SetObjectTransformEnd(b))
-        self._call(T_SET_OBJECT_TRANSFORM, b.Output(), T_ACK)
+        self._call(T_SET_OBJECT_TRANSFORM, _transform_payload(int(object_id), m), T_ACK)
+        if m is None:
+            self._state_transforms.pop(int(object_id), None)
+        else:
+            self._state_transforms[int(object_id)] = m.copy()
 
     def flythrough(self, path, out_dir: Optional[str] = None, **render_kw) -> Iterator[RenderResultData]:
         """Renders every frame of a path (dict, or a path-file name; docs/architecture.md §9 format), setting each frame's
@@ -536,4 +656,4 @@ def path_frames(path) -> list:
     return frames
 
 
-__all__ = ["Client", "SsdfError", "RenderResultData", "path_frames"]
+__all__ = ["Client", "SsdfError", "ConnectionLost", "RenderResultData", "path_frames"]

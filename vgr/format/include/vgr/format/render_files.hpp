@@ -32,7 +32,9 @@ struct RenderFiles {
 };
 
 // An output file could not be written; the message names the file and the
-// reason. Whatever was published before the failure stays; no .part file is left.
+// reason ("No space left on device"). No .part file is left, nor any file the
+// failed write_render_files call had published, nor an older stats.json: the
+// folder then holds no whole frame.
 class RenderFilesError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
