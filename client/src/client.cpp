@@ -88,13 +88,23 @@ Client Client::connect(const ConnectOptions& options) {
   for (const std::string& a : options.fallback_addresses)
     if (!a.empty() && std::find(c.addresses_.begin(), c.addresses_.end(), a) == c.addresses_.end())
       c.addresses_.push_back(a);
-  try {
-    c.connect_to(0);
-  } catch (const Error& e) {
-    if (options.reconnect_attempts <= 0 || !worth_another_server(e)) throw;
-    c.recover();
+  // The first connection tries each address once, in order (reconnecting
+  // with back-off is for a session that was lost, not for a wrong address).
+  std::optional<Error> first;
+  for (size_t i = 0; i < c.addresses_.size(); ++i) {
+    try {
+      c.connect_to(i);
+      return c;
+    } catch (const Error& e) {
+      if (!worth_another_server(e)) throw;
+      if (!first) first = e;
+    }
   }
-  return c;
+  if (c.addresses_.size() == 1) throw *first;
+  throw Error(first->kind(),
+              std::string(first->what()) + " (nor to any of the " + std::to_string(c.addresses_.size() - 1) +
+                  " other servers)",
+              first->code());
 }
 
 void Client::reconnect() { connect_to(current_); }

@@ -156,15 +156,27 @@ TEST(ClientFailover, LibraryReplaysTheSceneStateOnTheNextServer) {
     EXPECT_NE(std::string(e.what()).find(d.address), std::string::npos) << e.what();
   }
   // With it, but no server left: the last reason and how many attempts.
-  o.address = d.address;
-  o.fallback_addresses.clear();
+  client::ConnectOptions od = opts(d);
+  od.reconnect_attempts = 3;
+  od.reconnect_backoff_ms = 10;
+  client::Client lost;
+  {
+    Server e;
+    od.address = e.address;
+    lost = client::Client::connect(od);
+    e.terminate(SIGKILL);
+  }
   try {
-    client::Client::connect(o);
-    ADD_FAILURE() << "connected to a dead server";
+    lost.render(req);
+    ADD_FAILURE() << "rendered without a server";
   } catch (const client::Error& e) {
     EXPECT_EQ(e.kind(), client::Error::Kind::Connect);
     EXPECT_NE(std::string(e.what()).find("gave up after 3 reconnect attempts"), std::string::npos) << e.what();
   }
+  // The first connection tries every address once: a dead first server is skipped.
+  od.address = d.address;
+  od.fallback_addresses = {b.address};
+  EXPECT_EQ(client::Client::connect(od).connected_address(), b.address);
 }
 
 // kill -9 of the server in the middle of a flythrough: with --server a,b the

@@ -136,7 +136,8 @@ struct AsyncAnswer {
 
 class Client {
  public:
-  // Connects and says Hello. Throws Error(Connect) naming the address
+  // Connects and says Hello, to `address` or else, in order, to each of
+  // `fallback_addresses`. Throws Error(Connect) naming the address
   // ("cannot connect to 127.0.0.1:7450: connection refused"), Error(Auth) for
   // a refused token, Error(Server) for a version mismatch or other refusal.
   static Client connect(const ConnectOptions& options);

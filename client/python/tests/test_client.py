@@ -176,3 +176,40 @@ def test_path_frames_carry_object_poses():
     with pytest.raises(SsdfError, match="same objects"):
         path_frames({"fps": 1, "keyframes": [{"t": 0, "camera": dict(CAMERA), "objects": [{"id": 2, "translation": [0, 0, 0]}]},
                                               {"t": 1, "camera": dict(CAMERA)}]})
+
+
+def test_reconnect_replays_the_session_state(bin_dir, scene, tmp_path):
+    """reconnect > 0: killing the server mid-session moves the client to the next address of the list with its
+    pose and time replayed, so the same render gives the same bytes; without it a lost connection raises."""
+    from conftest import Server
+    from ssdf_client import ConnectionLost
+    a, b = Server(bin_dir, scene), Server(bin_dir, scene)
+    try:
+        moved = np.eye(4)
+        moved[0, 3] = -0.12
+        c = Client(f"{a.address},{b.address}", reconnect=3, reconnect_backoff=0.01)
+        c.set_animation_time(0.25)
+        c.set_object_transform(2, moved)
+        before = c.render(CAMERA, kernel="grid", radius=0.5)
+        with Client(b.address) as plain:
+            assert plain.render(CAMERA, kernel="grid", radius=0.5).distance.tobytes() != before.distance.tobytes()
+        a.proc.kill()
+        a.proc.wait()
+        after = c.render(CAMERA, kernel="grid", radius=0.5)
+        assert after.distance.tobytes() == before.distance.tobytes()
+        assert np.array_equal(after.nearest_id, before.nearest_id)
+        assert c.reconnects == 1 and c.address == b.address
+        # The files of a frame are published atomically (no .part left).
+        after.save(str(tmp_path / "f"))
+        assert sorted(os.listdir(tmp_path / "f")) == ["color.png", "distance.npy", "nearest_id.npy", "stats.json"]
+        c.close()
+        once = Client(b.address)
+        b.proc.kill()
+        b.proc.wait()
+        with pytest.raises(ConnectionLost, match="lost"):
+            once.render(CAMERA, kernel="grid", radius=0.5)
+    finally:
+        for s in (a, b):
+            if s.proc.poll() is None:
+                s.proc.kill()
+                s.proc.wait()
