@@ -34,6 +34,15 @@ if(TARGET bench_server)
     target_compile_definitions(bench_server PRIVATE SSDF_HAVE_SSDFD=1)
   endif()
 endif()
+# bench_scale drives ssdfd replicas behind HAProxy through the client library.
+if(TARGET bench_scale)
+  target_link_libraries(bench_scale PRIVATE client::client protocol::protocol)
+  target_compile_definitions(bench_scale PRIVATE SSDF_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+                             SSDF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  if(TARGET ssdfd)
+    add_dependencies(bench_scale ssdfd)
+  endif()
+endif()
 # bench_narrow_phase compares the clearance narrow phase with FCL when FCL is
 # there (Debian: libfcl-dev; not a dependency of the project, CI lacks it).
 find_package(fcl CONFIG QUIET)

@@ -56,6 +56,7 @@ const char* to_string(ErrorCode code) {
     case ErrorCode::BadFlags: return "bad_flags";
     case ErrorCode::DuplicateRequestId: return "duplicate_request_id";
     case ErrorCode::NotFound: return "not_found";
+    case ErrorCode::DataError: return "data_error";
   }
   return "unknown_error_code";
 }

@@ -110,6 +110,10 @@ class SceneBackend final : public RenderBackend {
       res = renderer_->render(req);
     } catch (const std::invalid_argument& e) {
       throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
+    } catch (const vgr::PackageError& e) {
+      // A chunk file deleted or corrupted under the running server: not a
+      // bug (Internal) but damaged data, named; other requests go on.
+      throw BackendError{protocol::ErrorCode::DataError, std::string("scene package: ") + e.what()};
     }
     BackendImage img;
     img.width = res.width;
@@ -145,6 +149,10 @@ class SceneBackend final : public RenderBackend {
                                    overrides_of(scene));
     } catch (const std::invalid_argument& e) {
       throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
+    } catch (const vgr::PackageError& e) {
+      // A chunk file deleted or corrupted under the running server: not a
+      // bug (Internal) but damaged data, named; other requests go on.
+      throw BackendError{protocol::ErrorCode::DataError, std::string("scene package: ") + e.what()};
     }
     log_event(LogLevel::Info, "point_query",
               {{"points", pts.size()}, {"objects_moved", scene.transforms.size()},
@@ -181,6 +189,10 @@ class SceneBackend final : public RenderBackend {
       });
     } catch (const std::invalid_argument& e) {
       throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
+    } catch (const vgr::PackageError& e) {
+      // A chunk file deleted or corrupted under the running server: not a
+      // bug (Internal) but damaged data, named; other requests go on.
+      throw BackendError{protocol::ErrorCode::DataError, std::string("scene package: ") + e.what()};
     }
     protocol::ClearanceResult out;
     out.threshold_m = r.threshold_m;

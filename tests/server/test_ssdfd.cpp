@@ -12,6 +12,7 @@
 #include <vgr/format/npy.hpp>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <cstring>
@@ -522,6 +523,76 @@ TEST(Ssdfd, SigtermUnderLoadAnswersEveryRequest) {
   EXPECT_TRUE(saw_draining) << "the health endpoint never said draining";
   ::waitpid(d.pid, &d.status, 0);
   EXPECT_TRUE(WIFEXITED(d.status) && WEXITSTATUS(d.status) == 0) << d.log_text();
+}
+
+// A chunk file corrupted, then deleted, under the running server: renders
+// that need it are refused with DataError naming the file, every other
+// render is served, `ssdf-data check` names the file, and once the file is
+// back the view renders again. Box C sits 50 m away so that no other view
+// (nor the start-up probe) ever loads its chunk.
+TEST(Ssdfd, DamagedChunkFailsOnlyTheRendersThatNeedIt) {
+  const fs::path dir = fs::temp_directory_path() / ("ssdfd_damaged_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  {
+    data_tools::WriterOptions opt;
+    opt.generator = "test_ssdfd";
+    data_tools::PackageWriter w(dir, opt);
+    add_box(w, w.add_object("box_a"), {-0.5f, -0.5f, -0.5f}, {0.5f, 0.5f, 0.5f});
+    add_box(w, w.add_object("box_b"), {0.8f, -0.5f, -0.5f}, {1.8f, 0.5f, 0.5f});
+    add_box(w, w.add_object("box_c"), {50.0f, -0.5f, -0.5f}, {51.0f, 0.5f, 0.5f});
+    w.commit();
+  }
+  std::string c_file;
+  {
+    std::ifstream f(dir / "scene.json");
+    const nlohmann::json manifest = nlohmann::json::parse(f);
+    for (const auto& c : manifest["chunks"])
+      if (c["object"] == 3) c_file = c["file"];
+  }
+  ASSERT_FALSE(c_file.empty());
+  const fs::path log = next_log_path();
+  ssdf_test::SsdfdProcess d(std::string(SSDF_BIN_DIR) + "/ssdfd", dir, {}, log);
+  ASSERT_FALSE(d.address.empty());
+  SyncClient c = SyncClient::connect(d.address);
+  ASSERT_EQ(c.hello().index(), 0u);
+  RenderRequest of_c = view(32);
+  of_c.camera.position = {50.5f, 2.0f, 4.0f};
+  of_c.camera.target = {50.5f, 0.0f, 0.0f};
+  of_c.camera.far = 20.0f;
+  of_c.camera.near = 0.05f;
+  const std::vector<float> a_before = must_render(c, view(32)).distance;
+  const std::string bytes = [&] {
+    std::ifstream f(dir / c_file, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  }();
+  auto expect_refused = [&](const char* what) {
+    auto r = c.render(of_c);
+    ASSERT_EQ(r.index(), 1u) << what << ": rendered a view of a damaged chunk";
+    EXPECT_EQ(std::get<1>(r).code, ErrorCode::DataError) << std::get<1>(r).message;
+    EXPECT_NE(std::get<1>(r).message.find(c_file), std::string::npos) << std::get<1>(r).message;
+    // Every other request is served, the same as before.
+    EXPECT_TRUE(same_bits(must_render(c, view(32)).distance, a_before)) << what;
+    EXPECT_EQ(c.scene_info().index(), 0u);
+  };
+  std::ofstream(dir / c_file, std::ios::binary | std::ios::trunc) << std::string(bytes.size(), '\x5a');
+  expect_refused("corrupted");
+  const int rc = std::system((std::string(SSDF_BIN_DIR) + "/ssdf-data check " + dir.string() + " >" +
+                              (dir.string() + ".check") + " 2>&1").c_str());
+  EXPECT_NE(rc, 0);
+  {
+    std::ifstream f(dir.string() + ".check");
+    const std::string out(std::istreambuf_iterator<char>(f), {});
+    EXPECT_NE(out.find(c_file), std::string::npos) << out;
+  }
+  fs::remove(dir / c_file);
+  expect_refused("deleted");
+  std::ofstream(dir / c_file, std::ios::binary) << bytes;  // restored: served again
+  auto r = c.render(of_c);
+  EXPECT_EQ(r.index(), 0u) << (r.index() ? std::get<1>(r).message : "");
+  EXPECT_EQ(d.terminate(), 0);
+  fs::remove_all(dir);
+  fs::remove(dir.string() + ".check");
+  fs::remove(log);
 }
 
 #endif  // SSDF_HAVE_SSDFD

@@ -75,8 +75,17 @@ bool GpuResidency::cache(uint32_t c, ChunkMesh mesh, bool protect) {
 }
 
 void GpuResidency::absorb(ChunkStreamer& streamer, const std::vector<uint8_t>& need, uint64_t prefetch_protect_from) {
+  // A chunk that failed to load (its file deleted or corrupted while the
+  // server runs) fails the frame that needs it, naming the file, after the
+  // rest of the batch is kept (those chunks are not requested again); one
+  // this frame does not need (a prefetch) is skipped: a later frame that
+  // needs it requests it again and fails then.
+  std::string failed;
   for (LoadedChunk& l : streamer.take_completed()) {
-    if (!l.error.empty()) throw PackageError(l.error);
+    if (!l.error.empty()) {
+      if (failed.empty() && l.index < need.size() && need[l.index]) failed = l.error;
+      continue;
+    }
     ++fs_->chunks_decoded;
     fs_->decode_ms += l.decode_ms;
     decoded_triangles_ += l.mesh.triangle_count();
@@ -107,6 +116,7 @@ void GpuResidency::absorb(ChunkStreamer& streamer, const std::vector<uint8_t>& n
       cache(c, std::move(l.mesh), true);
     }
   }
+  if (!failed.empty()) throw PackageError(failed);
 }
 
 void GpuResidency::clear_chunks() {

@@ -50,7 +50,7 @@ ERROR_NAMES = {1: "BadMagic", 2: "VersionMismatch", 3: "FrameTooLarge", 4: "Trun
                6: "InvalidValue", 7: "UnknownMessage", 8: "UnknownObject", 9: "Unauthenticated", 10: "BadToken",
                11: "Unsupported", 12: "Superseded", 13: "Cancelled", 14: "DeadlineExceeded", 15: "QueueFull",
                16: "TooManySessions", 17: "ShuttingDown", 18: "Internal", 19: "BadFlags",
-               20: "DuplicateRequestId", 21: "NotFound"}
+               20: "DuplicateRequestId", 21: "NotFound", 22: "DataError"}
 
 
 class SsdfError(RuntimeError):

@@ -30,6 +30,7 @@ enum class ErrorCode : uint16_t {
   BadFlags = 19,         // unknown header flags / reserved bits set
   DuplicateRequestId = 20,
   NotFound = 21,         // cancel of a request id that is not pending
+  DataError = 22,        // the server's scene package is damaged (a chunk file missing or corrupt; the message names it)
 };
 
 const char* to_string(ErrorCode code);
