@@ -285,6 +285,7 @@ struct TinyTmpfs {
 TEST(ClientFailover, FullDiskIsAClearErrorAndLeavesNoPartialFrame) {
   TinyTmpfs disk(work_dir() / "tiny_disk", 96);
   if (!disk.mounted) GTEST_SKIP() << "cannot mount a tmpfs here (needs root): " << std::strerror(errno);
+  reference_frames();  // writes the path file (each test may run alone)
   Server& s = shared_server();
   const fs::path cam = camera_file(200);  // distance.npy alone is 160 KB
   CmdResult r = sh(cli(s) + " render --camera " + cam.string() + kRender + "--out " + (disk.dir / "r").string());
