@@ -45,6 +45,11 @@ int main(int argc, char** argv) {
   auto* listen_opt = app.add_option("--listen", listen, "TCP listen address HOST:PORT (default 127.0.0.1:7450; "
                                                         "port 0 = ephemeral)");
   app.add_option("--unix", unix_path, "also (or, without --listen, only) listen on this Unix socket path");
+  std::string http;
+  app.add_option("--http", http, "also serve the browser page at http://HOST:PORT/ and the protocol over a WebSocket "
+                                 "at /ws (off by default; the --listen loopback / token rule applies)");
+  app.add_option("--allow-origin", cfg.allow_origins,
+                 "a cross-origin page allowed to open /ws, e.g. http://review.example:8080 (repeatable)");
   app.add_option("--token-file", token_file, "file holding the auth token (required for a non-loopback --listen)");
   app.add_option("--max-sessions", cfg.max_sessions, "maximum concurrent authenticated sessions")
       ->check(CLI::Range(1, 100000));
@@ -94,6 +99,16 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1.0, 1048576.0));
   app.add_option("--decode-workers", decode_workers, "Draco decode threads (0 = one per hardware thread)")
       ->check(CLI::Range(0u, 256u));
+  std::string capture = "raster";
+  double ray_bvh_mb = 1024.0;
+  app.add_option("--capture", capture,
+                 "capture backend for requests that name none: raster (GL A-buffer) | rays (Embree rays through the "
+                 "pixel centres) | auto (measured on the first frame)")
+      ->check(CLI::IsMember({"raster", "rays", "auto"}))
+      ->capture_default_str();
+  app.add_option("--ray-bvh-mb", ray_bvh_mb, "CPU budget of the ray capture's per-chunk Embree BVHs, MiB (LRU)")
+      ->check(CLI::Range(1.0, 1048576.0))
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -118,6 +133,10 @@ int main(int argc, char** argv) {
     return 2;
   }
   cfg.drain_linger = std::chrono::milliseconds(int64_t(drain_linger_s * 1000.0));
+  if (!http.empty() && !parse_listen(http, cfg.http_host, cfg.http_port)) {
+    std::cerr << "ssdfd: --http \"" << http << "\": expected HOST:PORT\n";
+    return 2;
+  }
   cfg.limits.max_width = cfg.limits.max_height = max_resolution;
   cfg.idle_timeout = std::chrono::milliseconds(int64_t(idle_timeout_s * 1000.0));
   cfg.handshake_timeout = std::chrono::milliseconds(int64_t(handshake_timeout_s * 1000.0));
@@ -153,6 +172,8 @@ int main(int argc, char** argv) {
     bo.cache_budget_bytes = uint64_t(cache_budget_mb * 1024.0 * 1024.0);
     bo.decode_workers = decode_workers;
     bo.clearance_cache_bytes = uint64_t(clearance_cache_mb * 1024.0 * 1024.0);
+    bo.capture = capture;
+    bo.ray_bvh_budget_bytes = uint64_t(ray_bvh_mb * 1024.0 * 1024.0);
     server::Server srv(cfg, server::make_scene_backend(scene, bo));
     srv.start();
     // Before the listening line: tools that wait for that line stop reading there.
@@ -160,6 +181,11 @@ int main(int argc, char** argv) {
       std::printf("ssdfd: health on %s:%d\n", cfg.health_host.c_str(), srv.health_port());
     if (srv.port() >= 0) std::printf("ssdfd: listening on %s\n", srv.tcp_endpoint().c_str());
     if (!cfg.unix_path.empty()) std::printf("ssdfd: listening on unix:%s\n", cfg.unix_path.c_str());
+    if (srv.http_port() >= 0) {
+      const bool v6 = cfg.http_host.find(':') != std::string::npos;
+      std::printf("ssdfd: page at http://%s%s%s:%d/\n", v6 ? "[" : "", cfg.http_host.c_str(), v6 ? "]" : "",
+                  srv.http_port());
+    }
     std::fflush(stdout);
     srv.wait();
   } catch (const std::exception& e) {

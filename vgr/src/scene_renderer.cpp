@@ -12,7 +12,11 @@
 #include "frame_planner.hpp"
 #include "gl/visibility_pass.hpp"
 #include "gpu_residency.hpp"
+#include "point_queries.hpp"
 #include "prefetch.hpp"
+#include "ray_capture.hpp"
+#include "ray_scene.hpp"
+#include "ray_visibility.hpp"
 #include "render_stats_json.hpp"
 #include "render_units.hpp"
 #include "stopwatch.hpp"
@@ -23,6 +27,8 @@
 #include <ssdf/colormap.hpp>
 #include <ssdf/gpu_mesh.hpp>
 #include <ssdf/row_order.hpp>
+
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <limits>
@@ -59,6 +65,22 @@ void set_error_bound(const RenderRequest& req, const ssdf::ViewParams& view, Ren
 
 }  // namespace
 
+const char* to_string(CaptureBackend backend) {
+  switch (backend) {
+    case CaptureBackend::Raster: return "raster";
+    case CaptureBackend::Rays: return "rays";
+    case CaptureBackend::Auto: return "auto";
+  }
+  return "?";
+}
+
+CaptureBackend capture_backend_from_string(const std::string& name) {
+  if (name == "raster") return CaptureBackend::Raster;
+  if (name == "rays") return CaptureBackend::Rays;
+  if (name == "auto") return CaptureBackend::Auto;
+  throw std::invalid_argument("unknown capture backend '" + name + "' (raster, rays or auto)");
+}
+
 struct SceneRenderer::Impl {
   const Package& package;
   const ssdf::GlContext& context;
@@ -77,6 +99,16 @@ struct SceneRenderer::Impl {
   bool abuffer_triangle_refs = false;  // captured with ABufferOptions::triangle_refs
   bool triangle_subpixel = false;      // ssdf::triangle_subpixel_supported(context), at construction
   std::unique_ptr<ssdf::DistanceKernels> kernels;
+  // The ray-cast capture (ray_scene.hpp, ray_capture.hpp): made on first use.
+  std::unique_ptr<RayScene> rays;
+  std::unique_ptr<RayVisibilityPass> ray_vis;
+  // What the visibility pass's BVH builds cost in this frame (added to the
+  // capture's report).
+  CaptureReport ray_vis_report;
+  RaySceneStats ray_vis_stats;
+  std::optional<ssdf::FragmentBuffer> ray_fragments;
+  std::optional<CaptureBackend> auto_choice;  // CaptureBackend::Auto's measured pick
+  double auto_raster_ms = -1.0, auto_rays_ms = -1.0;
 
   Impl(const Package& p, const ssdf::GlContext& c, SceneRendererOptions o,
        const std::function<void(uint32_t, uint32_t)>& progress)
@@ -105,10 +137,13 @@ struct SceneRenderer::Impl {
 
   // The A-buffer's draws in draw_order (deterministic: the stencil mode
   // replays it pass after pass), counted into fs.
-  std::vector<ssdf::DrawItem> draw_list(std::vector<uint32_t> selected, FrameStats& fs) {
+  std::vector<ssdf::DrawItem> draw_list(std::vector<uint32_t> selected, FrameStats& fs,
+                                        std::vector<uint32_t>& drawn_units) {
     std::vector<ssdf::DrawItem> out;
+    drawn_units.clear();
     for (uint32_t u : draw_order(units, std::move(selected)))
       if (const ssdf::GpuMesh* mesh = residency.unit_mesh(u)) {
+        drawn_units.push_back(u);
         out.push_back({mesh, units.object(u), state.transform(units.object(u))});
         if (units.is_chunk(u))
           ++fs.chunks_drawn;
@@ -117,6 +152,98 @@ struct SceneRenderer::Impl {
         fs.triangles_drawn += mesh->triangle_count();
       }
     return out;
+  }
+
+  // Makes every listed unit's BVH present in the ray scene (after its
+  // begin_frame) and marks it used: chunks from the CPU cache, else decoded
+  // now (in parallel: Package::load_chunk is thread-safe); deformables at
+  // their evaluated time (refitted when it changed).
+  void ensure_bvhs(const std::vector<uint32_t>& wanted, RaySceneStats& rs, CaptureReport& report) {
+    RayScene& scene = ray_scene();
+    // Mark what is there as used first: building the rest must not evict it.
+    for (uint32_t u : wanted) scene.use(u);
+    std::vector<uint32_t> to_decode;
+    for (uint32_t u : wanted)
+      if (units.is_chunk(u) && !scene.has(u, 0.0) && !residency.cached(u)) to_decode.push_back(u);
+    auto t_decode = Clock::now();
+    std::vector<ChunkMesh> loaded(to_decode.size());  // alive until the build
+    tbb::parallel_for(size_t(0), to_decode.size(), [&](size_t i) { loaded[i] = package.load_chunk(to_decode[i]); });
+    report.chunks_decoded += uint32_t(to_decode.size());
+    report.decode_ms += ms_since(t_decode);
+    std::vector<UnitGeometry> missing;
+    size_t next_loaded = 0;
+    for (uint32_t u : wanted) {
+      if (units.is_chunk(u)) {
+        if (scene.has(u, 0.0)) continue;
+        const ChunkMesh* mesh = residency.cached(u);
+        if (!mesh) mesh = &loaded[next_loaded++];
+        missing.push_back({u, mesh->positions, mesh->indices, 0.0, false});
+      } else {
+        const SceneState::Deformable& d = units.deformable(u);
+        if (scene.has(u, d.evaluated_time)) continue;
+        missing.push_back({u, d.positions, d.model->indices(), d.evaluated_time, true});
+      }
+    }
+    scene.build(missing, rs);
+    for (uint32_t u : wanted) scene.use(u);
+  }
+
+  RayScene& ray_scene() {
+    if (!rays) rays = std::make_unique<RayScene>(options.ray_bvh_budget_bytes);
+    return *rays;
+  }
+
+  // The planner's visibility pass for the ray capture (ray_visibility.hpp).
+  RayVisibilityPass& ray_visibility() {
+    if (!ray_vis)
+      ray_vis = std::make_unique<RayVisibilityPass>(ray_scene(), [this](const std::vector<uint32_t>& wanted) {
+        ensure_bvhs(wanted, ray_vis_stats, ray_vis_report);
+      });
+    return *ray_vis;
+  }
+
+  // The ray-cast capture of the drawn units (the raster capture's set, in
+  // its order): their BVHs, one instance each, rays through every buffer
+  // pixel, uploaded in the fragment buffer layout.
+  const ssdf::FragmentBuffer& capture_rays(const ssdf::ViewParams& view, const std::vector<uint32_t>& drawn,
+                                           bool refs, CaptureReport& report) {
+    RaySceneStats rs;
+    ensure_bvhs(drawn, rs, report);
+    std::vector<RayInstance> instances;
+    instances.reserve(drawn.size());
+    for (uint32_t u : drawn) {
+      RayInstance inst;
+      inst.unit = u;
+      inst.object_id = units.object(u);
+      inst.model = state.transform(inst.object_id);
+      inst.bvh = rays->use(u);
+      if (inst.bvh && inst.bvh->triangle_count > 0) instances.push_back(inst);
+    }
+    RTCScene top = rays->top_level(std::move(instances), rs);
+    RayCaptureStats cs;
+    ssdf::FragmentBufferData data = ray_capture(top, rays->instances(), view, refs, cs);
+    auto t_upload = Clock::now();
+    ray_fragments = ssdf::upload_fragment_buffer(data, context.limits().max_ssbo_block_bytes);
+    report.upload_ms = ms_since(t_upload);
+    rays->fill_stats(rs);
+    report.rays = true;
+    report.rays_traced = cs.rays;
+    report.fragments = cs.fragments;
+    report.duplicate_hits = cs.duplicate_hits;
+    report.triangles = cs.triangles;
+    report.instances = uint32_t(rays->instances().size());
+    report.bvhs_built = rs.bvhs_built;
+    report.bvhs_refitted = rs.bvhs_refitted;
+    report.triangles_built = rs.triangles_built;
+    report.cached_units = rs.cached_units;
+    report.cache_bytes = rs.cache_bytes;
+    report.cache_budget_bytes = rs.cache_budget_bytes;
+    report.embree_bytes = rs.embree_bytes;
+    report.bvh_build_ms = rs.build_ms;
+    report.top_level_ms = rs.top_level_ms;
+    report.trace_ms = cs.trace_ms;
+    report.assemble_ms = cs.assemble_ms;
+    return *ray_fragments;
   }
 
   // prefetch.hpp, after a frame.
@@ -152,6 +279,8 @@ struct SceneRenderer::Impl {
     planner.forget_visible();
     camera_motion.clear();
     truth.reset();
+    if (rays) rays->clear();
+    ray_fragments.reset();
   }
 };
 
@@ -184,8 +313,15 @@ std::vector<ssdf::PointQueryResult> SceneRenderer::point_query(std::span<const g
   req.time = time;
   req.object_transforms = object_transforms;
   s.pose(req, scratch);
-  s.truth.ensure(s.package, s.state, s.residency.cpu_cache(), scratch);
-  return s.truth.scene().query_points(points, max_distance, exclude_object, environment);
+  // Out of core (point_queries.hpp): only the units a point can reach get a
+  // BVH, under the ray scene's budget, shared with the ray-cast capture.
+  RayScene& scene = s.ray_scene();
+  RaySceneStats rs;
+  CaptureReport report;
+  PointQueryStats ps;
+  return query_points_out_of_core(
+      scene, s.units, points, max_distance, exclude_object, environment,
+      [&](const std::vector<uint32_t>& wanted) { s.ensure_bvhs(wanted, rs, report); }, ps);
 }
 
 void SceneRenderer::evict_all() { impl_->evict_all(); }
@@ -217,6 +353,8 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   s.pose(req, fs);
 
   std::optional<ssdf::ABufferStats> abuffer_stats;
+  CaptureReport capture;
+  std::string subpixel_fallback;  // why a frame refined on the fragment mesh instead of the triangles
   std::optional<ssdf::KernelStats> kernel_stats;  // the sub-pixel refinement's stats (last frame)
   if (req.groundtruth) {
     // Embree over every chunk in the current pose (truth_poses.hpp).
@@ -243,29 +381,116 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
                                                   req.params.kernel == ssdf::KernelType::Grid);
     const bool refs = refining && (req.params.subpixel_source == Source::Triangles ||
                                    (req.params.subpixel_source == Source::Auto && s.triangle_subpixel));
-    if (!s.abuffer || s.abuffer_mode != mode || s.abuffer_triangle_refs != refs) {
-      ssdf::ABufferOptions opt;
-      opt.mode = mode;
-      opt.triangle_refs = refs;
-      s.abuffer = std::make_unique<ssdf::ABuffer>(s.context, opt);
-      s.abuffer_mode = mode;
-      s.abuffer_triangle_refs = refs;
+    auto ensure_abuffer = [&](bool with_refs) {
+      if (!s.abuffer || s.abuffer_mode != mode || s.abuffer_triangle_refs != with_refs) {
+        ssdf::ABufferOptions opt;
+        opt.mode = mode;
+        opt.triangle_refs = with_refs;
+        opt.max_binding_bytes = s.options.max_binding_bytes;
+        s.abuffer = std::make_unique<ssdf::ABuffer>(s.context, opt);
+        s.abuffer_mode = mode;
+        s.abuffer_triangle_refs = with_refs;
+      }
+    };
+    // The raster capture's triangle table holds every drawn triangle (36 B
+    // each) in at most kMaxFragmentBindings SSBOs: a large D on a big scene
+    // can draw more. Auto then refines on the fragment mesh (stats.json
+    // subpixel.fallback says so); an explicit Triangles request is refused
+    // before any work, naming the limit. (The ray capture's table holds only
+    // the triangles its rays hit.)
+    const uint64_t table_capacity = [&] {
+      long long limit = s.context.limits().max_ssbo_block_bytes;
+      if (s.options.max_binding_bytes > 0) limit = std::min(limit, s.options.max_binding_bytes);
+      const uint64_t per_binding_bytes = uint64_t(std::max<long long>(limit, 36));
+      uint64_t per = 1;
+      while (per * 2 * ssdf::kTriangleFloats * sizeof(float) <= per_binding_bytes) per *= 2;
+      return per * uint64_t(ssdf::kMaxFragmentBindings);
+    }();
+    // The capture backend (CaptureBackend): the rays plan with the ray
+    // visibility pass too, so no step rasterises triangles. Auto runs both
+    // paths on its first frame, times each (planning + capture) and keeps the
+    // faster one; that frame's image comes from the one kept.
+    capture.requested = to_string(req.capture);
+    const bool measure = req.capture == CaptureBackend::Auto && !s.auto_choice;
+    auto plan_and_capture = [&](CaptureBackend backend) -> const ssdf::FragmentBuffer& {
+      const bool rays = backend == CaptureBackend::Rays;
+      fs.chunks_drawn = fs.deformables_drawn = 0;
+      fs.triangles_drawn = 0;
+      auto t_plan = Clock::now();
+      if (rays) {
+        s.ray_scene().begin_frame();
+        s.ray_vis_report = {};
+        s.ray_vis_stats = {};
+      }
+      VisibilityBackend& vis = rays ? s.ray_visibility() : static_cast<VisibilityBackend&>(*s.vis);
+      vis.reset_counters();
+      std::vector<uint32_t> selected = s.planner.plan(req, view, vis, fs);
+      fs.queries = vis.queries_issued();
+      std::vector<uint32_t> drawn_units;
+      const std::vector<ssdf::DrawItem> draws = s.draw_list(std::move(selected), fs, drawn_units);
+      si.plan_ms = ms_since(t_plan);
+      auto t_capture = Clock::now();
+      const ssdf::FragmentBuffer* fb = nullptr;
+      if (rays) {
+        fb = &s.capture_rays(view, drawn_units, refs, capture);
+        capture.bvhs_built += s.ray_vis_stats.bvhs_built;
+        capture.bvhs_refitted += s.ray_vis_stats.bvhs_refitted;
+        capture.triangles_built += s.ray_vis_stats.triangles_built;
+        capture.bvh_build_ms += s.ray_vis_stats.build_ms;
+        capture.chunks_decoded += s.ray_vis_report.chunks_decoded;
+        capture.decode_ms += s.ray_vis_report.decode_ms;
+        si.exact_capture = true;
+        si.per_pass_ms = si.visible_ms = 0.0;
+        abuffer_stats.reset();
+      } else {
+        bool with_refs = refs;
+        if (refs && fs.triangles_drawn > table_capacity) {
+          if (req.params.subpixel_source == Source::Triangles)
+            throw std::invalid_argument("subpixel source triangles: the frame draws " +
+                                        std::to_string(fs.triangles_drawn) + " triangles, the A-buffer's triangle "
+                                        "table holds at most " + std::to_string(table_capacity) +
+                                        " on this driver (GL_MAX_SHADER_STORAGE_BLOCK_SIZE x " +
+                                        std::to_string(ssdf::kMaxFragmentBindings) +
+                                        " SSBOs); use a smaller D, subpixel source auto or mesh, or --capture rays");
+          with_refs = false;
+          subpixel_fallback = "the frame draws " + std::to_string(fs.triangles_drawn) +
+                              " triangles, more than the raster triangle table holds (" +
+                              std::to_string(table_capacity) + "): refined on the fragment mesh";
+        }
+        ensure_abuffer(with_refs);
+        fb = &s.abuffer->capture(view, draws);
+        glFinish();
+        const ssdf::ABufferStats& ab = s.abuffer->stats();
+        si.per_pass_ms = ab.ms_per_pass;
+        si.visible_ms = ab.visible_ms;
+        si.exact_capture = ab.dropped_fragments == 0 && ab.overflow_pixels == 0 && ab.misrouted_pixels == 0;
+        abuffer_stats = ab;
+      }
+      si.capture_ms = ms_since(t_capture);
+      return *fb;
+    };
+    CaptureBackend backend = req.capture;
+    if (measure) {
+      auto t_raster = Clock::now();
+      plan_and_capture(CaptureBackend::Raster);
+      s.auto_raster_ms = ms_since(t_raster);
+      auto t_rays = Clock::now();
+      plan_and_capture(CaptureBackend::Rays);
+      s.auto_rays_ms = ms_since(t_rays);
+      s.auto_choice = s.auto_rays_ms < s.auto_raster_ms ? CaptureBackend::Rays : CaptureBackend::Raster;
     }
-    auto t_plan = Clock::now();
-    s.vis->reset_counters();
-    std::vector<uint32_t> selected = s.planner.plan(req, view, *s.vis, fs);
-    fs.queries = s.vis->queries_issued();
-    const std::vector<ssdf::DrawItem> draws = s.draw_list(std::move(selected), fs);
-    si.plan_ms = ms_since(t_plan);
-
-    auto t_capture = Clock::now();
-    const ssdf::FragmentBuffer& fragments = s.abuffer->capture(view, draws);
-    si.capture_ms = ms_since(t_capture);
-    const ssdf::ABufferStats& ab = s.abuffer->stats();
-    si.per_pass_ms = ab.ms_per_pass;
-    si.visible_ms = ab.visible_ms;
-    si.exact_capture = ab.dropped_fragments == 0 && ab.overflow_pixels == 0 && ab.misrouted_pixels == 0;
-    abuffer_stats = ab;
+    if (backend == CaptureBackend::Auto) {
+      backend = *s.auto_choice;
+      capture.auto_raster_ms = s.auto_raster_ms;
+      capture.auto_rays_ms = s.auto_rays_ms;
+      capture.reason = std::string("measured on this renderer's first auto frame (planning + capture): raster ") +
+                       std::to_string(s.auto_raster_ms) + " ms, rays " + std::to_string(s.auto_rays_ms) + " ms";
+    }
+    capture.backend = to_string(backend);
+    // The measuring frame ran rays last: a raster choice plans and captures again.
+    const ssdf::FragmentBuffer* fragments_ptr =
+        measure && backend == CaptureBackend::Rays ? &*s.ray_fragments : &plan_and_capture(backend);
+    const ssdf::FragmentBuffer& fragments = *fragments_ptr;
 
     auto t_kernel = Clock::now();
     for (int f = 0; f < req.frames; ++f) {
@@ -321,6 +546,8 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   si.scene_dir = s.package.dir().string();
   si.manifest = &m;
   si.abuffer = abuffer_stats ? &*abuffer_stats : nullptr;
+  si.capture = req.groundtruth ? nullptr : &capture;
+  si.subpixel_fallback = subpixel_fallback;
   si.kernel = kernel_stats ? &*kernel_stats : nullptr;
   si.truth_build_ms = s.truth.build_ms();
   si.truth_decode_ms = s.truth.decode_ms();
