@@ -33,7 +33,7 @@ export const ERROR_NAMES = [
   'None', 'BadMagic', 'VersionMismatch', 'FrameTooLarge', 'Truncated', 'VerifierFailed', 'InvalidValue',
   'UnknownMessage', 'UnknownObject', 'Unauthenticated', 'BadToken', 'Unsupported', 'Superseded', 'Cancelled',
   'DeadlineExceeded', 'QueueFull', 'TooManySessions', 'ShuttingDown', 'Internal', 'BadFlags',
-  'DuplicateRequestId', 'NotFound',
+  'DuplicateRequestId', 'NotFound', 'DataError',
 ];
 
 function frame(type, requestId, payload) {
