@@ -45,7 +45,7 @@ std::string json_escape(const std::string& s) {
   return o;
 }
 
-std::string http(int status, const char* reason, const std::string& body, bool head_only) {
+std::string http_answer(int status, const char* reason, const std::string& body, bool head_only) {
   std::ostringstream o;
   o << "HTTP/1.1 " << status << ' ' << reason << "\r\nContent-Type: application/json\r\nContent-Length: "
     << body.size() << "\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n";
@@ -60,13 +60,13 @@ std::string Server::Impl::health_reply(const std::string& head) {
   const std::string line = head.substr(0, head.find_first_of("\r\n"));
   const size_t sp1 = line.find(' '), sp2 = sp1 == std::string::npos ? sp1 : line.find(' ', sp1 + 1);
   if (sp1 == std::string::npos || sp2 == std::string::npos || line.compare(sp2 + 1, 5, "HTTP/") != 0)
-    return http(400, "Bad Request", "{\"error\":\"expected an HTTP/1.x request line\"}\n", false);
+    return http_answer(400, "Bad Request", "{\"error\":\"expected an HTTP/1.x request line\"}\n", false);
   const std::string method = line.substr(0, sp1);
   std::string path = line.substr(sp1 + 1, sp2 - sp1 - 1);
   if (const size_t q = path.find('?'); q != std::string::npos) path.resize(q);
   const bool head_only = method == "HEAD";
   if (method != "GET" && !head_only)
-    return http(405, "Method Not Allowed", "{\"error\":\"GET or HEAD only\"}\n", false);
+    return http_answer(405, "Method Not Allowed", "{\"error\":\"GET or HEAD only\"}\n", false);
   const auto probe = ProbeState(probe_state.load());
   std::string message;
   double pms = 0;
@@ -92,8 +92,9 @@ std::string Server::Impl::health_reply(const std::string& head) {
   else if (path == "/live" || path == "/livez")
     ok = probe != ProbeState::Failed;
   else
-    return http(404, "Not Found", "{\"error\":\"paths: /health /ready /live\"}\n", head_only);
-  return ok ? http(200, "OK", body.str(), head_only) : http(503, "Service Unavailable", body.str(), head_only);
+    return http_answer(404, "Not Found", "{\"error\":\"paths: /health /ready /live\"}\n", head_only);
+  return ok ? http_answer(200, "OK", body.str(), head_only)
+            : http_answer(503, "Service Unavailable", body.str(), head_only);
 }
 
 void Server::Impl::serve_health(const std::shared_ptr<HealthConn>& c) {
@@ -108,7 +109,8 @@ void Server::Impl::serve_health(const std::shared_ptr<HealthConn>& c) {
     if (!complete && c->head.size() <= kMaxHead) return serve_health(c);
     ++health_checks;
     c->reply = complete ? health_reply(c->head)
-                        : http(431, "Request Header Fields Too Large", "{\"error\":\"request head too large\"}\n", false);
+                        : http_answer(431, "Request Header Fields Too Large",
+                                      "{\"error\":\"request head too large\"}\n", false);
     asio::async_write(c->sock, asio::buffer(c->reply), [this, c](const asio::error_code&, size_t) {
       asio::error_code ignored;
       c->sock.shutdown(asio::socket_base::shutdown_both, ignored);
