@@ -35,6 +35,8 @@ add_custom_command(
 add_library(server
   src/version.cpp
   src/log.cpp
+  src/backend.cpp
+  src/health.cpp
   src/job_queue.cpp
   src/server.cpp
   src/sessions.cpp

@@ -49,6 +49,13 @@ void check_address_policy(const char* flag, const std::string& host, const std::
 void check_listen_policy(const ServerConfig& c) {
   check_address_policy("--listen", c.listen_host, c.token);
   check_address_policy("--http", c.http_host, c.token);
+  // The health endpoint says only ready / not ready: no token needed, but
+  // the address must be one.
+  if (c.health_port >= 0 && c.health_host != "localhost") {
+    asio::error_code ec;
+    asio::ip::make_address(c.health_host, ec);
+    if (ec) throw std::invalid_argument("--health: \"" + c.health_host + "\" is not an IP address (or localhost)");
+  }
 }
 
 Server::Impl::Impl(ServerConfig c, std::unique_ptr<RenderBackend> b)
@@ -104,12 +111,18 @@ void Server::start() {
              {"unix", m.cfg.unix_path.empty() ? std::string("-") : m.cfg.unix_path},
              {"http", m.http_port >= 0 ? m.cfg.http_host + ":" + std::to_string(m.http_port) : std::string("-")},
              {"backend", m.backend->describe()},
-             {"token", m.cfg.token.empty() ? "off" : "on"}});
+             {"token", m.cfg.token.empty() ? "off" : "on"},
+             {"health", m.bound_health_port >= 0 ? m.cfg.health_host + ":" + std::to_string(m.bound_health_port)
+                                                 : std::string("-")}});
   m.loop_thread = std::thread([&m] { m.io.run(); });
 }
 
 int Server::port() const { return impl_->bound_port; }
 int Server::http_port() const { return impl_->http_port; }
+
+int Server::health_port() const { return impl_->bound_health_port; }
+
+bool Server::ready() const { return impl_->is_ready(); }
 
 std::string Server::tcp_endpoint() const {
   return impl_->bound_port < 0 ? std::string() : impl_->cfg.listen_host + ":" + std::to_string(impl_->bound_port);

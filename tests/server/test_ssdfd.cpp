@@ -12,6 +12,7 @@
 #include <vgr/format/npy.hpp>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <cstring>
@@ -19,6 +20,8 @@
 #include <fstream>
 #include <future>
 #include <random>
+#include <set>
+#include <atomic>
 
 #include <fcntl.h>
 #include <poll.h>
@@ -26,6 +29,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "support/http_get.hpp"
 #include "support/ssdfd_process.hpp"
 
 #ifdef SSDF_HAVE_SSDFD
@@ -417,6 +421,178 @@ TEST(Ssdfd, UnixSocket) {
   EXPECT_EQ(must_render(c, view(16)).distance.size(), 256u);
   EXPECT_EQ(d.terminate(SIGINT), 0);
   EXPECT_FALSE(fs::exists(path));  // removed on shutdown
+}
+
+// SIGTERM under load on the real server: eight clients (four with one
+// request in flight, four pipelining three), renders of the real renderer.
+// Every request sent is answered — its result, bit-identical to the
+// reference of its view, or ShuttingDown once the drain began — and no
+// connection closes before its requests are answered. The health endpoint
+// says ready before and 503 (draining) during the drain; exit code 0.
+TEST(Ssdfd, SigtermUnderLoadAnswersEveryRequest) {
+  Ssdfd d({"--health", "127.0.0.1:0", "--drain-linger", "0.5"});
+  ASSERT_FALSE(d.address.empty());
+  ASSERT_FALSE(d.health_address.empty());
+  ssdf_test::HttpAnswer h;
+  for (int i = 0; i < 500 && h.status != 200; ++i) {
+    h = ssdf_test::http_get(d.health_address, "/health");
+    if (h.status != 200) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(h.status, 200) << h.body;
+  std::vector<std::vector<float>> ref(8);
+  {
+    SyncClient c = d.client();
+    for (int k = 0; k < 8; ++k) ref[size_t(k)] = must_render(c, view(24, 0.05f * float(k))).distance;
+  }
+  struct Tally {
+    int sent = 0, results = 0, refused = 0, superseded = 0, wrong = 0;
+    bool cut_off = false;
+  };
+  std::atomic<int> answered{0};
+  auto client_loop = [&](int k, int in_flight) {
+    Tally t;
+    SyncClient c = d.client();
+    uint64_t next = 1;
+    std::set<uint64_t> outstanding;
+    bool stop = false;
+    while (!stop || !outstanding.empty()) {
+      while (!stop && int(outstanding.size()) < in_flight) {
+        try {
+          // Pipelined clients mix in stats requests (a session keeps one queued render: more would supersede).
+          if (in_flight > 1 && next % 2 == 0)
+            c.send(encode(next, StatsRequest{}));
+          else
+            c.send(encode(next, view(24, 0.05f * float(k))));
+        } catch (const ClientError&) {
+          t.cut_off = true;
+          return t;
+        }
+        outstanding.insert(next++);
+        ++t.sent;
+      }
+      Frame f;
+      try {
+        f = c.receive(30000);
+      } catch (const ClientError&) {
+        t.cut_off = true;
+        return t;
+      }
+      if (!outstanding.erase(f.request_id())) {
+        ++t.wrong;
+        continue;
+      }
+      ++answered;
+      if (f.type() == MessageType::RenderResult) {
+        auto r = decode_render_result(f);
+        if (r.ok() && same_bits(r.value().distance, ref[size_t(k)])) ++t.results;
+        else ++t.wrong;
+      } else if (f.type() == MessageType::Stats) {
+        ++t.results;
+      } else if (code_of(f) == ErrorCode::ShuttingDown) {
+        ++t.refused;
+        stop = true;
+      } else if (code_of(f) == ErrorCode::Superseded) {
+        ++t.superseded;  // a pipelined render replaced by the next one: answered too
+      } else {
+        ++t.wrong;
+      }
+    }
+    t.cut_off = !c.wait_closed(10000);
+    return t;
+  };
+  std::vector<std::future<Tally>> clients;
+  for (int k = 0; k < 8; ++k) clients.push_back(std::async(std::launch::async, client_loop, k, k < 4 ? 1 : 3));
+  while (answered.load() < 40) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  ::kill(d.pid, SIGTERM);
+  bool saw_draining = false;
+  for (int i = 0; i < 100 && !saw_draining; ++i) {
+    h = ssdf_test::http_get(d.health_address, "/health", 1000);
+    saw_draining = h.status == 503 && h.body.find("draining") != std::string::npos;
+    if (h.status == 0) break;  // already gone
+  }
+  int results = 0;
+  for (auto& f : clients) {
+    const Tally t = f.get();
+    EXPECT_FALSE(t.cut_off) << "a connection closed with requests unanswered";
+    EXPECT_EQ(t.wrong, 0);
+    EXPECT_EQ(t.sent, t.results + t.refused + t.superseded);
+    EXPECT_GE(t.refused, 1);
+    results += t.results;
+  }
+  EXPECT_GE(results, 10);
+  EXPECT_TRUE(saw_draining) << "the health endpoint never said draining";
+  ::waitpid(d.pid, &d.status, 0);
+  EXPECT_TRUE(WIFEXITED(d.status) && WEXITSTATUS(d.status) == 0) << d.log_text();
+}
+
+// A chunk file corrupted, then deleted, under the running server: renders
+// that need it are refused with DataError naming the file, every other
+// render is served, `ssdf-data check` names the file, and once the file is
+// back the view renders again. Box C sits 50 m away so that no other view
+// (nor the start-up probe) ever loads its chunk.
+TEST(Ssdfd, DamagedChunkFailsOnlyTheRendersThatNeedIt) {
+  const fs::path dir = fs::temp_directory_path() / ("ssdfd_damaged_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  {
+    data_tools::WriterOptions opt;
+    opt.generator = "test_ssdfd";
+    data_tools::PackageWriter w(dir, opt);
+    add_box(w, w.add_object("box_a"), {-0.5f, -0.5f, -0.5f}, {0.5f, 0.5f, 0.5f});
+    add_box(w, w.add_object("box_b"), {0.8f, -0.5f, -0.5f}, {1.8f, 0.5f, 0.5f});
+    add_box(w, w.add_object("box_c"), {50.0f, -0.5f, -0.5f}, {51.0f, 0.5f, 0.5f});
+    w.commit();
+  }
+  std::string c_file;
+  {
+    std::ifstream f(dir / "scene.json");
+    const nlohmann::json manifest = nlohmann::json::parse(f);
+    for (const auto& c : manifest["chunks"])
+      if (c["object"] == 3) c_file = c["file"];
+  }
+  ASSERT_FALSE(c_file.empty());
+  const fs::path log = next_log_path();
+  ssdf_test::SsdfdProcess d(std::string(SSDF_BIN_DIR) + "/ssdfd", dir, {}, log);
+  ASSERT_FALSE(d.address.empty());
+  SyncClient c = SyncClient::connect(d.address);
+  ASSERT_EQ(c.hello().index(), 0u);
+  RenderRequest of_c = view(32);
+  of_c.camera.position = {50.5f, 2.0f, 4.0f};
+  of_c.camera.target = {50.5f, 0.0f, 0.0f};
+  of_c.camera.far = 20.0f;
+  of_c.camera.near = 0.05f;
+  const std::vector<float> a_before = must_render(c, view(32)).distance;
+  const std::string bytes = [&] {
+    std::ifstream f(dir / c_file, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  }();
+  auto expect_refused = [&](const char* what) {
+    auto r = c.render(of_c);
+    ASSERT_EQ(r.index(), 1u) << what << ": rendered a view of a damaged chunk";
+    EXPECT_EQ(std::get<1>(r).code, ErrorCode::DataError) << std::get<1>(r).message;
+    EXPECT_NE(std::get<1>(r).message.find(c_file), std::string::npos) << std::get<1>(r).message;
+    // Every other request is served, the same as before.
+    EXPECT_TRUE(same_bits(must_render(c, view(32)).distance, a_before)) << what;
+    EXPECT_EQ(c.scene_info().index(), 0u);
+  };
+  std::ofstream(dir / c_file, std::ios::binary | std::ios::trunc) << std::string(bytes.size(), '\x5a');
+  expect_refused("corrupted");
+  const int rc = std::system((std::string(SSDF_BIN_DIR) + "/ssdf-data check " + dir.string() + " >" +
+                              (dir.string() + ".check") + " 2>&1").c_str());
+  EXPECT_NE(rc, 0);
+  {
+    std::ifstream f(dir.string() + ".check");
+    const std::string out(std::istreambuf_iterator<char>(f), {});
+    EXPECT_NE(out.find(c_file), std::string::npos) << out;
+  }
+  fs::remove(dir / c_file);
+  expect_refused("deleted");
+  std::ofstream(dir / c_file, std::ios::binary) << bytes;  // restored: served again
+  auto r = c.render(of_c);
+  EXPECT_EQ(r.index(), 0u) << (r.index() ? std::get<1>(r).message : "");
+  EXPECT_EQ(d.terminate(), 0);
+  fs::remove_all(dir);
+  fs::remove(dir.string() + ".check");
+  fs::remove(log);
 }
 
 #endif  // SSDF_HAVE_SSDFD
