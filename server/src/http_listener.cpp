@@ -302,6 +302,16 @@ HttpListener::HttpListener(HttpConfig config, WsSink& sink) : st_(std::make_shar
 HttpListener::~HttpListener() {
   stop();
   join();
+  // What is still queued after the loop ended (a stop() posted once the
+  // thread had finished, a handler of a connection closed at the end) holds
+  // the state it lives in: run it here (each sees `stopped` and returns), or
+  // the state, its io_context and those handlers keep each other alive
+  // (LeakSanitizer found exactly that cycle).
+  if (!st_->thread.joinable()) {
+    st_->ioc.restart();
+    st_->ioc.poll();
+  }
+  st_->conns.clear();
 }
 
 int HttpListener::start() {
