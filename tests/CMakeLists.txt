@@ -134,7 +134,7 @@ file(GLOB SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/test
 find_package(Boost 1.74 REQUIRED)  # Beast: the HTTP / WebSocket client of test_server_http.cpp
 ssdf_add_test(test_server SOURCES ${SERVER_TESTS} LIBS server::server protocol::protocol data_tools::data_tools vgr::vgr
   Boost::headers)
-add_dependencies(test_server ssdfd ssdf-render)
+add_dependencies(test_server ssdfd ssdf-render ssdf-data)  # test_ssdfd runs ssdf-data check
 target_compile_definitions(test_server PRIVATE SSDF_HAVE_SSDFD=1)
 # libFuzzer targets (clang only; scripts/run-fuzz.sh builds and runs them
 # for a bounded time in CI): the frame decoder + every payload verifier, and
