@@ -225,18 +225,24 @@ TEST(HttpServer, HostileWebSocketInputIsRefused) {
   {  // a message over the frame limit: Beast refuses it (close code 1009) before buffering it
     Ws ws(port, origin);
     ws.hello();
-    ws.send(std::vector<uint8_t>(64 * 1024, 0));
+    // The server may close while the 64 KiB are still being written (the
+    // write then fails with a broken pipe, and a reset can discard the close
+    // frame on its way): the close itself is what must happen; its code is
+    // checked whenever the close frame arrived.
+    beast::error_code write_ec;
+    ws.ws.write(net::buffer(std::vector<uint8_t>(64 * 1024, 0)), write_ec);
     EXPECT_TRUE(ws.closed_by_server());
-    EXPECT_EQ(ws.ws.reason().code, websocket::close_code::too_big);
+    if (!write_ec || ws.ws.reason().code != websocket::close_code::none)
+      EXPECT_EQ(ws.ws.reason().code, websocket::close_code::too_big) << write_ec.message();
   }
   {  // not HTTP at all on the HTTP port
     net::io_context ioc;
     tcp::socket s(ioc);
     s.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), uint16_t(port)));
     const std::string junk(5000, '\x01');
-    net::write(s, net::buffer(junk));
-    char c;
     beast::error_code ec;
+    net::write(s, net::buffer(junk), ec);  // the server may close before all of it is read
+    char c;
     s.read_some(net::buffer(&c, 1), ec);
     EXPECT_TRUE(ec);  // closed without an answer
   }
