@@ -83,18 +83,7 @@ ssdf::FragmentBufferData ray_capture(RTCScene top, const std::vector<RayInstance
         // abuffer_common.glsl), view-space z = -1 so that t is linear depth.
         const glm::vec3 r = view.view_position(float(i), float(j), 1.0f);
         const glm::vec3 d = to_world * r;
-        RTCRayHit rh{};
-        rh.ray.org_x = origin.x;
-        rh.ray.org_y = origin.y;
-        rh.ray.org_z = origin.z;
-        rh.ray.dir_x = d.x;
-        rh.ray.dir_y = d.y;
-        rh.ray.dir_z = d.z;
-        rh.ray.tnear = view.near;
-        rh.ray.tfar = view.far;
-        rh.ray.mask = 0xffffffffu;
-        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+        RTCRayHit rh = ssdf::embree::make_ray(origin, d, view.near, view.far);
         hits.clear();
         rtcIntersect1(top, &ctx.context, &rh);
         if (hits.empty()) continue;

@@ -59,18 +59,8 @@ std::vector<uint8_t> RayVisibilityPass::draw(std::span<const MeshDraw> draws, Dr
         for (int i = 0; i < width_; ++i) {
           float& z = depth_[size_t(j) * size_t(width_) + size_t(i)];
           const glm::vec3 d = to_world * view_.view_position(float(i), float(j), 1.0f);
-          RTCRayHit rh{};
-          rh.ray.org_x = origin.x;
-          rh.ray.org_y = origin.y;
-          rh.ray.org_z = origin.z;
-          rh.ray.dir_x = d.x;
-          rh.ray.dir_y = d.y;
-          rh.ray.dir_z = d.z;
-          rh.ray.tnear = view_.near;
-          rh.ray.tfar = std::min(far, z);  // only nearer surfaces replace the depth
-          rh.ray.mask = 0xffffffffu;
-          rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-          rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+          // Only nearer surfaces replace the depth.
+          RTCRayHit rh = ssdf::embree::make_ray(origin, d, view_.near, std::min(far, z));
           rtcIntersect1(top.get(), &ctx, &rh);
           if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID || !(rh.ray.tfar < z)) continue;
           z = rh.ray.tfar;

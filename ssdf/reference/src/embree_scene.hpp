@@ -30,6 +30,7 @@ namespace embree_detail {
 using embree::Device;
 using embree::Scene;
 using embree::embree_error_name;
+using embree::make_ray;
 
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
@@ -203,25 +204,6 @@ inline PrimaryRays primary_rays(const ViewParams& view) {
   return r;
 }
 
-inline RTCRayHit make_ray(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar) {
-  RTCRayHit rh{};
-  rh.ray.org_x = o.x;
-  rh.ray.org_y = o.y;
-  rh.ray.org_z = o.z;
-  rh.ray.dir_x = d.x;
-  rh.ray.dir_y = d.y;
-  rh.ray.dir_z = d.z;
-  rh.ray.tnear = tnear;
-  rh.ray.tfar = tfar;
-  rh.ray.time = 0.0f;
-  rh.ray.mask = 0xffffffffu;
-  rh.ray.id = 0;
-  rh.ray.flags = 0;
-  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-  return rh;
-}
 
 
 }  // namespace embree_detail

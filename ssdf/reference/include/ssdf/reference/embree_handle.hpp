@@ -1,10 +1,12 @@
-// ssdf/reference/embree_handle.hpp — RAII for Embree 3 handles (CONTRIBUTING.md:
+// ssdf/reference/embree_handle.hpp — RAII for Embree 3 handles and the ray set-up (CONTRIBUTING.md:
 // every Embree handle has an owner), shared by the ground truth here and the
 // renderer's ray-cast capture (vgr). Including it needs Embree's headers: link
 // `embree` where it is used.
 #pragma once
 
 #include <embree3/rtcore.h>
+
+#include <glm/glm.hpp>
 
 #include <utility>
 
@@ -48,6 +50,28 @@ inline const char* embree_error_name(RTCError e) {
     case RTC_ERROR_CANCELLED: return "cancelled";
   }
   return "?";
+}
+
+// A ray from o along d over [tnear, tfar], no hit yet (single-ray queries:
+// the truth, the ray-cast capture and its visibility pass).
+inline RTCRayHit make_ray(const glm::vec3& o, const glm::vec3& d, float tnear, float tfar) {
+  RTCRayHit rh{};
+  rh.ray.org_x = o.x;
+  rh.ray.org_y = o.y;
+  rh.ray.org_z = o.z;
+  rh.ray.dir_x = d.x;
+  rh.ray.dir_y = d.y;
+  rh.ray.dir_z = d.z;
+  rh.ray.tnear = tnear;
+  rh.ray.tfar = tfar;
+  rh.ray.time = 0.0f;
+  rh.ray.mask = 0xffffffffu;
+  rh.ray.id = 0;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  return rh;
 }
 
 }  // namespace ssdf::embree
