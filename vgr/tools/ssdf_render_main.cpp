@@ -3,6 +3,7 @@
 // one-line reason on stderr.
 #include <vgr/format/package.hpp>
 #include <vgr/format/render_options.hpp>
+#include <vgr/memory_budget.hpp>
 #include <vgr/render_outputs.hpp>
 #include <vgr/scene_renderer.hpp>
 
@@ -10,6 +11,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <optional>
 
 namespace fs = std::filesystem;
 
@@ -29,12 +31,19 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"distance", "directed", "xray", "xray-back"}))
       ->capture_default_str();
   // Streaming and scene state (docs/architecture.md §9).
-  double gpu_budget_mb = 2048.0, cache_budget_mb = 1024.0, time_s = 0.0;
+  // Budgets: shares of this machine's memory unless set (vgr/memory_budget.hpp).
+  const vgr::DefaultBudgets budgets = vgr::default_budgets(vgr::probe_memory_limit());
+  std::optional<double> gpu_budget_mb, cache_budget_mb;
+  double time_s = 0.0;
   bool no_culling = false;
-  app.add_option("--gpu-budget-mb", gpu_budget_mb, "GPU memory budget for uploaded chunks (MiB)")
-      ->check(CLI::Range(1.0, 1048576.0))->capture_default_str();
-  app.add_option("--cache-budget-mb", cache_budget_mb, "CPU cache budget for decoded chunks (MiB)")
-      ->check(CLI::Range(0.0, 1048576.0))->capture_default_str();
+  app.add_option("--gpu-budget-mb", gpu_budget_mb,
+                 "GPU memory budget for uploaded chunks (MiB); default " + vgr::format_bytes(budgets.gpu.bytes) + ": " +
+                     budgets.gpu.source + "; 1/2 of the GPU's memory, at most 2 GiB, where the GL driver reports it")
+      ->check(CLI::Range(1.0, 1048576.0));
+  app.add_option("--cache-budget-mb", cache_budget_mb,
+                 "CPU cache budget for decoded chunks (MiB); default " + vgr::format_bytes(budgets.chunk_cache.bytes) +
+                     ": " + budgets.chunk_cache.source)
+      ->check(CLI::Range(0.0, 1048576.0));
   app.add_flag("--no-culling", no_culling, "Draw every chunk (the reference the culling must match)");
   app.add_option("--time", time_s, "Animation time in seconds (dynamic and deformable objects)")
       ->check(CLI::Range(-1e9, 1e9))->capture_default_str();
@@ -87,10 +96,12 @@ int main(int argc, char** argv) {
     req.progressive = o.progressive;
     req.deadline_ms = o.deadline_ms;
     vgr::SceneRendererOptions options;
-    options.gpu_budget_bytes = uint64_t(gpu_budget_mb * 1048576.0);
-    options.cache_budget_bytes = uint64_t(cache_budget_mb * 1048576.0);
-
     ssdf::GlContext context;
+    options.gpu_budget_bytes = gpu_budget_mb ? uint64_t(*gpu_budget_mb * 1048576.0)
+                                             : vgr::default_gpu_budget(budgets.limit, vgr::query_gpu_memory()).bytes;
+    options.cache_budget_bytes = cache_budget_mb ? uint64_t(*cache_budget_mb * 1048576.0) : budgets.chunk_cache.bytes;
+    options.ray_bvh_budget_bytes = budgets.ray_bvh.bytes;
+
     if (!quiet) std::fprintf(stderr, "ssdf-render: %s (%s, EGL %s)\n", context.renderer().c_str(),
                              context.version().c_str(), context.platform().c_str());
     vgr::SceneRenderer renderer(package, context, options, [&](uint32_t done, uint32_t total) {
