@@ -25,6 +25,7 @@ add_executable(ssdf-client
   tools/render_options.cpp
   tools/frame_sequence.cpp
   tools/info_command.cpp
+  tools/stats_command.cpp
   tools/render_command.cpp
   tools/point_command.cpp
   tools/clearance_command.cpp

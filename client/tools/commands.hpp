@@ -56,6 +56,7 @@ struct Command {
 
 // In the order of `ssdf-client --help`.
 Command add_info_command(CLI::App& app, CommonOptions& common);
+Command add_stats_command(CLI::App& app, CommonOptions& common);
 Command add_render_command(CLI::App& app, CommonOptions& common);
 Command add_point_command(CLI::App& app, CommonOptions& common);
 Command add_clearance_command(CLI::App& app, CommonOptions& common);

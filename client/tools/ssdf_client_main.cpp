@@ -1,5 +1,5 @@
 // ssdf-client: the command-line client of ssdfd (docs/architecture.md §9).
-//   ssdf-client [--server HOST:PORT|unix:PATH] [--token-file F] info|render|point|flythrough ...
+//   ssdf-client [--server HOST:PORT|unix:PATH] [--token-file F] info|stats|render|point|flythrough ...
 // Exit codes: 0 success, 2 bad usage, 1 failed job with a one-line reason on
 // stderr naming what failed ("cannot connect to 127.0.0.1:7450: connection
 // refused", "path.json: keyframes[1].t: must increase ...").
@@ -35,7 +35,8 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", common.quiet, "No progress on stderr");
 
   const std::vector<Command> commands = {
-      add_info_command(app, common),       add_render_command(app, common), add_point_command(app, common),
+      add_info_command(app, common),       add_stats_command(app, common),  add_render_command(app, common),
+      add_point_command(app, common),
       add_clearance_command(app, common),
       add_flythrough_command(app, common), add_move_command(app, common),   add_animate_command(app, common),
       add_viewer_command(app, common),

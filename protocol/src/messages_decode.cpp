@@ -384,6 +384,13 @@ Decoded<Stats> decode_stats(const Frame& f, const Limits&) {
   m.resident_bytes = h->resident_bytes();
   m.uptime_s = h->uptime_s();
   m.json = str(h->json());
+  if (const auto* bv = h->budgets())
+    for (const w::MemoryBudget* x : *bv) {
+      if (!x) continue;
+      m.budgets.push_back({str(x->name()), x->budget_bytes(), x->used_bytes(), str(x->source())});
+    }
+  m.memory_limit_bytes = h->memory_limit_bytes();
+  m.memory_limit_source = str(h->memory_limit_source());
   out.v = std::move(m);
   return out;
 }

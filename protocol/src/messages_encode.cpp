@@ -166,10 +166,17 @@ std::vector<uint8_t> encode(uint64_t id, const StatsRequest&) {
 }
 
 std::vector<uint8_t> encode(uint64_t id, const Stats& m) {
-  fb::FlatBufferBuilder b(512 + m.json.size());
+  fb::FlatBufferBuilder b(512 + m.json.size() + 128 * m.budgets.size());
   auto j = b.CreateString(m.json);
+  std::vector<fb::Offset<w::MemoryBudget>> budgets;
+  budgets.reserve(m.budgets.size());
+  for (const MemoryBudget& x : m.budgets)
+    budgets.push_back(
+        w::CreateMemoryBudget(b, b.CreateString(x.name), x.budget_bytes, x.used_bytes, b.CreateString(x.source)));
+  auto bv = b.CreateVector(budgets);
+  auto ls = b.CreateString(m.memory_limit_source);
   b.Finish(w::CreateStats(b, m.sessions, m.sessions_total, m.queue_depth, m.renders, m.frame_ms_last, m.frame_ms_mean,
-                          m.frame_ms_max, m.resident_bytes, m.uptime_s, j));
+                          m.frame_ms_max, m.resident_bytes, m.uptime_s, j, bv, m.memory_limit_bytes, ls));
   return finish(b, MessageType::Stats, id);
 }
 

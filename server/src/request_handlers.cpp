@@ -5,6 +5,7 @@
 
 #include <server/log.hpp>
 
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -21,6 +22,24 @@ uint64_t resident_bytes() {
   uint64_t pages_total = 0, pages_resident = 0;
   if (!(f >> pages_total >> pages_resident)) return 0;
   return pages_resident * uint64_t(sysconf(_SC_PAGESIZE));
+}
+
+// A JSON string literal (sources name paths).
+std::string json_string(const std::string& v) {
+  std::string out = "\"";
+  for (const char c : v) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", unsigned(static_cast<unsigned char>(c)));
+      out += buf;
+    } else {
+      out += c;
+    }
+  }
+  return out + "\"";
 }
 }  // namespace
 
@@ -234,6 +253,10 @@ protocol::Stats Server::Impl::make_stats() {
   }
   st.resident_bytes = resident_bytes();
   st.uptime_s = std::chrono::duration<double>(Clock::now() - started_at).count();
+  const MemoryReport mem = backend->memory();
+  st.budgets = mem.budgets;
+  st.memory_limit_bytes = mem.limit_bytes;
+  st.memory_limit_source = mem.limit_source;
   size_t write_bytes = 0, paused = 0, pending = 0, handshaking = 0;
   for (auto& [id, s] : sessions) {
     handshaking += s->authed ? 0 : 1;
@@ -264,7 +287,17 @@ protocol::Stats Server::Impl::make_stats() {
     << ",\"handshake_timeout_ms\":" << cfg.handshake_timeout.count() << ",\"max_queued\":" << cfg.max_queued_per_session
     << ",\"max_width\":" << cfg.limits.max_width << ",\"max_height\":" << cfg.limits.max_height
     << ",\"max_samples\":" << cfg.limits.max_samples << ",\"max_frame_bytes\":" << cfg.max_frame_bytes
-    << ",\"idle_timeout_ms\":" << cfg.idle_timeout.count() << "}}";
+    << ",\"idle_timeout_ms\":" << cfg.idle_timeout.count() << "}";
+  // The budgets and what they hold (docs/architecture.md §13).
+  j << ",\"memory\":{\"rss_bytes\":" << st.resident_bytes << ",\"limit_bytes\":" << mem.limit_bytes
+    << ",\"limit_source\":" << json_string(mem.limit_source) << ",\"budgets\":{";
+  first = true;
+  for (const protocol::MemoryBudget& b : mem.budgets) {
+    j << (first ? "" : ",") << json_string(b.name) << ":{\"budget_bytes\":" << b.budget_bytes
+      << ",\"used_bytes\":" << b.used_bytes << ",\"source\":" << json_string(b.source) << "}";
+    first = false;
+  }
+  j << "}}}";
   st.json = j.str();
   return st;
 }

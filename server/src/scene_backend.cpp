@@ -6,6 +6,7 @@
 
 #include <vgr/clearance.hpp>
 #include <vgr/format/package.hpp>
+#include <vgr/memory_budget.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <ssdf/camera.hpp>
@@ -17,6 +18,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <optional>
 #include <stdexcept>
 
@@ -71,11 +73,31 @@ class SceneBackend final : public RenderBackend {
       info_.default_camera = camera_framing(info_.bounds_min, info_.bounds_max);
       info_.default_camera_source = "bounds";
     }
+    memory_.limit_bytes = options_.memory_limit_bytes;
+    memory_.limit_source = options_.memory_limit_source;
+    memory_.budgets = {{"gpu", options_.gpu_budget_bytes, 0, options_.gpu_budget_source},
+                       {"chunk_cache", options_.cache_budget_bytes, 0, options_.cache_budget_source},
+                       {"ray_bvh", options_.ray_bvh_budget_bytes, 0, options_.ray_bvh_budget_source},
+                       {"clearance_cache", options_.clearance_cache_bytes, 0, options_.clearance_cache_source}};
   }
 
   void start() override {
     const auto t0 = std::chrono::steady_clock::now();
     context_.emplace();
+    if (options_.derive_gpu_budget) {
+      // The driver's figure needs the context; without one (llvmpipe) the
+      // share of system memory set before stays.
+      if (const std::optional<vgr::GpuMemoryInfo> gpu = vgr::query_gpu_memory()) {
+        const vgr::Budget b = vgr::default_gpu_budget({options_.memory_limit_bytes, options_.memory_limit_source}, gpu);
+        options_.gpu_budget_bytes = b.bytes;
+        options_.gpu_budget_source = b.source;
+      } else {
+        options_.gpu_budget_source += " (the GL driver reports no GPU memory: buffers in system memory)";
+      }
+      std::lock_guard lock(memory_mutex_);
+      memory_.budgets[0].budget_bytes = options_.gpu_budget_bytes;
+      memory_.budgets[0].source = options_.gpu_budget_source;
+    }
     vgr::SceneRendererOptions o;
     o.gpu_budget_bytes = options_.gpu_budget_bytes;
     o.cache_budget_bytes = options_.cache_budget_bytes;
@@ -86,6 +108,9 @@ class SceneBackend final : public RenderBackend {
     log_event(LogLevel::Info, "scene_loaded",
               {{"dir", info_.scene_dir}, {"objects", info_.objects.size()}, {"chunks", info_.chunks},
                {"triangles", info_.triangles}, {"renderer", describe_},
+               {"gpu_budget_bytes", options_.gpu_budget_bytes}, {"cache_budget_bytes", options_.cache_budget_bytes},
+               {"ray_bvh_budget_bytes", options_.ray_bvh_budget_bytes},
+               {"clearance_cache_bytes", options_.clearance_cache_bytes}, {"memory_limit", options_.memory_limit_source},
                {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
   }
 
@@ -135,6 +160,7 @@ class SceneBackend final : public RenderBackend {
       // bug (Internal) but damaged data, named; other requests go on.
       throw BackendError{protocol::ErrorCode::DataError, std::string("scene package: ") + e.what()};
     }
+    note_resident();
     BackendImage img;
     img.width = res.width;
     img.height = res.height;
@@ -174,6 +200,7 @@ class SceneBackend final : public RenderBackend {
       // bug (Internal) but damaged data, named; other requests go on.
       throw BackendError{protocol::ErrorCode::DataError, std::string("scene package: ") + e.what()};
     }
+    note_resident();
     log_event(LogLevel::Info, "point_query",
               {{"points", pts.size()}, {"objects_moved", scene.transforms.size()},
                {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
@@ -204,16 +231,23 @@ class SceneBackend final : public RenderBackend {
       // Only the package is shared with the render thread (load_chunk is
       // thread-safe); the analysis poses its own SceneState.
       r = vgr::find_clearances(package_, o, [&](const vgr::ClearanceProgress& p) {
+        note_clearance_cache(p.cache_bytes);
         return progress(protocol::ClearanceProgress{p.chunk_pairs_done, p.chunk_pairs_total, p.chunks_decoded,
                                                     p.pairs_found, p.elapsed_ms});
       });
     } catch (const std::invalid_argument& e) {
+      note_clearance_cache(0);
       throw BackendError{protocol::ErrorCode::InvalidValue, e.what()};
     } catch (const vgr::PackageError& e) {
+      note_clearance_cache(0);
       // A chunk file deleted or corrupted under the running server: not a
       // bug (Internal) but damaged data, named; other requests go on.
       throw BackendError{protocol::ErrorCode::DataError, std::string("scene package: ") + e.what()};
+    } catch (...) {
+      note_clearance_cache(0);
+      throw;
     }
+    note_clearance_cache(0);  // the analysis' cache is gone with it
     protocol::ClearanceResult out;
     out.threshold_m = r.threshold_m;
     out.touching_m = q.touching_m;
@@ -237,14 +271,34 @@ class SceneBackend final : public RenderBackend {
   bool supports_point_query() const override { return true; }
   bool supports_clearance() const override { return true; }
   std::string describe() const override { return describe_.empty() ? "scene (not started)" : describe_; }
+  MemoryReport memory() const override {
+    std::lock_guard lock(memory_mutex_);
+    return memory_;
+  }
 
  private:
+  // Render thread, after each job: what the renderer's caches hold.
+  void note_resident() {
+    const vgr::SceneRenderer::ResidentBytes r = renderer_->resident_bytes();
+    std::lock_guard lock(memory_mutex_);
+    memory_.budgets[0].used_bytes = r.gpu;
+    memory_.budgets[1].used_bytes = r.chunk_cache;
+    memory_.budgets[2].used_bytes = r.ray_bvh;
+  }
+  // Analysis thread.
+  void note_clearance_cache(uint64_t bytes) {
+    std::lock_guard lock(memory_mutex_);
+    memory_.budgets[3].used_bytes = bytes;
+  }
+
   vgr::Package package_;
   SceneBackendOptions options_;
   protocol::SceneInfo info_;
   std::optional<ssdf::GlContext> context_;
   std::optional<vgr::SceneRenderer> renderer_;
   std::string describe_;
+  mutable std::mutex memory_mutex_;
+  MemoryReport memory_;  // budgets in the order gpu, chunk_cache, ray_bvh, clearance_cache
 };
 
 }  // namespace
@@ -267,6 +321,23 @@ protocol::CameraMsg camera_framing(const protocol::Vec3& bmin, const protocol::V
   c.near = std::max(1e-3f * radius, 0.5f * (dist - radius));
   c.far = dist + 2.0f * radius;
   return c;
+}
+
+SceneBackendOptions machine_scene_backend_options() {
+  const vgr::DefaultBudgets d = vgr::default_budgets(vgr::probe_memory_limit());
+  SceneBackendOptions o;
+  o.gpu_budget_bytes = d.gpu.bytes;
+  o.gpu_budget_source = d.gpu.source;
+  o.cache_budget_bytes = d.chunk_cache.bytes;
+  o.cache_budget_source = d.chunk_cache.source;
+  o.ray_bvh_budget_bytes = d.ray_bvh.bytes;
+  o.ray_bvh_budget_source = d.ray_bvh.source;
+  o.clearance_cache_bytes = d.clearance_cache.bytes;
+  o.clearance_cache_source = d.clearance_cache.source;
+  o.memory_limit_bytes = d.limit.bytes;
+  o.memory_limit_source = d.limit.source;
+  o.derive_gpu_budget = true;
+  return o;
 }
 
 std::unique_ptr<RenderBackend> make_scene_backend(const std::filesystem::path& scene_dir,

@@ -6,11 +6,14 @@
 
 #include <protocol/version.hpp>
 
+#include <vgr/memory_budget.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
 namespace {
@@ -37,7 +40,13 @@ int main(int argc, char** argv) {
   int max_resolution = 4096;
   double idle_timeout_s = 300.0, drain_timeout_s = 30.0;
   double max_write_queue_mb = 64.0;
-  double gpu_budget_mb = 2048.0, cache_budget_mb = 1024.0, clearance_cache_mb = 256.0;
+  // Budgets: shares of this machine's memory unless a flag sets them
+  // (vgr/memory_budget.hpp); --help shows the derived values and their source.
+  server::SceneBackendOptions bo = server::machine_scene_backend_options();
+  std::optional<double> gpu_budget_mb, cache_budget_mb, clearance_cache_mb, ray_bvh_mb;
+  auto derived = [](uint64_t bytes, const std::string& source) {
+    return "; default " + vgr::format_bytes(bytes) + ": " + source;
+  };
   unsigned decode_workers = 0;
   std::string health;
   double drain_linger_s = 0.5;
@@ -90,25 +99,32 @@ int main(int argc, char** argv) {
   app.add_option("--drain-linger", drain_linger_s,
                  "on shutdown, after the drain, keep sessions open this long answering ShuttingDown, seconds")
       ->check(CLI::Range(0.0, 600.0));
-  app.add_option("--gpu-budget-mb", gpu_budget_mb, "GPU memory for resident chunk meshes, MiB (LRU beyond it)")
+  app.add_option("--gpu-budget-mb", gpu_budget_mb,
+                 "GPU memory for resident chunk meshes, MiB (LRU beyond it)" +
+                     derived(bo.gpu_budget_bytes, bo.gpu_budget_source) +
+                     "; a GL driver that reports its memory (GL_NVX_gpu_memory_info, GL_ATI_meminfo) gets 1/2 of "
+                     "it instead, at most 2 GiB")
       ->check(CLI::Range(1.0, 1048576.0));
-  app.add_option("--cache-budget-mb", cache_budget_mb, "CPU cache of decoded chunks, MiB (LRU beyond it)")
+  app.add_option("--cache-budget-mb", cache_budget_mb,
+                 "CPU cache of decoded chunks, MiB (LRU beyond it)" +
+                     derived(bo.cache_budget_bytes, bo.cache_budget_source))
       ->check(CLI::Range(1.0, 1048576.0));
   app.add_option("--clearance-cache-mb", clearance_cache_mb,
-                 "CPU cache of a clearance analysis (decoded chunks' BVHs), MiB, besides the renderer's")
+                 "CPU cache of a clearance analysis (decoded chunks' BVHs), MiB, besides the renderer's" +
+                     derived(bo.clearance_cache_bytes, bo.clearance_cache_source))
       ->check(CLI::Range(1.0, 1048576.0));
   app.add_option("--decode-workers", decode_workers, "Draco decode threads (0 = one per hardware thread)")
       ->check(CLI::Range(0u, 256u));
   std::string capture = "raster";
-  double ray_bvh_mb = 1024.0;
   app.add_option("--capture", capture,
                  "capture backend for requests that name none: raster (GL A-buffer) | rays (Embree rays through the "
                  "pixel centres) | auto (measured on the first frame)")
       ->check(CLI::IsMember({"raster", "rays", "auto"}))
       ->capture_default_str();
-  app.add_option("--ray-bvh-mb", ray_bvh_mb, "CPU budget of the ray capture's per-chunk Embree BVHs, MiB (LRU)")
-      ->check(CLI::Range(1.0, 1048576.0))
-      ->capture_default_str();
+  app.add_option("--ray-bvh-mb", ray_bvh_mb,
+                 "CPU budget of the ray capture's and point queries' per-chunk Embree BVHs, MiB (LRU)" +
+                     derived(bo.ray_bvh_budget_bytes, bo.ray_bvh_budget_source))
+      ->check(CLI::Range(1.0, 1048576.0));
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -167,13 +183,18 @@ int main(int argc, char** argv) {
   }
 
   try {
-    server::SceneBackendOptions bo;
-    bo.gpu_budget_bytes = uint64_t(gpu_budget_mb * 1024.0 * 1024.0);
-    bo.cache_budget_bytes = uint64_t(cache_budget_mb * 1024.0 * 1024.0);
+    auto mib = [](double v) { return uint64_t(v * 1024.0 * 1024.0); };
+    if (gpu_budget_mb) {
+      bo.gpu_budget_bytes = mib(*gpu_budget_mb);
+      bo.gpu_budget_source = "--gpu-budget-mb";
+      bo.derive_gpu_budget = false;
+    }
+    if (cache_budget_mb) bo.cache_budget_bytes = mib(*cache_budget_mb), bo.cache_budget_source = "--cache-budget-mb";
+    if (clearance_cache_mb)
+      bo.clearance_cache_bytes = mib(*clearance_cache_mb), bo.clearance_cache_source = "--clearance-cache-mb";
+    if (ray_bvh_mb) bo.ray_bvh_budget_bytes = mib(*ray_bvh_mb), bo.ray_bvh_budget_source = "--ray-bvh-mb";
     bo.decode_workers = decode_workers;
-    bo.clearance_cache_bytes = uint64_t(clearance_cache_mb * 1024.0 * 1024.0);
     bo.capture = capture;
-    bo.ray_bvh_budget_bytes = uint64_t(ray_bvh_mb * 1024.0 * 1024.0);
     server::Server srv(cfg, server::make_scene_backend(scene, bo));
     srv.start();
     // Before the listening line: tools that wait for that line stop reading there.

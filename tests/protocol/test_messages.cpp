@@ -501,4 +501,17 @@ TEST(Messages, CancelAndStatsRoundTrip) {
   EXPECT_EQ(sd.value().renders, 99u);
   EXPECT_EQ(sd.value().resident_bytes, uint64_t(1) << 30);
   EXPECT_EQ(sd.value().json, s.json);
+  EXPECT_TRUE(sd.value().budgets.empty());
+  EXPECT_EQ(sd.value().memory_limit_bytes, 0u);
+
+  // The memory budgets appended to the table.
+  s.budgets = {{"gpu", 2048ull << 20, 12345, "1/8 of physical memory 16.0 GiB"}, {"chunk_cache", 1ull << 30, 0, "--cache-budget-mb"}};
+  s.memory_limit_bytes = 16ull << 30;
+  s.memory_limit_source = "physical memory 16.0 GiB";
+  auto sb = decode_stats(to_frame(encode(2, s)));
+  ASSERT_TRUE(sb.ok());
+  EXPECT_EQ(sb.value().budgets, s.budgets);
+  EXPECT_EQ(sb.value().memory_limit_bytes, s.memory_limit_bytes);
+  EXPECT_EQ(sb.value().memory_limit_source, s.memory_limit_source);
+  EXPECT_EQ(sb.value().renders, 99u);
 }

@@ -5,6 +5,7 @@
 
 #include <data_tools/package_writer.hpp>
 #include <vgr/format/package.hpp>
+#include <vgr/memory_budget.hpp>
 #include <vgr/scene_renderer.hpp>
 
 #include <ssdf/camera.hpp>
@@ -410,6 +411,95 @@ TEST(Ssdfd, EightClientsTimesTwentyRequestsAndGracefulShutdown) {
   ::waitpid(d.pid, &d.status, 0);
   EXPECT_TRUE(WIFEXITED(d.status) && WEXITSTATUS(d.status) == 0) << d.log_text();
   EXPECT_NE(d.log_text().find("event=shutdown_done"), std::string::npos);
+}
+
+// Stats reports each memory budget (as configured: flags, else the shares
+// of this machine's memory that --help states) and what it holds, each use
+// within its budget after a render, a point query and a clearance analysis.
+TEST(Ssdfd, StatsReportsTheBudgetsAndTheirUse) {
+  const vgr::MemoryLimit limit = vgr::probe_memory_limit();
+  const vgr::DefaultBudgets derived = vgr::default_budgets(limit);
+  auto budget_of = [](const Stats& st, const std::string& name) -> const MemoryBudget* {
+    for (const MemoryBudget& b : st.budgets)
+      if (b.name == name) return &b;
+    ADD_FAILURE() << "no budget " << name;
+    return nullptr;
+  };
+  {
+    Ssdfd d({"--gpu-budget-mb", "64", "--cache-budget-mb", "32", "--ray-bvh-mb", "16"});
+    ASSERT_FALSE(d.address.empty());
+    SyncClient c = d.client();
+    must_render(c, view(32));
+    PointQuery q;
+    q.points = {{0.7f, 0.0f, 0.0f}};
+    ASSERT_EQ(c.point_query(q).index(), 0u);
+    ClearanceRequest cr;
+    cr.threshold_m = 0.5f;
+    ASSERT_EQ(c.clearance(cr).index(), 0u);
+    auto sv = c.stats();
+    ASSERT_EQ(sv.index(), 0u);
+    const Stats& st = std::get<0>(sv);
+    ASSERT_EQ(st.budgets.size(), 4u);
+    const MemoryBudget *gpu = budget_of(st, "gpu"), *cache = budget_of(st, "chunk_cache"),
+                       *rays = budget_of(st, "ray_bvh"), *clr = budget_of(st, "clearance_cache");
+    ASSERT_TRUE(gpu && cache && rays && clr);
+    EXPECT_EQ(gpu->budget_bytes, 64ull << 20);
+    EXPECT_EQ(gpu->source, "--gpu-budget-mb");
+    EXPECT_EQ(cache->budget_bytes, 32ull << 20);
+    EXPECT_EQ(cache->source, "--cache-budget-mb");
+    EXPECT_EQ(rays->budget_bytes, 16ull << 20);
+    EXPECT_EQ(clr->budget_bytes, derived.clearance_cache.bytes);  // no flag: this machine's share
+    EXPECT_EQ(clr->source, derived.clearance_cache.source);
+    // The render uploaded and cached both boxes' chunks, the point query built their BVHs.
+    EXPECT_GT(gpu->used_bytes, 0u);
+    EXPECT_GT(cache->used_bytes, 0u);
+    EXPECT_GT(rays->used_bytes, 0u);
+    for (const MemoryBudget& b : st.budgets) EXPECT_LE(b.used_bytes, b.budget_bytes) << b.name;
+    EXPECT_EQ(clr->used_bytes, 0u);  // no analysis running
+    EXPECT_EQ(st.memory_limit_bytes, limit.bytes);
+    EXPECT_EQ(st.memory_limit_source, limit.source);
+    EXPECT_GT(st.resident_bytes, 0u);
+    const nlohmann::json j = nlohmann::json::parse(st.json);
+    EXPECT_EQ(j["memory"]["budgets"]["gpu"]["budget_bytes"], 64ull << 20);
+    EXPECT_EQ(j["memory"]["budgets"]["ray_bvh"]["used_bytes"], rays->used_bytes);
+    EXPECT_EQ(j["memory"]["rss_bytes"], st.resident_bytes);
+    EXPECT_EQ(d.terminate(), 0) << d.log_text();
+  }
+  {
+    // No flags: the derived defaults (llvmpipe reports no GPU memory, so the
+    // GPU's is a share of system memory too; a driver that reports some gets
+    // half of it).
+    Ssdfd d;
+    ASSERT_FALSE(d.address.empty());
+    SyncClient c = d.client();
+    auto sv = c.stats();
+    ASSERT_EQ(sv.index(), 0u);
+    const Stats& st = std::get<0>(sv);
+    ASSERT_EQ(st.budgets.size(), 4u);
+    const MemoryBudget* cache = budget_of(st, "chunk_cache");
+    ASSERT_TRUE(cache);
+    EXPECT_EQ(cache->budget_bytes, derived.chunk_cache.bytes);
+    EXPECT_EQ(cache->source, derived.chunk_cache.source);
+    uint64_t sum = 0;
+    for (const MemoryBudget& b : st.budgets) sum += b.budget_bytes;
+    EXPECT_LT(sum, limit.bytes / 2);
+    EXPECT_EQ(d.terminate(), 0) << d.log_text();
+  }
+  // --help states the derived values and where they came from.
+  const std::string cmd = std::string(SSDF_BIN_DIR) + "/ssdfd --help";
+  std::string help;
+  if (FILE* p = ::popen(cmd.c_str(), "r")) {
+    char buf[4096];
+    for (size_t n; (n = std::fread(buf, 1, sizeof buf, p)) > 0;) help.append(buf, n);
+    ::pclose(p);
+  }
+  // CLI11 wraps long descriptions: compare without the line breaks and indents.
+  std::string flat;
+  for (char ch : help)
+    if (ch != '\n' && !(ch == ' ' && !flat.empty() && flat.back() == ' ')) flat += ch;
+  EXPECT_NE(flat.find("default " + vgr::format_bytes(derived.chunk_cache.bytes) + ": " + derived.chunk_cache.source),
+            std::string::npos)
+      << help;
 }
 
 TEST(Ssdfd, UnixSocket) {

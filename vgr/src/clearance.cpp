@@ -356,6 +356,7 @@ ClearanceReport find_clearances(const Package& package, const ClearanceOptions& 
     uint64_t transient_bytes = 0;
     for (auto& [u, b] : transient) transient_bytes += b->bytes();
     st.cache_peak_bytes = std::max(st.cache_peak_bytes, lru.used() + transient_bytes);
+    prog.cache_bytes = lru.used() + transient_bytes;
     auto bvh_of = [&](uint32_t u) -> const TriangleBvh& {
       auto it = cache.find(u);
       return it != cache.end() ? *it->second : *transient.at(u);

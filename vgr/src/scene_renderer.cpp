@@ -302,6 +302,19 @@ SceneRenderer::~SceneRenderer() = default;
 
 const SceneRendererOptions& SceneRenderer::options() const { return impl_->options; }
 
+SceneRenderer::ResidentBytes SceneRenderer::resident_bytes() const {
+  const Impl& s = *impl_;
+  ResidentBytes r;
+  r.gpu = s.residency.gpu().used() + s.residency.deformable_gpu_bytes();
+  r.chunk_cache = s.residency.cpu().used();
+  if (s.rays) {
+    RaySceneStats rs;
+    s.rays->fill_stats(rs);
+    r.ray_bvh = rs.cache_bytes;
+  }
+  return r;
+}
+
 std::vector<ssdf::PointQueryResult> SceneRenderer::point_query(std::span<const glm::vec3> points, float max_distance,
                                                                uint32_t exclude_object,
                                                                std::span<const uint32_t> environment, double time,

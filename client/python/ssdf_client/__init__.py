@@ -29,7 +29,7 @@ import flatbuffers
 import numpy as np
 
 from .wire import (Camera, Error as WError, Hello, PointQuery, PointQueryResult, RenderRequest,
-                   RenderResult, SceneInfo, SetAnimationTime, SetObjectTransform, Vec3, Welcome)
+                   RenderResult, SceneInfo, SetAnimationTime, SetObjectTransform, Stats, Vec3, Welcome)
 
 PROTOCOL_VERSION = 2      # spoken up to; version 2 adds the blob table (per-pixel truth)
 MIN_PROTOCOL_VERSION = 1
@@ -44,6 +44,7 @@ assert _HEADER.size == 40
 T_HELLO, T_WELCOME, T_ERROR = 1, 2, 3
 T_SCENE_INFO_REQUEST, T_SCENE_INFO, T_RENDER_REQUEST, T_RENDER_RESULT = 10, 11, 12, 13
 T_SET_OBJECT_TRANSFORM, T_SET_ANIMATION_TIME, T_ACK, T_POINT_QUERY, T_POINT_QUERY_RESULT = 14, 15, 16, 17, 18
+T_STATS_REQUEST, T_STATS = 21, 22
 
 # protocol::ErrorCode names (protocol/errors.hpp), for messages.
 ERROR_NAMES = {1: "BadMagic", 2: "VersionMismatch", 3: "FrameTooLarge", 4: "Truncated", 5: "VerifierFailed",
@@ -361,6 +362,31 @@ class Client:
                          "triangles": o.Triangles(), "bounds": [v3(o.BoundsMin()), v3(o.BoundsMax())]})
         return {"objects": objs, "chunks": s.Chunks(), "triangles": s.Triangles(),
                 "bounds": [v3(s.BoundsMin()), v3(s.BoundsMax())], "scene_dir": (s.SceneDir() or b"").decode()}
+
+    def stats(self) -> dict:
+        """The server's counters: the Stats table's fields, "json" (the server's full JSON, parsed) and
+        "memory": the process' RSS, the memory limit the default budgets were derived from, and per budget
+        ("gpu", "chunk_cache", "ray_bvh", "clearance_cache") its bytes, what it holds now and its source."""
+        b = flatbuffers.Builder(16)
+        b.StartObject(0)
+        b.Finish(b.EndObject())
+        _, pl, _ = self._call(T_STATS_REQUEST, b.Output(), T_STATS)
+        s = Stats.Stats.GetRootAs(pl, 0)
+        budgets = {}
+        for i in range(s.BudgetsLength()):
+            m = s.Budgets(i)
+            budgets[(m.Name() or b"").decode()] = {"budget_bytes": m.BudgetBytes(), "used_bytes": m.UsedBytes(),
+                                                   "source": (m.Source() or b"").decode()}
+        try:
+            full = json.loads((s.Json() or b"{}").decode())
+        except ValueError:
+            full = {}
+        return {"sessions": s.Sessions(), "sessions_total": s.SessionsTotal(), "queue_depth": s.QueueDepth(),
+                "renders": s.Renders(), "frame_ms_last": s.FrameMsLast(), "frame_ms_mean": s.FrameMsMean(),
+                "frame_ms_max": s.FrameMsMax(), "resident_bytes": s.ResidentBytes(), "uptime_s": s.UptimeS(),
+                "memory": {"rss_bytes": s.ResidentBytes(), "limit_bytes": s.MemoryLimitBytes(),
+                           "limit_source": (s.MemoryLimitSource() or b"").decode(), "budgets": budgets},
+                "json": full}
 
     def render(self, camera: dict, kernel: str = "grid", samples: int = 128, radius: float = 1.0,
                threshold: float = 0.0, abuffer: str = "", frames: int = 1, guard_px: int = 0,

@@ -21,6 +21,28 @@ def test_info(server):
     assert info["triangles"] == 24
 
 
+def test_stats_reports_the_memory_budgets(server, bin_dir):
+    """Each budget, what it holds after a render (within it) and its source; the same figures as ssdf-client
+    stats prints."""
+    with Client(server.address) as c:
+        c.render(CAMERA, kernel="grid", radius=0.5)
+        st = c.stats()
+    mem = st["memory"]
+    assert set(mem["budgets"]) == {"gpu", "chunk_cache", "ray_bvh", "clearance_cache"}
+    for name, b in mem["budgets"].items():
+        assert b["budget_bytes"] > 0 and b["source"], name
+        assert b["used_bytes"] <= b["budget_bytes"], name
+    assert mem["budgets"]["gpu"]["used_bytes"] > 0
+    assert mem["rss_bytes"] > 0 and mem["limit_bytes"] > 0 and mem["limit_source"]
+    assert st["json"]["memory"]["budgets"]["chunk_cache"]["budget_bytes"] == mem["budgets"]["chunk_cache"]["budget_bytes"]
+    out = subprocess.run([os.path.join(bin_dir, "ssdf-client"), "--server", server.address, "stats"], check=True,
+                         capture_output=True, text=True)
+    cli = json.loads(out.stdout)["memory"]
+    assert {k: v["budget_bytes"] for k, v in cli["budgets"].items()} == \
+        {k: v["budget_bytes"] for k, v in mem["budgets"].items()}
+    assert "chunk_cache" in out.stderr and "MiB" in out.stderr
+
+
 def test_render_returns_the_per_pixel_truth(server):
     """Protocol version 2: the visible object, its depth and the witness point per pixel as numpy arrays; the
     witness lies d(x) from the visible point; the error bound is stated for the grid kernel."""

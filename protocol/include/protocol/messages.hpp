@@ -175,15 +175,27 @@ struct CancelResult {
   bool cancelled = false;
 };
 
+// One of the server's memory budgets and what it holds now.
+struct MemoryBudget {
+  std::string name;          // "gpu" | "chunk_cache" | "ray_bvh" | "clearance_cache"
+  uint64_t budget_bytes = 0;
+  uint64_t used_bytes = 0;
+  std::string source;        // where the budget came from
+  bool operator==(const MemoryBudget&) const = default;
+};
+
 struct Stats {
   int sessions = 0;
   uint64_t sessions_total = 0;
   int queue_depth = 0;
   uint64_t renders = 0;
   double frame_ms_last = 0, frame_ms_mean = 0, frame_ms_max = 0;
-  uint64_t resident_bytes = 0;
+  uint64_t resident_bytes = 0;  // process RSS
   double uptime_s = 0;
   std::string json;
+  std::vector<MemoryBudget> budgets;  // empty from a server that has none (or predates them)
+  uint64_t memory_limit_bytes = 0;    // 0 = unknown
+  std::string memory_limit_source;
 };
 
 // Model-wide clearance analysis (docs/architecture.md §10).

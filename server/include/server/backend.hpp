@@ -60,6 +60,14 @@ struct BackendError {
   std::string message;
 };
 
+// The backend's memory budgets and what each holds now (Stats,
+// docs/architecture.md §13 "Memory budgets").
+struct MemoryReport {
+  uint64_t limit_bytes = 0;  // the memory the budgets were derived from; 0 unknown
+  std::string limit_source;
+  std::vector<protocol::MemoryBudget> budgets;
+};
+
 class RenderBackend {
  public:
   virtual ~RenderBackend() = default;
@@ -104,6 +112,9 @@ class RenderBackend {
   virtual const protocol::SceneInfo& scene_info() const = 0;
   virtual bool supports_point_query() const = 0;
   virtual bool supports_clearance() const { return false; }
+  // Budgets and their use as of the last job (a backend without budgets
+  // reports none); must be thread-safe.
+  virtual MemoryReport memory() const { return {}; }
   virtual std::string describe() const = 0;  // for logs: renderer, platform
 };
 

@@ -70,6 +70,7 @@ struct ClearanceProgress {
   uint64_t chunks_decoded = 0;        // decodes so far (a chunk evicted and needed again counts twice)
   size_t pairs_found = 0;             // object pairs under the threshold so far
   double elapsed_ms = 0.0;
+  uint64_t cache_bytes = 0;           // decoded chunks + BVHs held at the last batch (at most the budget)
 };
 
 struct ClearanceStats {

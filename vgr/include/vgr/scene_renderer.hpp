@@ -191,6 +191,15 @@ class SceneRenderer {
 
   const SceneRendererOptions& options() const;
 
+  // What the budgeted caches hold now (each at most its budget in
+  // SceneRendererOptions, beyond it only by what one frame needs at once):
+  // uploaded chunk meshes + deformables, decoded chunks on the CPU, the ray
+  // capture's and point queries' per-unit BVHs. GL thread.
+  struct ResidentBytes {
+    uint64_t gpu = 0, chunk_cache = 0, ray_bvh = 0;
+  };
+  ResidentBytes resident_bytes() const;
+
   // Drops every resident chunk (CPU cache, GPU set, Embree truth; the
   // deformable meshes stay) and every queued decode: the next frame starts
   // cold while the GL objects stay warm (benchmarks: streaming cost apart

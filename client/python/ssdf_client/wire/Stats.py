@@ -94,7 +94,46 @@ class Stats(object):
             return self._tab.String(o + self._tab.Pos)
         return None
 
-def StatsStart(builder): builder.StartObject(10)
+    # Stats
+    def Budgets(self, j):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(24))
+        if o != 0:
+            x = self._tab.Vector(o)
+            x += flatbuffers.number_types.UOffsetTFlags.py_type(j) * 4
+            x = self._tab.Indirect(x)
+            from ssdf_client.wire.MemoryBudget import MemoryBudget
+            obj = MemoryBudget()
+            obj.Init(self._tab.Bytes, x)
+            return obj
+        return None
+
+    # Stats
+    def BudgetsLength(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(24))
+        if o != 0:
+            return self._tab.VectorLen(o)
+        return 0
+
+    # Stats
+    def BudgetsIsNone(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(24))
+        return o == 0
+
+    # Stats
+    def MemoryLimitBytes(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(26))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Uint64Flags, o + self._tab.Pos)
+        return 0
+
+    # Stats
+    def MemoryLimitSource(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(28))
+        if o != 0:
+            return self._tab.String(o + self._tab.Pos)
+        return None
+
+def StatsStart(builder): builder.StartObject(13)
 def Start(builder):
     return StatsStart(builder)
 def StatsAddSessions(builder, sessions): builder.PrependInt32Slot(0, sessions, 0)
@@ -127,6 +166,18 @@ def AddUptimeS(builder, uptimeS):
 def StatsAddJson(builder, json): builder.PrependUOffsetTRelativeSlot(9, flatbuffers.number_types.UOffsetTFlags.py_type(json), 0)
 def AddJson(builder, json):
     return StatsAddJson(builder, json)
+def StatsAddBudgets(builder, budgets): builder.PrependUOffsetTRelativeSlot(10, flatbuffers.number_types.UOffsetTFlags.py_type(budgets), 0)
+def AddBudgets(builder, budgets):
+    return StatsAddBudgets(builder, budgets)
+def StatsStartBudgetsVector(builder, numElems): return builder.StartVector(4, numElems, 4)
+def StartBudgetsVector(builder, numElems):
+    return StatsStartBudgetsVector(builder, numElems)
+def StatsAddMemoryLimitBytes(builder, memoryLimitBytes): builder.PrependUint64Slot(11, memoryLimitBytes, 0)
+def AddMemoryLimitBytes(builder, memoryLimitBytes):
+    return StatsAddMemoryLimitBytes(builder, memoryLimitBytes)
+def StatsAddMemoryLimitSource(builder, memoryLimitSource): builder.PrependUOffsetTRelativeSlot(12, flatbuffers.number_types.UOffsetTFlags.py_type(memoryLimitSource), 0)
+def AddMemoryLimitSource(builder, memoryLimitSource):
+    return StatsAddMemoryLimitSource(builder, memoryLimitSource)
 def StatsEnd(builder): return builder.EndObject()
 def End(builder):
     return StatsEnd(builder)
