@@ -101,6 +101,7 @@ void Server::Impl::render_loop(std::promise<void>& ready) {
     }
     queue.finish_one();
     post_job_done(*job, std::move(frame), code, std::move(message));
+    if (queue.depth() == 0) backend->idle();
   }
   try {
     backend->stop();

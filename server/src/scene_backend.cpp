@@ -22,6 +22,10 @@
 #include <optional>
 #include <stdexcept>
 
+#if defined(__GLIBC__)
+#include <malloc.h>  // mallinfo2, malloc_trim
+#endif
+
 namespace server {
 
 namespace {
@@ -92,7 +96,7 @@ class SceneBackend final : public RenderBackend {
         options_.gpu_budget_bytes = b.bytes;
         options_.gpu_budget_source = b.source;
       } else {
-        options_.gpu_budget_source += " (the GL driver reports no GPU memory: buffers in system memory)";
+        options_.gpu_budget_source += "; the GL driver reports no GPU memory (its buffers are in system memory)";
       }
       std::lock_guard lock(memory_mutex_);
       memory_.budgets[0].budget_bytes = options_.gpu_budget_bytes;
@@ -260,6 +264,24 @@ class SceneBackend final : public RenderBackend {
                            protocol::ClearanceKind(uint8_t(p.kind))});
     out.stats_json = vgr::clearance_stats_json(r.stats);
     return out;
+  }
+
+  // A frame's transient buffers (fragment lists, decoded meshes on their way
+  // to the caches, BVH builds) are freed after it, but glibc keeps freed heap
+  // memory in its arenas: after a large-D frame that is a few hundred MiB of
+  // RSS beyond the budgets (docs/architecture.md §13, "Memory budgets").
+  // Handing it back costs a walk of the arenas, so only when enough is free.
+  void idle() override {
+#if defined(__GLIBC__)
+    constexpr size_t kTrimAbove = 32u << 20;
+    const struct mallinfo2 mi = mallinfo2();
+    if (mi.fordblks < kTrimAbove) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    malloc_trim(0);
+    log_event(LogLevel::Debug, "malloc_trim",
+              {{"free_bytes", mi.fordblks},
+               {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
+#endif
   }
 
   void stop() override {

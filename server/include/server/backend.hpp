@@ -105,6 +105,10 @@ class RenderBackend {
   // (a real cull, stream, decode, draw and kernel) and checks the image's
   // size; throws with what failed.
   virtual void probe();
+  // Render thread, whenever the job queue has just run empty: give back
+  // memory the finished jobs left behind but no cache holds (default:
+  // nothing).
+  virtual void idle() {}
   // Render thread, once, last: release GL objects and the context.
   virtual void stop() = 0;
 
