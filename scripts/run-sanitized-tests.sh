@@ -23,11 +23,11 @@ export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:strict_string_checks=1
 "$build/bin/test_protocol" --gtest_brief=1
 "$build/bin/test_server" --gtest_brief=1 --gtest_filter='ServerLogic.*:ServerHealth.*:ServerClearance.*:JobQueue.*:PendingJobs.*'
-# The --http listener (Boost.Beast on its own io_context) under ASan/UBSan,
-# leak detection off for now: LeakSanitizer reported its State, io_context and
-# connections kept alive by handlers still queued after the loop ended (a
-# cycle through shared_ptr); HttpListener's destructor now runs what is
-# queued, which is not yet proved leak-free (docs/architecture.md §11).
-ASAN_OPTIONS=detect_leaks=0:strict_string_checks=1 "$build/bin/test_server" --gtest_brief=1 --gtest_filter='HttpServer.*'
+# The --http listener (Boost.Beast on its own io_context), leak detection on:
+# handlers still queued after its thread ended hold its State, which owns the
+# io_context that holds them (a shared_ptr cycle LeakSanitizer reported: 70
+# allocations). ~HttpListener runs what is queued (restart + poll), which
+# breaks the cycle; without that poll this run fails (docs/architecture.md §11).
+"$build/bin/test_server" --gtest_brief=1 --gtest_filter='HttpServer.*'
 ASAN_OPTIONS=detect_leaks=0:strict_string_checks=1 "$build/bin/test_server" --gtest_brief=1 --gtest_filter='Ssdfd.*'
 echo "run-sanitized-tests.sh: protocol + server tests clean under ASan/UBSan"
