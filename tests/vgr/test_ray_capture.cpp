@@ -13,6 +13,7 @@
 #include <ssdf/abuffer.hpp>
 #include <ssdf/gpu_mesh.hpp>
 #include <ssdf/reference/groundtruth.hpp>
+#include <ssdf/row_order.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -270,24 +271,28 @@ TEST_F(RayCaptureFactory, DistanceImagesAgreeWithinOnePixelFootprint) {
   EXPECT_TRUE(same_bits(again.distance, rays.distance));
 }
 
+// Overrides that move the object visible at the image centre of `base` and
+// mirror another visible one (empty if the view lacks two objects).
+std::map<uint32_t, glm::mat4> move_and_mirror(const vgr::Manifest& m, const vgr::RenderResult& base,
+                                              const ssdf::Camera& cam) {
+  const uint32_t centre = base.visible_id[size_t(cam.height / 2) * size_t(cam.width) + size_t(cam.width / 2)];
+  uint32_t other = 0;
+  for (uint32_t id : base.visible_id)
+    if (id != 0 && id != centre) other = id;
+  if (centre == 0 || other == 0) return {};
+  return {{centre, glm::translate(glm::mat4(1.0f), glm::vec3(0.3f, 0.2f, -0.1f)) * m.objects[centre - 1].transform},
+          {other, glm::scale(glm::mat4(1.0f), glm::vec3(-1.0f, 1.0f, 1.0f)) * m.objects[other - 1].transform}};
+}
+
 TEST_F(RayCaptureFactory, MovedAndMirroredObjectsFollowTheirTransforms) {
   vgr::Package pkg = vgr::Package::open(dir_->path);
   vgr::SceneRenderer r(pkg, ssdf_test::gl_context());
   ssdf::Camera cam = ssdf::camera_from_json(vgr::read_text_file((dir_->path / "cameras" / "default.json").string()));
   cam.width = 128;
   cam.height = 96;
-  // Move the visible object at the image centre, and mirror another one.
   vgr::RenderResult base = render(r, cam, vgr::CaptureBackend::Raster);
-  const uint32_t centre = base.visible_id[size_t(cam.height / 2) * size_t(cam.width) + size_t(cam.width / 2)];
-  ASSERT_NE(centre, 0u);
-  uint32_t other = 0;
-  for (uint32_t id : base.visible_id)
-    if (id != 0 && id != centre) other = id;
-  ASSERT_NE(other, 0u);
-  const vgr::Manifest& m = pkg.manifest();
-  std::map<uint32_t, glm::mat4> moved = {
-      {centre, glm::translate(glm::mat4(1.0f), glm::vec3(0.3f, 0.2f, -0.1f)) * m.objects[centre - 1].transform},
-      {other, glm::scale(glm::mat4(1.0f), glm::vec3(-1.0f, 1.0f, 1.0f)) * m.objects[other - 1].transform}};
+  const std::map<uint32_t, glm::mat4> moved = move_and_mirror(pkg.manifest(), base, cam);
+  ASSERT_EQ(moved.size(), 2u);
   vgr::RenderResult raster = render(r, cam, vgr::CaptureBackend::Raster, moved);
   vgr::RenderResult rays = render(r, cam, vgr::CaptureBackend::Rays, moved);
   EXPECT_FALSE(same_bits(raster.distance, base.distance));
@@ -321,6 +326,24 @@ TEST_F(RayCaptureFactory, AutoMeasuresBothOnceAndSaysWhich) {
 // SceneRenderer::point_query used before): the same nearest object and
 // distance, within float rounding, for random points, with an excluded
 // object, an environment set, a bounded max distance and a moved object.
+// The reference: one Embree BVH over every chunk of the scene in the pose of
+// `state` (motion, overrides, the deformables evaluated), world-space
+// vertices — what the renderer built for the truth before it went out of core.
+ssdf::GroundTruthScene whole_scene_truth(const vgr::Package& pkg, const vgr::SceneState& state) {
+  const vgr::Manifest& m = pkg.manifest();
+  ssdf::GroundTruthScene whole;
+  for (uint32_t c = 0; c < m.chunks.size(); ++c) {
+    if (state.chunk_is_deformable(c)) continue;
+    const uint32_t id = m.chunks[c].object_id;
+    vgr::ChunkMesh mesh = pkg.load_chunk(c);
+    whole.add_mesh(id, mesh.positions, mesh.indices, state.transform(id));
+  }
+  for (const auto& d : state.deformables())
+    whole.add_mesh(d.object_id, d.positions, d.model->indices(), state.transform(d.object_id));
+  whole.commit();
+  return whole;
+}
+
 TEST_F(RayCaptureFactory, OutOfCorePointQueriesMatchTheWholeSceneBvh) {
   vgr::Package pkg = vgr::Package::open(dir_->path);
   const vgr::Manifest& m = pkg.manifest();
@@ -332,20 +355,9 @@ TEST_F(RayCaptureFactory, OutOfCorePointQueriesMatchTheWholeSceneBvh) {
                           glm::rotate(glm::mat4(1.0f), 0.3f, glm::vec3(0, 1, 0)) * m.objects[moved_id - 1].transform;
   std::map<uint32_t, glm::mat4> transforms = {{moved_id, moved}};
 
-  // The reference in the same pose (motion at t = 0, the override, the
-  // deformables evaluated), the way TruthPoses builds it.
   vgr::SceneState state(pkg);
   state.update(0.0, transforms);
-  ssdf::GroundTruthScene whole;
-  for (uint32_t c = 0; c < m.chunks.size(); ++c) {
-    if (state.chunk_is_deformable(c)) continue;
-    const uint32_t id = m.chunks[c].object_id;
-    vgr::ChunkMesh mesh = pkg.load_chunk(c);
-    whole.add_mesh(id, mesh.positions, mesh.indices, state.transform(id));
-  }
-  for (const auto& d : state.deformables())
-    whole.add_mesh(d.object_id, d.positions, d.model->indices(), state.transform(d.object_id));
-  whole.commit();
+  ssdf::GroundTruthScene whole = whole_scene_truth(pkg, state);
 
   std::mt19937 rng(11);
   const glm::vec3 lo = m.bounds.min, hi = m.bounds.max;
@@ -408,6 +420,109 @@ TEST_F(RayCaptureFactory, OutOfCorePointQueriesMatchTheWholeSceneBvh) {
     EXPECT_GT(found, points.size() / 10);
     EXPECT_LT(arbitrated, found / 100 + 1);  // rounding cases only
     if (c.exclude == 0 && c.environment.empty() && std::isinf(c.max_distance)) EXPECT_GT(moved_hits, 0u);
+  }
+}
+
+// The groundtruth kernel out of core (ray_truth.hpp): over the planner's
+// units on the per-unit BVHs, under a BVH budget far below the scene, with a
+// moved and a mirrored object — the same images as the whole-scene BVH, for
+// every kind of truth (the distance, directed with its cone, xray,
+// xray-back), with environment and query sets.
+TEST_F(RayCaptureFactory, OutOfCoreGroundTruthMatchesTheWholeSceneBvh) {
+  vgr::Package pkg = vgr::Package::open(dir_->path);
+  const vgr::Manifest& m = pkg.manifest();
+  vgr::SceneRendererOptions opt;
+  opt.ray_bvh_budget_bytes = 2ull << 20;  // far below the scene: point-query batches evict
+  vgr::SceneRenderer r(pkg, ssdf_test::gl_context(), opt);
+  ssdf::Camera cam = ssdf::camera_from_json(vgr::read_text_file((dir_->path / "cameras" / "default.json").string()));
+  cam.width = 96;
+  cam.height = 72;
+  const std::map<uint32_t, glm::mat4> transforms = move_and_mirror(m, r.render(grid_request(cam, 1.0f)), cam);
+  ASSERT_EQ(transforms.size(), 2u);
+  vgr::SceneState state(pkg);
+  state.update(0.0, transforms);
+  const ssdf::GroundTruthScene whole = whole_scene_truth(pkg, state);
+  std::vector<uint32_t> half;  // every other object: the environment / query set cases
+  for (const vgr::ObjectInfo& o : m.objects)
+    if (o.id % 2) half.push_back(o.id);
+
+  struct Case {
+    ssdf::KernelType kernel;
+    float D;
+    bool cone;
+    bool environment;
+    bool query;
+  };
+  for (const Case& c : {Case{ssdf::KernelType::ExactImage, 1.0f, false, false, false},
+                        Case{ssdf::KernelType::Grid, 0.4f, false, true, false},
+                        Case{ssdf::KernelType::Directed, 1.5f, false, false, true},
+                        Case{ssdf::KernelType::Directed, 1.5f, true, false, false},
+                        Case{ssdf::KernelType::XRay, 2.0f, false, false, false},
+                        Case{ssdf::KernelType::XRayBack, 2.0f, false, true, false}}) {
+    SCOPED_TRACE(std::string(ssdf::to_string(c.kernel)) + " D=" + std::to_string(c.D));
+    vgr::RenderRequest req = grid_request(cam, c.D);
+    req.groundtruth = true;
+    req.params.kernel = c.kernel;
+    req.params.directed_cone = c.cone;
+    req.params.samples = 8;
+    req.params.cone_half_angle_deg = 20.0f;
+    if (c.environment) req.params.environment_set = half;
+    if (c.query) req.params.query_set = half;
+    req.object_transforms = transforms;
+    req.witness = true;
+    const vgr::RenderResult got = r.render(req);
+    ssdf::GroundTruthImage want = whole.render(ssdf::make_view(cam, req.guard_px), req.params);
+    ssdf::flip_rows(want.distance, want.width, want.height);  // the renderer's rows: 0 = top
+    ssdf::flip_rows(want.nearest_id, want.width, want.height);
+    ssdf::flip_rows(want.visible_id, want.width, want.height);
+    ssdf::flip_rows(want.visible_depth, want.width, want.height);
+    ASSERT_EQ(got.distance.size(), want.distance.size());
+    ASSERT_EQ(got.witness.size(), want.distance.size());
+    // The nearest point of another object, a lower bound of every kind of truth.
+    ssdf::KernelParams exact = req.params;
+    exact.kernel = ssdf::KernelType::ExactImage;
+    ssdf::GroundTruthImage bound = whole.render(ssdf::make_view(cam, req.guard_px), exact);
+    ssdf::flip_rows(bound.distance, bound.width, bound.height);
+    size_t surface = 0, finite = 0, differ = 0;
+    std::vector<glm::vec3> witnesses;
+    for (size_t p = 0; p < want.distance.size(); ++p) {
+      const float a = got.distance[p], b = want.distance[p];
+      surface += want.visible_id[p] != 0;
+      if (std::isfinite(a)) {
+        // Wherever it is measured: the witness lies on a surface, and no
+        // truth measured from p is below its nearest point (xray-back
+        // measures from where the ray leaves A).
+        ASSERT_TRUE(std::isfinite(got.witness[p].x)) << p;
+        witnesses.push_back(got.witness[p]);
+        if (c.kernel != ssdf::KernelType::XRayBack) EXPECT_GE(a, bound.distance[p] - 1e-4f) << p;
+      }
+      // Instances move the ray and the point into object space where the
+      // reference holds vertices transformed in float: equal up to
+      // rounding, except where a ray grazes a surface or a hit sits on an
+      // edge or at the bound D (directed rays along a face normal graze the
+      // facets of neighbouring pipes, where rounding of the reference's
+      // world-space normal alone moves the hit by centimetres).
+      const bool same_class = std::isnan(a) == std::isnan(b) && std::isinf(a) == std::isinf(b);
+      const bool same_value = !std::isfinite(b) || std::abs(a - b) <= 1e-4f + 1e-4f * b;
+      if (got.visible_id[p] != want.visible_id[p] || !same_class || !same_value) {
+        ++differ;
+        continue;
+      }
+      EXPECT_NEAR(got.depth[p], want.visible_depth[p], 1e-4f * want.visible_depth[p]) << p;
+      finite += std::isfinite(b);
+    }
+    // On a surface: within 5 mm, because the float closest point on a long
+    // sliver triangle is itself off by up to ~2 mm (seen on this factory: a
+    // ray hit confirmed in double, 1.9 mm from ssdf::closest_point_on_triangle's
+    // answer on the same triangle).
+    for (const ssdf::PointQueryResult& q : whole.query_points(witnesses, 0.05f))
+      EXPECT_LE(q.distance, 5e-3f) << "a witness off every surface";
+    EXPECT_GT(surface, want.distance.size() / 4);
+    EXPECT_GT(finite, want.distance.size() / 50);
+    const double allowed = c.kernel == ssdf::KernelType::Directed ? 0.02 : 0.003;
+    EXPECT_LE(double(differ), allowed * double(surface) + 1.0) << differ << " of " << surface;
+    nlohmann::json s = nlohmann::json::parse(got.stats_json);
+    EXPECT_EQ(s["kernel"], "groundtruth");
   }
 }
 

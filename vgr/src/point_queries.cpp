@@ -9,6 +9,8 @@
 #include <cmath>
 #include <limits>
 #include <queue>
+#include <stdexcept>
+#include <string>
 
 namespace vgr {
 
@@ -116,12 +118,11 @@ uint32_t expand_bits(uint32_t v) {
 // for static chunks, the rest ("loose": moved chunks, deformables) one by one.
 class UnitIndex {
  public:
-  UnitIndex(const RenderUnits& units, uint32_t exclude, std::span<const uint32_t> environment) : units_(units) {
+  UnitIndex(const RenderUnits& units, std::span<const uint32_t> environment) : units_(units) {
     const Manifest& m = units.package.manifest();
     std::vector<uint8_t> allowed_object(m.objects.size() + 1, environment.empty() ? 1 : 0);
     for (uint32_t id : environment)
       if (id >= 1 && id <= m.objects.size()) allowed_object[id] = 1;
-    if (exclude >= 1 && exclude <= m.objects.size()) allowed_object[exclude] = 0;
     allowed_.assign(units.count(), 0);
     for (uint32_t u = 0; u < units.count(); ++u) {
       const bool deformable_chunk = units.is_chunk(u) && units.state.chunk_is_deformable(u);
@@ -137,11 +138,15 @@ class UnitIndex {
 
   float box_distance(uint32_t u, const glm::vec3& p) const { return std::sqrt(distance_squared(units_.box(u), p)); }
 
-  // The allowed unit with the nearest box (ties: smaller index); none: -1.
-  int64_t nearest(const glm::vec3& p) const {
+  // Whether a query skipping object `exclude` (0 = none) may reach unit u.
+  bool reachable(uint32_t u, uint32_t exclude) const { return allowed_[u] && units_.object(u) != exclude; }
+
+  // The reachable unit with the nearest box (ties: smaller index); none: -1.
+  int64_t nearest(const glm::vec3& p, uint32_t exclude) const {
     float best = kInf;
     int64_t best_unit = -1;
     auto consider = [&](uint32_t u) {
+      if (units_.object(u) == exclude) return;
       const float d = box_distance(u, p);
       if (d < best || (d == best && int64_t(u) < best_unit)) {
         best = d;
@@ -174,10 +179,10 @@ class UnitIndex {
     return best_unit;
   }
 
-  // Every allowed unit whose box is within `radius` of p (<=: ties reach).
-  void within(const glm::vec3& p, float radius, std::vector<uint32_t>& out) const {
+  // Every reachable unit whose box is within `radius` of p (<=: ties reach).
+  void within(const glm::vec3& p, float radius, uint32_t exclude, std::vector<uint32_t>& out) const {
     for (uint32_t u : loose_)
-      if (box_distance(u, p) <= radius) out.push_back(u);
+      if (units_.object(u) != exclude && box_distance(u, p) <= radius) out.push_back(u);
     if (!use_hierarchy_) return;
     const Manifest& m = units_.package.manifest();
     const ChunkBounds& b = units_.state.chunk_bounds();
@@ -189,7 +194,7 @@ class UnitIndex {
       if (n.leaf()) {
         for (uint32_t k = n.first; k < n.first + n.count; ++k) {
           const uint32_t c = m.leaf_chunks[k];
-          if (allowed_[c] && !b.moved[c] && box_distance(c, p) <= radius) out.push_back(c);
+          if (reachable(c, exclude) && !b.moved[c] && box_distance(c, p) <= radius) out.push_back(c);
         }
       } else {
         stack.push_back(n.left);
@@ -209,11 +214,17 @@ class UnitIndex {
 
 std::vector<ssdf::PointQueryResult> query_points_out_of_core(
     RayScene& scene, const RenderUnits& units, std::span<const glm::vec3> points, float max_distance,
-    uint32_t exclude_object, std::span<const uint32_t> environment,
+    std::span<const uint32_t> exclude_objects, std::span<const uint32_t> environment,
     const std::function<void(const std::vector<uint32_t>&)>& ensure_bvhs, PointQueryStats& stats) {
   std::vector<ssdf::PointQueryResult> out(points.size());
   if (points.empty()) return out;
-  const UnitIndex index(units, exclude_object, environment);
+  if (exclude_objects.size() > 1 && exclude_objects.size() != points.size())
+    throw std::invalid_argument("point queries: " + std::to_string(exclude_objects.size()) +
+                                " excluded objects for " + std::to_string(points.size()) + " points");
+  auto exclude = [&](uint32_t i) -> uint32_t {
+    return exclude_objects.empty() ? 0u : exclude_objects[exclude_objects.size() == 1 ? 0 : i];
+  };
+  const UnitIndex index(units, environment);
 
   // Morton order over the scene's bounds: a batch's points are near each
   // other, so their units are few and shared.
@@ -253,7 +264,10 @@ std::vector<ssdf::PointQueryResult> query_points_out_of_core(
     std::vector<Best> best(n);
     std::vector<int64_t> nearest(n, -1);
     // Round 1: the nearest box's unit bounds the search.
-    tbb::parallel_for(size_t(0), n, [&](size_t k) { nearest[k] = index.nearest(points[order[first + k].second]); });
+    tbb::parallel_for(size_t(0), n, [&](size_t k) {
+      const uint32_t i = order[first + k].second;
+      nearest[k] = index.nearest(points[i], exclude(i));
+    });
     std::vector<uint32_t> needed;
     for (int64_t u : nearest)
       if (u >= 0) needed.push_back(uint32_t(u));
@@ -270,7 +284,8 @@ std::vector<ssdf::PointQueryResult> query_points_out_of_core(
     std::vector<std::vector<uint32_t>> candidates(n);
     tbb::parallel_for(size_t(0), n, [&](size_t k) {
       if (nearest[k] < 0) return;
-      index.within(points[order[first + k].second], best[k].distance, candidates[k]);
+      const uint32_t i = order[first + k].second;
+      index.within(points[i], best[k].distance, exclude(i), candidates[k]);
       std::sort(candidates[k].begin(), candidates[k].end(), [&](uint32_t a, uint32_t b) {
         const glm::vec3& p = points[order[first + k].second];
         const float da = index.box_distance(a, p), db = index.box_distance(b, p);

@@ -36,12 +36,14 @@ struct PointQueryStats {
   uint32_t batches = 0;
 };
 
+// exclude_objects: the object each query skips (0 = none): empty (none),
+// one id for every point, or one per point (the ground truth's A(x)).
 // ensure_bvhs(units): make every listed unit's BVH present in `scene` (and
 // mark it used) — the renderer's builder (decode from the CPU cache or the
 // package). Called once per round per batch, after scene.begin_frame().
 std::vector<ssdf::PointQueryResult> query_points_out_of_core(
     RayScene& scene, const RenderUnits& units, std::span<const glm::vec3> points, float max_distance,
-    uint32_t exclude_object, std::span<const uint32_t> environment,
+    std::span<const uint32_t> exclude_objects, std::span<const uint32_t> environment,
     const std::function<void(const std::vector<uint32_t>&)>& ensure_bvhs, PointQueryStats& stats);
 
 }  // namespace vgr

@@ -104,6 +104,7 @@ void RayScene::build(std::span<const UnitGeometry> units, RaySceneStats& stats) 
     }
   }
   check("BVH refit");
+  stats.refit_ms += ms_since(t0);
   std::vector<std::unique_ptr<UnitBvh>> built(fresh.size());
   tbb::parallel_for(size_t(0), fresh.size(), [&](size_t i) {
     const UnitGeometry& g = *fresh[i];

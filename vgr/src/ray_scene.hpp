@@ -77,6 +77,7 @@ struct RaySceneStats {
   uint32_t bvhs_refitted = 0;   // deformables whose time changed
   uint64_t triangles_built = 0;
   double build_ms = 0.0;        // BVH builds + refits (all cores)
+  double refit_ms = 0.0;        //   of which refits
   double top_level_ms = 0.0;    // instances + top-level commit (0 when reused)
   uint64_t cache_bytes = 0;     // what the cache holds after the frame (its own count)
   uint64_t cache_budget_bytes = 0;

@@ -5,7 +5,8 @@
 //   frame_planner.cpp    cull -> visibility -> relevance -> stream, iterated
 //                        (and why the relevant set is conservative)
 //   prefetch.cpp         requests along the camera motion after a frame
-//   truth_poses.cpp      Embree scene following the pose
+//   ray_scene.cpp        per-unit Embree BVHs: the ray capture, point queries,
+//                        the ground truth (ray_truth.cpp), out of core
 //   render_stats_json.cpp stats.json
 #include <vgr/scene_renderer.hpp>
 
@@ -16,11 +17,11 @@
 #include "prefetch.hpp"
 #include "ray_capture.hpp"
 #include "ray_scene.hpp"
+#include "ray_truth.hpp"
 #include "ray_visibility.hpp"
 #include "render_stats_json.hpp"
 #include "render_units.hpp"
 #include "stopwatch.hpp"
-#include "truth_poses.hpp"
 
 #include <vgr/scene_state.hpp>
 
@@ -91,7 +92,6 @@ struct SceneRenderer::Impl {
   GpuResidency residency;
   FramePlanner planner;
   CameraMotion camera_motion;  // the last frames' cameras (prefetch)
-  TruthPoses truth;
 
   std::unique_ptr<glseam::VisibilityPass> vis;
   std::unique_ptr<ssdf::ABuffer> abuffer;
@@ -154,6 +154,23 @@ struct SceneRenderer::Impl {
     return out;
   }
 
+  // The frame planner's relevant units (frame_planner.hpp) with the GL
+  // visibility pass or the rays' (ray_visibility.hpp), as draws in
+  // draw_order; drawn_units lists their units.
+  std::vector<ssdf::DrawItem> plan(const RenderRequest& req, const ssdf::ViewParams& view, bool with_rays,
+                                   FrameStats& fs, std::vector<uint32_t>& drawn_units) {
+    if (with_rays) {
+      ray_scene().begin_frame();
+      ray_vis_report = {};
+      ray_vis_stats = {};
+    }
+    VisibilityBackend& backend = with_rays ? ray_visibility() : static_cast<VisibilityBackend&>(*vis);
+    backend.reset_counters();
+    std::vector<uint32_t> selected = planner.plan(req, view, backend, fs);
+    fs.queries = backend.queries_issued();
+    return draw_list(std::move(selected), fs, drawn_units);
+  }
+
   // Makes every listed unit's BVH present in the ray scene (after its
   // begin_frame) and marks it used: chunks from the CPU cache, else decoded
   // now (in parallel: Package::load_chunk is thread-safe); deformables at
@@ -202,12 +219,9 @@ struct SceneRenderer::Impl {
     return *ray_vis;
   }
 
-  // The ray-cast capture of the drawn units (the raster capture's set, in
-  // its order): their BVHs, one instance each, rays through every buffer
-  // pixel, uploaded in the fragment buffer layout.
-  const ssdf::FragmentBuffer& capture_rays(const ssdf::ViewParams& view, const std::vector<uint32_t>& drawn,
-                                           bool refs, CaptureReport& report) {
-    RaySceneStats rs;
+  // The frame's two-level ray scene over the drawn units (the raster
+  // capture's set, in its order): their BVHs, one instance each.
+  RTCScene frame_top_level(const std::vector<uint32_t>& drawn, RaySceneStats& rs, CaptureReport& report) {
     ensure_bvhs(drawn, rs, report);
     std::vector<RayInstance> instances;
     instances.reserve(drawn.size());
@@ -219,7 +233,15 @@ struct SceneRenderer::Impl {
       inst.bvh = rays->use(u);
       if (inst.bvh && inst.bvh->triangle_count > 0) instances.push_back(inst);
     }
-    RTCScene top = rays->top_level(std::move(instances), rs);
+    return rays->top_level(std::move(instances), rs);
+  }
+
+  // The ray-cast capture of the drawn units: rays through every buffer
+  // pixel over frame_top_level, uploaded in the fragment buffer layout.
+  const ssdf::FragmentBuffer& capture_rays(const ssdf::ViewParams& view, const std::vector<uint32_t>& drawn,
+                                           bool refs, CaptureReport& report) {
+    RaySceneStats rs;
+    RTCScene top = frame_top_level(drawn, rs, report);
     RayCaptureStats cs;
     ssdf::FragmentBufferData data = ray_capture(top, rays->instances(), view, refs, cs);
     auto t_upload = Clock::now();
@@ -278,7 +300,6 @@ struct SceneRenderer::Impl {
     residency.clear_chunks();
     planner.forget_visible();
     camera_motion.clear();
-    truth.reset();
     if (rays) rays->clear();
     ray_fragments.reset();
   }
@@ -319,8 +340,10 @@ std::vector<ssdf::PointQueryResult> SceneRenderer::point_query(std::span<const g
   RaySceneStats rs;
   CaptureReport report;
   PointQueryStats ps;
+  const std::span<const uint32_t> exclude =
+      exclude_object ? std::span<const uint32_t>(&exclude_object, 1) : std::span<const uint32_t>();
   return query_points_out_of_core(
-      scene, s.units, points, max_distance, exclude_object, environment,
+      scene, s.units, points, max_distance, exclude, environment,
       [&](const std::vector<uint32_t>& wanted) { s.ensure_bvhs(wanted, rs, report); }, ps);
 }
 
@@ -357,19 +380,45 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   std::string subpixel_fallback;  // why a frame refined on the fragment mesh instead of the triangles
   std::optional<ssdf::KernelStats> kernel_stats;  // the sub-pixel refinement's stats (last frame)
   if (req.groundtruth) {
-    // Embree over every chunk in the current pose (truth_poses.hpp).
-    s.truth.ensure(s.package, s.state, s.residency.cpu_cache(), fs);
+    // Out of core (ray_truth.hpp): the truth over the units the planner finds
+    // relevant, planned with the rays' visibility pass, on the per-unit BVHs
+    // the ray capture and the point queries share (ray_scene.hpp).
+    auto t_plan = Clock::now();
+    std::vector<uint32_t> drawn_units;
+    s.plan(req, view, /*with_rays=*/true, fs, drawn_units);
+    si.plan_ms = ms_since(t_plan);
+    RaySceneStats rs;
+    CaptureReport report;
+    RTCScene top = s.frame_top_level(drawn_units, rs, report);
+    RayTruthStats ts;
+    PointQueryStats ps;
     auto tk = Clock::now();
-    ssdf::GroundTruthImage g = s.truth.scene().render(view, req.params);
+    ssdf::GroundTruthImage g = ray_truth(
+        top, s.rays->instances(), view, req.params,
+        [&](std::span<const glm::vec3> points, std::span<const uint32_t> exclude, float max_distance) {
+          return query_points_out_of_core(
+              s.ray_scene(), s.units, points, max_distance, exclude, req.params.environment_set,
+              [&](const std::vector<uint32_t>& wanted) { s.ensure_bvhs(wanted, rs, report); }, ps);
+        },
+        req.witness ? &r.witness : nullptr, ts);
     si.kernel_ms = ms_since(tk);
-    si.build_ms = s.truth.build_ms();
+    // The truth's cost as FrameStats has always named it: BVH builds (the
+    // visibility pass's and the frame's), refits + the top level, decoding.
+    const double built_ms = rs.build_ms + s.ray_vis_stats.build_ms;
+    const double refit_ms = rs.refit_ms + s.ray_vis_stats.refit_ms;
+    fs.truth_build_ms = built_ms - refit_ms;
+    fs.truth_refit_ms = refit_ms + rs.top_level_ms;
+    fs.truth_decode_ms = report.decode_ms + s.ray_vis_report.decode_ms;
+    si.build_ms = fs.truth_build_ms;
+    si.truth_build_ms = fs.truth_build_ms;
+    si.truth_decode_ms = fs.truth_decode_ms;
     r.distance = std::move(g.distance);
     r.nearest_id = std::move(g.nearest_id);
     r.visible_id = std::move(g.visible_id);
     r.depth = std::move(g.visible_depth);
     si.frames.push_back({0, si.kernel_ms, std::nullopt});
     si.accumulated_samples = 1;
-    fs.triangles_drawn = s.truth.scene().triangle_count();
+    s.prefetch(req, fs);
   } else {
     s.ensure_gl();
     const ssdf::ABufferMode mode = req.abuffer.value_or(ssdf::preferred_abuffer_mode(s.context));
@@ -417,17 +466,8 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
       fs.chunks_drawn = fs.deformables_drawn = 0;
       fs.triangles_drawn = 0;
       auto t_plan = Clock::now();
-      if (rays) {
-        s.ray_scene().begin_frame();
-        s.ray_vis_report = {};
-        s.ray_vis_stats = {};
-      }
-      VisibilityBackend& vis = rays ? s.ray_visibility() : static_cast<VisibilityBackend&>(*s.vis);
-      vis.reset_counters();
-      std::vector<uint32_t> selected = s.planner.plan(req, view, vis, fs);
-      fs.queries = vis.queries_issued();
       std::vector<uint32_t> drawn_units;
-      const std::vector<ssdf::DrawItem> draws = s.draw_list(std::move(selected), fs, drawn_units);
+      const std::vector<ssdf::DrawItem> draws = s.plan(req, view, rays, fs, drawn_units);
       si.plan_ms = ms_since(t_plan);
       auto t_capture = Clock::now();
       const ssdf::FragmentBuffer* fb = nullptr;
@@ -549,8 +589,6 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
   si.capture = req.groundtruth ? nullptr : &capture;
   si.subpixel_fallback = subpixel_fallback;
   si.kernel = kernel_stats ? &*kernel_stats : nullptr;
-  si.truth_build_ms = s.truth.build_ms();
-  si.truth_decode_ms = s.truth.decode_ms();
   r.stats_json = render_stats_json(req, r, si);
   return r;
 }

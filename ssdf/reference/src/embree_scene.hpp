@@ -68,18 +68,6 @@ inline float radical_inverse(uint32_t i, uint32_t base) {
   return r;
 }
 
-// Orthonormal basis around unit n (Duff et al. 2017, "Building an
-// Orthonormal Basis, Revisited", JCGT 6(1)).
-inline void onb(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
-  float sign = std::copysign(1.0f, n.z);
-  float a = -1.0f / (sign + n.z);
-  float bb = n.x * n.y * a;
-  t = glm::vec3(1.0f + sign * n.x * n.x * a, sign * bb, -sign * n.x);
-  b = glm::vec3(bb, sign + n.y * n.y * a, -n.y);
-}
-
-
-
 // The scene's state, at namespace scope so the Embree callbacks below can
 // name it (GroundTruthScene::Impl is private and simply derives from it).
 struct SceneState {

@@ -30,6 +30,29 @@ bool GroundTruthScene::trace_visible(const ViewParams& view, int x, int y, float
   return true;
 }
 
+std::vector<glm::vec3> directed_directions(const KernelParams& params) {
+  if (!params.directed_cone) return {glm::vec3(0, 0, 1)};
+  std::vector<glm::vec3> cone;
+  const int n = std::max(1, params.samples);
+  const float cos_max = std::cos(glm::radians(std::clamp(params.cone_half_angle_deg, 0.0f, 90.0f)));
+  for (int i = 0; i < n; ++i) {
+    float u = radical_inverse(uint32_t(i), 2), v = radical_inverse(uint32_t(i), 3);
+    float ct = 1.0f - u * (1.0f - cos_max);
+    float st = std::sqrt(std::max(0.0f, 1.0f - ct * ct));
+    float phi = 2.0f * float(M_PI) * v;
+    cone.push_back(glm::vec3(st * std::cos(phi), st * std::sin(phi), ct));
+  }
+  return cone;
+}
+
+void orthonormal_basis(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
+  float sign = std::copysign(1.0f, n.z);
+  float a = -1.0f / (sign + n.z);
+  float bb = n.x * n.y * a;
+  t = glm::vec3(1.0f + sign * n.x * n.x * a, sign * bb, -sign * n.x);
+  b = glm::vec3(bb, sign + n.y * n.y * a, -n.y);
+}
+
 GroundTruthImage GroundTruthScene::render(const ViewParams& view, const KernelParams& params, int threads) const {
   if (!committed()) throw GroundTruthError("GroundTruthScene: commit() before render()");
   if (view.width <= 0 || view.height <= 0) throw std::invalid_argument("GroundTruthScene::render: empty view");
@@ -51,25 +74,8 @@ GroundTruthImage GroundTruthScene::render(const ViewParams& view, const KernelPa
   std::vector<uint32_t> query(params.query_set.begin(), params.query_set.end());
   std::sort(query.begin(), query.end());
 
-  // Directed: directions in the cone around the normal (local frame, z =
-  // axis), Halton(2,3) mapped uniformly onto the spherical cap; index 0 is
-  // the axis itself, so the cone result is never worse than "1 Vector".
-  std::vector<glm::vec3> cone;
-  if (params.kernel == KernelType::Directed) {
-    if (!params.directed_cone) {
-      cone.push_back(glm::vec3(0, 0, 1));
-    } else {
-      const int n = std::max(1, params.samples);
-      const float cos_max = std::cos(glm::radians(std::clamp(params.cone_half_angle_deg, 0.0f, 90.0f)));
-      for (int i = 0; i < n; ++i) {
-        float u = radical_inverse(uint32_t(i), 2), v = radical_inverse(uint32_t(i), 3);
-        float ct = 1.0f - u * (1.0f - cos_max);
-        float st = std::sqrt(std::max(0.0f, 1.0f - ct * ct));
-        float phi = 2.0f * float(M_PI) * v;
-        cone.push_back(glm::vec3(st * std::cos(phi), st * std::sin(phi), ct));
-      }
-    }
-  }
+  const std::vector<glm::vec3> cone =
+      params.kernel == KernelType::Directed ? directed_directions(params) : std::vector<glm::vec3>{};
 
   const PrimaryRays rays = primary_rays(view);
   RTCScene scene = s.scene.get();
@@ -117,7 +123,7 @@ GroundTruthImage GroundTruthScene::render(const ViewParams& view, const KernelPa
           n = len > 0.0f ? n / len : -dir / dir_len;
           if (glm::dot(n, dir) > 0.0f) n = -n;  // towards the camera
           glm::vec3 t, b;
-          onb(n, t, b);
+          orthonormal_basis(n, t, b);
           filt.accept = RayAccept::OtherObject;
           filt.object = A;
           for (const glm::vec3& l : cone) {

@@ -57,6 +57,18 @@ class GroundTruthError : public std::runtime_error {
 glm::vec3 closest_point_on_triangle(const glm::vec3& p, const glm::vec3& a, const glm::vec3& b,
                                     const glm::vec3& c);
 
+// The directed truth's ray directions in the frame of the face normal
+// (z = the normal turned towards the camera): the normal alone, or with
+// params.directed_cone params.samples Halton(2,3) directions spread
+// uniformly over the spherical cap of params.cone_half_angle_deg, index 0
+// the axis itself (so the cone is never worse than the normal alone).
+std::vector<glm::vec3> directed_directions(const KernelParams& params);
+
+// Orthonormal basis (t, b) completing unit n (Duff et al. 2017, "Building an
+// Orthonormal Basis, Revisited", JCGT 6(1)): a local direction l maps to
+// l.x t + l.y b + l.z n.
+void orthonormal_basis(const glm::vec3& n, glm::vec3& t, glm::vec3& b);
+
 struct PointQueryResult {
   float distance = std::numeric_limits<float>::infinity();  // metres; +inf: nothing within max_distance
   uint32_t object_id = 0;                                   // 0 = none
