@@ -21,8 +21,10 @@ if [ -z "$cxx" ] || [ -z "$cc" ]; then
   echo "run-fuzz.sh: clang not found (scripts/install-deps.sh installs clang-14 + libfuzzer-14-dev)" >&2
   exit 2
 fi
-cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER="$cc" \
-  -DCMAKE_CXX_COMPILER="$cxx" -DSSDF_FUZZ=ON -DSSDF_BUILD_BENCH=OFF >/dev/null
+# -O1 -g1 (line tables), as the sanitized build: what libFuzzer's docs
+# recommend, and far less compile and link time on the 2-core CI machine.
+cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS="-O1 -g1" -DCMAKE_C_FLAGS="-O1 -g1" \
+  -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" -DSSDF_FUZZ=ON -DSSDF_BUILD_BENCH=OFF >/dev/null
 ninja -C "$build" fuzz_frame fuzz_frame_seeds fuzz_import fuzz_import_cad fuzz_import_cad_seeds
 
 art="$build/fuzz-artifacts"
