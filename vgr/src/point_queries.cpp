@@ -11,6 +11,7 @@
 #include <queue>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 
 namespace vgr {
 
@@ -238,23 +239,19 @@ std::vector<ssdf::PointQueryResult> query_points_out_of_core(
   }
   std::sort(order.begin(), order.end());
 
-  std::vector<uint8_t> reached(units.count(), 0);
-  std::vector<UnitTransform> transforms(units.count());
-  std::vector<uint8_t> have_transform(units.count(), 0);
+  // The transforms of the units reached (a map, not one slot per unit of
+  // the scene: a query reaches few of 10^5 units, and a repeat query must
+  // not pay for the rest). Filled between the parallel phases only.
+  std::unordered_map<uint32_t, UnitTransform> transforms;
   auto prepare = [&](std::vector<uint32_t>& needed) {
     std::sort(needed.begin(), needed.end());
     needed.erase(std::unique(needed.begin(), needed.end()), needed.end());
     ensure_bvhs(needed);
-    for (uint32_t u : needed) {
-      if (!have_transform[u]) {
-        transforms[u] = unit_transform(units.state.transform(units.object(u)));
-        have_transform[u] = 1;
-      }
-      if (!reached[u]) {
-        reached[u] = 1;
+    for (uint32_t u : needed)
+      if (!transforms.count(u)) {
+        transforms.emplace(u, unit_transform(units.state.transform(units.object(u))));
         ++stats.units_reached;
       }
-    }
   };
 
   for (size_t first = 0; first < order.size(); first += kBatchPoints) {
@@ -277,7 +274,7 @@ std::vector<ssdf::PointQueryResult> query_points_out_of_core(
       if (nearest[k] < 0) return;
       const uint32_t u = uint32_t(nearest[k]);
       if (const UnitBvh* bvh = scene.find(u))
-        query_unit(*bvh, transforms[u], units.object(u), points[order[first + k].second], best[k]);
+        query_unit(*bvh, transforms.at(u), units.object(u), points[order[first + k].second], best[k]);
     });
     stats.unit_queries += needed.empty() ? 0 : n;
     // Round 2: every other unit whose box is within the bound.
@@ -301,7 +298,7 @@ std::vector<ssdf::PointQueryResult> query_points_out_of_core(
       const glm::vec3& p = points[order[first + k].second];
       for (uint32_t u : candidates[k]) {
         if (index.box_distance(u, p) > best[k].distance) break;  // sorted by box distance
-        if (const UnitBvh* bvh = scene.find(u)) query_unit(*bvh, transforms[u], units.object(u), p, best[k]);
+        if (const UnitBvh* bvh = scene.find(u)) query_unit(*bvh, transforms.at(u), units.object(u), p, best[k]);
       }
     });
     for (const auto& c : candidates) stats.unit_queries += c.size();
