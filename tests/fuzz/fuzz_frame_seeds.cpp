@@ -41,6 +41,8 @@ int main(int argc, char** argv) {
   reset.reset = true;
   Stats stats;
   stats.json = "{}";
+  stats.budgets = {{"gpu", 1 << 20, 4096, "--gpu-budget-mb"}};  // reaches the appended MemoryBudget vector
+  stats.memory_limit_source = "physical memory";
   const std::vector<std::vector<uint8_t>> frames = {
       encode(1, Hello{1, 1, "token", "seed"}),
       encode(2, Welcome{}),
