@@ -100,11 +100,13 @@ std::vector<ssdf::Camera> camera_path(const fs::path& scene, int w, int h, int f
 }
 
 ssdf::KernelType g_kernel = ssdf::KernelType::XRay;
+vgr::CaptureBackend g_capture = vgr::CaptureBackend::Raster;
 
 vgr::RenderRequest request(const ssdf::Camera& c) {
   vgr::RenderRequest r;
   r.camera = c;
   r.params.kernel = g_kernel;
+  r.capture = g_capture;
   r.params.radius_m = 0.5f;
   r.abuffer = ssdf::ABufferMode::TwoPass;
   return r;
@@ -325,7 +327,7 @@ void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
   }
   std::printf("\n## Dynamic content on %s (%llu triangles), %dx%d, kernel %s, D = 0.5 m, median of 12 alternating pairs\n\n",
               dir.filename().c_str(), (unsigned long long)m.triangles, w, h, ssdf::to_string(g_kernel));
-  std::printf("| view | static frame ms | time advancing ms | extra | dynamics ms (pose + deform + upload) | Embree full build ms (of which decode) | Embree refit for the same change ms (median of 5) | truth render ms (two-level) |\n");
+  std::printf("| view | static frame ms | time advancing ms | extra | dynamics ms (pose + deform + upload) | truth BVH builds ms, out of core (of which decode) | truth refits + top level for the same change ms (median of 5) | truth render ms |\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
   for (const vgr::ObjectInfo* o : {car, hose}) {
     ssdf::Camera cam;
@@ -353,7 +355,7 @@ void dynamics(const fs::path& dir, const ssdf::GlContext& ctx, int w, int h) {
       r.render(q);  // nothing changed: a static frame
       st.push_back(ms_since(t0));
     }
-    // Embree: the same change (time advancing) rebuilds the truth scene.
+    // The truth (out of core, ray_truth.hpp): its BVHs once, then the same change refits or moves instances.
     vgr::RenderRequest g = q;
     g.groundtruth = true;
     g.params.kernel = ssdf::KernelType::ExactImage;
@@ -489,6 +491,10 @@ int main(int argc, char** argv) {
   app.add_option("--kernel", kernel, "Kernel of every frame")
       ->check(CLI::IsMember({"random", "halton", "exact-image", "grid", "directed", "xray", "xray-back"}))
       ->capture_default_str();
+  std::string capture = vgr::to_string(g_capture);
+  app.add_option("--capture", capture, "How every frame captures its fragments: raster (the GL A-buffer) | rays (Embree)")
+      ->check(CLI::IsMember({"raster", "rays"}))
+      ->capture_default_str();
   app.add_flag("--tile", tile, "The 1 M factory and copies of it tiled 4 and 16 times (same level of detail)");
   app.add_flag("--skip-all", skip_all, "Leave out the frames drawn without culling");
   app.add_flag("--dynamics-only", dynamics_only, "Only the dynamic / deforming object table, on the first scene");
@@ -499,6 +505,7 @@ int main(int argc, char** argv) {
   app.add_option("--cache-budget-mb", cache_mb, "--rss: chunk cache budget in MB (default 1024)");
   if (auto rc = bench::parse_args(app, argc, argv)) return *rc;
   g_kernel = ssdf::kernel_from_string(kernel);
+  g_capture = vgr::capture_backend_from_string(capture);
   const int w = size.first, h = size.second;
   try {
     if (!rss_dir.empty())
@@ -539,8 +546,9 @@ int main(int argc, char** argv) {
       dynamics(scenes.front(), ctx, w, h);
       return 0;
     }
-    std::printf("# bench_vgr on %s (%s), %dx%d, kernel %s, D = 0.5 m, two-pass A-buffer, 12-frame camera path\n\n",
-                ctx.renderer().c_str(), ctx.platform().c_str(), w, h, ssdf::to_string(g_kernel));
+    std::printf("# bench_vgr on %s (%s), %dx%d, kernel %s, D = 0.5 m, %s capture, 12-frame camera path\n\n",
+                ctx.renderer().c_str(), ctx.platform().c_str(), w, h, ssdf::to_string(g_kernel),
+                g_capture == vgr::CaptureBackend::Rays ? "ray-cast (Embree)" : "two-pass A-buffer");
     std::vector<ScaleRow> rows;
     for (const fs::path& d : scenes) {
       std::fprintf(stderr, "bench_vgr: %s ...\n", d.c_str());
