@@ -32,9 +32,10 @@ file(GLOB SSDF_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(ssdf ${SSDF_SOURCES})
 add_library(ssdf::ssdf ALIAS ssdf)
 target_include_directories(ssdf PUBLIC include)
+find_package(TBB REQUIRED)  # the grid kernel's octree build on every core (src/grid_octree.cpp)
 target_link_libraries(ssdf
   PUBLIC glm::glm PkgConfig::EPOXY
-  PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE nlohmann_json::nlohmann_json Threads::Threads TBB::tbb)
 ssdf_embed_files(TARGET ssdf NAMESPACE ssdf::shaders FILES ${SSDF_SHADERS} ${SSDF_SHADER_INTERFACE_GLSL})
 
 # Every program the runtime builds from these files, stage by stage, with the

@@ -2,6 +2,9 @@
 // (ssdf/grid_octree.hpp; queried by shaders/kernel_grid_tree.comp).
 #include <ssdf/grid_octree.hpp>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -28,22 +31,44 @@ uint64_t spread_bits3(uint32_t v) {  // 21 bits -> every third bit of 63
 // (0.5 M keys): 146 ms for the whole CPU build with std::sort, 92 ms with
 // 11-bit digits over 63-bit keys (shared load); 13-15 ms for the sort alone
 // with those; 48-bit keys (four passes) now.
+//
+// On every core (TBB): each pass counts digits per block, takes the
+// exclusive prefix in (digit, block) order and scatters the blocks in
+// parallel, so a block's keys land after every earlier block's with the
+// same digit — stable. The blocks are a function of the key count alone,
+// not of the threads, so the order is the same on any machine
+// (bench_octree measures the scaling).
 void radix_sort(std::vector<std::pair<uint64_t, uint32_t>>& v, int key_bits) {
-  std::vector<std::pair<uint64_t, uint32_t>> tmp(v.size());
+  const size_t n = v.size();
+  std::vector<std::pair<uint64_t, uint32_t>> tmp(n);
   constexpr int kBits = 12;
   constexpr size_t kBuckets = size_t(1) << kBits;
-  std::vector<uint32_t> count(kBuckets);
+  const size_t blocks = std::clamp<size_t>(n / 32768, 1, 32);
+  const size_t per_block = (n + blocks - 1) / blocks;
+  std::vector<uint32_t> count(blocks * kBuckets);
   for (int shift = 0; shift < key_bits; shift += kBits) {
-    std::fill(count.begin(), count.end(), 0u);
-    for (const auto& e : v) ++count[(e.first >> shift) & (kBuckets - 1)];
-    if (!v.empty() && count[(v[0].first >> shift) & (kBuckets - 1)] == v.size()) continue;
-    uint32_t sum = 0;
-    for (auto& c : count) {
-      uint32_t k = c;
-      c = sum;
-      sum += k;
+    auto digit = [&](const std::pair<uint64_t, uint32_t>& e) { return size_t((e.first >> shift) & (kBuckets - 1)); };
+    tbb::parallel_for(size_t(0), blocks, [&](size_t b) {
+      uint32_t* c = count.data() + b * kBuckets;
+      std::fill(c, c + kBuckets, 0u);
+      for (size_t i = b * per_block, end = std::min(n, (b + 1) * per_block); i < end; ++i) ++c[digit(v[i])];
+    });
+    if (n > 0) {
+      uint64_t same = 0;
+      for (size_t b = 0; b < blocks; ++b) same += count[b * kBuckets + digit(v[0])];
+      if (same == n) continue;
     }
-    for (const auto& e : v) tmp[count[(e.first >> shift) & (kBuckets - 1)]++] = e;
+    uint32_t sum = 0;
+    for (size_t d = 0; d < kBuckets; ++d)
+      for (size_t b = 0; b < blocks; ++b) {
+        const uint32_t k = count[b * kBuckets + d];
+        count[b * kBuckets + d] = sum;
+        sum += k;
+      }
+    tbb::parallel_for(size_t(0), blocks, [&](size_t b) {
+      uint32_t* c = count.data() + b * kBuckets;
+      for (size_t i = b * per_block, end = std::min(n, (b + 1) * per_block); i < end; ++i) tmp[c[digit(v[i])]++] = v[i];
+    });
     v.swap(tmp);
   }
 }
@@ -140,10 +165,17 @@ std::vector<OctreeNode> build_octree(const std::vector<OctreePoint>& points, std
   // centroid, above the point's code, so every subtree under the rank digits
   // holds one object): 69 instead of 52 query steps per pixel on the 400^2
   // factory view (more, smaller leaves where objects touch), 1.3x slower.
-  for (size_t k = 0; k < valid.size(); ++k) keyed[k] = {frame.code(points[valid[k]].data()), valid[k]};
+  // Keys, sort and gather on every core; each element is written by one
+  // iteration, so the result does not depend on the schedule.
+  constexpr size_t kGrain = 8192;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, valid.size(), kGrain), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t k = r.begin(); k != r.end(); ++k) keyed[k] = {frame.code(points[valid[k]].data()), valid[k]};
+  });
   radix_sort(keyed, 3 * kOctreeMortonBits);
   sorted.resize(keyed.size());
-  for (size_t k = 0; k < keyed.size(); ++k) sorted[k] = points[keyed[k].second];
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, keyed.size(), kGrain), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t k = r.begin(); k != r.end(); ++k) sorted[k] = points[keyed[k].second];
+  });
 
   std::vector<OctreeNode> nodes(1);
   nodes.reserve(keyed.size() / 4 + 1);
