@@ -299,6 +299,42 @@ TEST_F(RayCaptureFactory, MovedAndMirroredObjectsFollowTheirTransforms) {
   expect_equivalent(raster, rays, cam);
 }
 
+// A camera at rest: the next request of the same view and poses reuses the
+// capture (fragments and triangle table) for either backend, with the same
+// image; a moved object, another camera or the other backend captures anew.
+TEST_F(RayCaptureFactory, UnchangedFramesReuseTheirCapture) {
+  vgr::Package pkg = vgr::Package::open(dir_->path);
+  vgr::SceneRenderer r(pkg, ssdf_test::gl_context());
+  ssdf::Camera cam = ssdf::camera_from_json(vgr::read_text_file((dir_->path / "cameras" / "default.json").string()));
+  cam.width = 96;
+  cam.height = 72;
+  auto reused = [](const vgr::RenderResult& res) {
+    return nlohmann::json::parse(res.stats_json)["capture"]["reused"].get<bool>();
+  };
+  for (vgr::CaptureBackend backend : {vgr::CaptureBackend::Raster, vgr::CaptureBackend::Rays}) {
+    SCOPED_TRACE(vgr::to_string(backend));
+    const vgr::RenderResult first = render(r, cam, backend);
+    EXPECT_FALSE(reused(first));
+    const vgr::RenderResult again = render(r, cam, backend);
+    EXPECT_TRUE(reused(again));
+    EXPECT_TRUE(same_bits(again.distance, first.distance));
+    EXPECT_EQ(again.nearest_id, first.nearest_id);
+    EXPECT_EQ(again.visible_id, first.visible_id);
+    // Anything the capture reads changes: captured anew.
+    const std::map<uint32_t, glm::mat4> moved = move_and_mirror(pkg.manifest(), first, cam);
+    ASSERT_EQ(moved.size(), 2u);
+    const vgr::RenderResult posed = render(r, cam, backend, moved);
+    EXPECT_FALSE(reused(posed));
+    EXPECT_FALSE(same_bits(posed.distance, first.distance));
+    ssdf::Camera turned = cam;
+    turned.target += glm::vec3(0.05f, 0.0f, 0.0f);
+    EXPECT_FALSE(reused(render(r, turned, backend)));
+    EXPECT_TRUE(same_bits(render(r, cam, backend).distance, first.distance));  // back: the first view again
+  }
+  // The other backend's last capture is not this one's.
+  EXPECT_FALSE(reused(render(r, cam, vgr::CaptureBackend::Raster)));
+}
+
 TEST_F(RayCaptureFactory, AutoMeasuresBothOnceAndSaysWhich) {
   vgr::Package pkg = vgr::Package::open(dir_->path);
   vgr::SceneRenderer r(pkg, ssdf_test::gl_context());

@@ -54,7 +54,7 @@ json abuffer_json(const ssdf::ABufferStats& ab) {
 }
 
 json capture_json(const CaptureReport& c) {
-  json j = {{"requested", c.requested}, {"backend", c.backend}};
+  json j = {{"requested", c.requested}, {"backend", c.backend}, {"reused", c.reused}};
   if (c.requested == "auto")
     j["auto"] = {{"raster_ms", c.auto_raster_ms}, {"rays_ms", c.auto_rays_ms}, {"reason", c.reason}};
   if (c.rays)

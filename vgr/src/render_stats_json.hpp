@@ -43,6 +43,7 @@ struct CaptureReport {
   std::string requested = "raster";    // raster | rays | auto
   std::string backend = "raster";      // what ran
   std::string reason;                  // auto: what the measurement said
+  bool reused = false;                 // nothing the capture reads changed: the last capture's fragments
   double auto_raster_ms = -1.0, auto_rays_ms = -1.0;  // auto's measurement (-1 = not measured)
   bool rays = false;                   // the fields below are set
   uint64_t rays_traced = 0, fragments = 0, duplicate_hits = 0, triangles = 0;

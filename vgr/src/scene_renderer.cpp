@@ -107,6 +107,12 @@ struct SceneRenderer::Impl {
   CaptureReport ray_vis_report;
   RaySceneStats ray_vis_stats;
   std::optional<ssdf::FragmentBuffer> ray_fragments;
+  // The last capture (the A-buffer's or ray_fragments) and what it was made
+  // of (capture_key), reused while nothing it reads changed.
+  const ssdf::FragmentBuffer* last_capture = nullptr;
+  std::vector<double> last_capture_key;
+  CaptureReport last_capture_report;
+  bool last_capture_exact = true;
   std::optional<CaptureBackend> auto_choice;  // CaptureBackend::Auto's measured pick
   double auto_raster_ms = -1.0, auto_rays_ms = -1.0;
 
@@ -268,6 +274,32 @@ struct SceneRenderer::Impl {
     return *ray_fragments;
   }
 
+  // Everything a capture reads: the backend, the A-buffer mode and its
+  // triangle table, the camera and buffer, and each drawn unit with its
+  // object's transform and (deformables) evaluated time.
+  std::vector<double> capture_key(bool rays, ssdf::ABufferMode mode, bool refs, const ssdf::ViewParams& view,
+                                  const std::vector<uint32_t>& drawn) const {
+    std::vector<double> key = {rays ? 1.0 : 0.0, double(int(mode)), refs ? 1.0 : 0.0, double(view.buffer_width()),
+                               double(view.buffer_height()), double(view.guard_px), double(view.near),
+                               double(view.far)};
+    for (const glm::mat4* m : {&view.view, &view.projection})
+      for (int c = 0; c < 4; ++c)
+        for (int r = 0; r < 4; ++r) key.push_back((*m)[c][r]);
+    key.reserve(key.size() + drawn.size() * 18);
+    for (uint32_t u : drawn) {
+      key.push_back(double(u));
+      key.push_back(units.is_chunk(u) ? 0.0 : units.deformable(u).evaluated_time);
+      const glm::mat4& x = state.transform(units.object(u));
+      for (int c = 0; c < 4; ++c)
+        for (int r = 0; r < 4; ++r) key.push_back(x[c][r]);
+    }
+    return key;
+  }
+  void forget_capture() {
+    last_capture = nullptr;
+    last_capture_key.clear();
+  }
+
   // prefetch.hpp, after a frame.
   void prefetch(const RenderRequest& req, FrameStats& fs) {
     camera_motion.observe(req.camera);
@@ -302,6 +334,7 @@ struct SceneRenderer::Impl {
     camera_motion.clear();
     if (rays) rays->clear();
     ray_fragments.reset();
+    forget_capture();
   }
 };
 
@@ -437,6 +470,7 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
         opt.triangle_refs = with_refs;
         opt.max_binding_bytes = s.options.max_binding_bytes;
         s.abuffer = std::make_unique<ssdf::ABuffer>(s.context, opt);
+        s.forget_capture();
         s.abuffer_mode = mode;
         s.abuffer_triangle_refs = with_refs;
       }
@@ -470,6 +504,50 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
       const std::vector<ssdf::DrawItem> draws = s.plan(req, view, rays, fs, drawn_units);
       si.plan_ms = ms_since(t_plan);
       auto t_capture = Clock::now();
+      bool with_refs = refs;
+      if (!rays && refs && fs.triangles_drawn > table_capacity) {
+        if (req.params.subpixel_source == Source::Triangles)
+          throw std::invalid_argument("subpixel source triangles: the frame draws " +
+                                      std::to_string(fs.triangles_drawn) + " triangles, the A-buffer's triangle "
+                                      "table holds at most " + std::to_string(table_capacity) +
+                                      " on this driver (GL_MAX_SHADER_STORAGE_BLOCK_SIZE x " +
+                                      std::to_string(ssdf::kMaxFragmentBindings) +
+                                      " SSBOs); use a smaller D, subpixel source auto or mesh, or --capture rays");
+        with_refs = false;
+        subpixel_fallback = "the frame draws " + std::to_string(fs.triangles_drawn) +
+                            " triangles, more than the raster triangle table holds (" +
+                            std::to_string(table_capacity) + "): refined on the fragment mesh";
+      }
+      // Nothing the capture reads changed since the last one (the same
+      // backend, mode, camera, drawn units in their poses): its fragments,
+      // and with them the sub-pixel triangle table, are still the frame's.
+      // A camera at rest refining (frames > 1 over several requests, the
+      // page's refinement) then pays for the kernel alone.
+      std::vector<double> key = s.capture_key(rays, mode, with_refs, view, drawn_units);
+      if (!measure && s.last_capture && key == s.last_capture_key) {
+        // What the fragments are (counts) from the capture that made them;
+        // the work of this frame: none beyond the planner's.
+        const CaptureReport now = capture;  // what was asked and chosen: this frame's
+        capture = s.last_capture_report;
+        capture.requested = now.requested;
+        capture.backend = now.backend;
+        capture.reason = now.reason;
+        capture.auto_raster_ms = now.auto_raster_ms;
+        capture.auto_rays_ms = now.auto_rays_ms;
+        capture.reused = true;
+        capture.bvhs_built = rays ? s.ray_vis_stats.bvhs_built : 0;
+        capture.bvhs_refitted = rays ? s.ray_vis_stats.bvhs_refitted : 0;
+        capture.triangles_built = rays ? s.ray_vis_stats.triangles_built : 0;
+        capture.bvh_build_ms = rays ? s.ray_vis_stats.build_ms : 0.0;
+        capture.chunks_decoded = rays ? s.ray_vis_report.chunks_decoded : 0;
+        capture.decode_ms = rays ? s.ray_vis_report.decode_ms : 0.0;
+        capture.top_level_ms = capture.trace_ms = capture.assemble_ms = capture.upload_ms = 0.0;
+        si.exact_capture = s.last_capture_exact;
+        si.per_pass_ms = si.visible_ms = 0.0;
+        if (!rays) abuffer_stats = s.abuffer->stats();
+        si.capture_ms = ms_since(t_capture);
+        return *s.last_capture;
+      }
       const ssdf::FragmentBuffer* fb = nullptr;
       if (rays) {
         fb = &s.capture_rays(view, drawn_units, refs, capture);
@@ -483,20 +561,6 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
         si.per_pass_ms = si.visible_ms = 0.0;
         abuffer_stats.reset();
       } else {
-        bool with_refs = refs;
-        if (refs && fs.triangles_drawn > table_capacity) {
-          if (req.params.subpixel_source == Source::Triangles)
-            throw std::invalid_argument("subpixel source triangles: the frame draws " +
-                                        std::to_string(fs.triangles_drawn) + " triangles, the A-buffer's triangle "
-                                        "table holds at most " + std::to_string(table_capacity) +
-                                        " on this driver (GL_MAX_SHADER_STORAGE_BLOCK_SIZE x " +
-                                        std::to_string(ssdf::kMaxFragmentBindings) +
-                                        " SSBOs); use a smaller D, subpixel source auto or mesh, or --capture rays");
-          with_refs = false;
-          subpixel_fallback = "the frame draws " + std::to_string(fs.triangles_drawn) +
-                              " triangles, more than the raster triangle table holds (" +
-                              std::to_string(table_capacity) + "): refined on the fragment mesh";
-        }
         ensure_abuffer(with_refs);
         fb = &s.abuffer->capture(view, draws);
         glFinish();
@@ -506,6 +570,10 @@ RenderResult SceneRenderer::render(const RenderRequest& req) {
         si.exact_capture = ab.dropped_fragments == 0 && ab.overflow_pixels == 0 && ab.misrouted_pixels == 0;
         abuffer_stats = ab;
       }
+      s.last_capture = fb;
+      s.last_capture_key = std::move(key);
+      s.last_capture_report = capture;
+      s.last_capture_exact = si.exact_capture;
       si.capture_ms = ms_since(t_capture);
       return *fb;
     };
