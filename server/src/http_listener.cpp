@@ -110,6 +110,12 @@ class WsLink : public std::enable_shared_from_this<WsLink> {
     ws_.set_option(t);
     ws_.read_message_max(st_->cfg.max_message_bytes);  // larger: refused by Beast with close code 1009
     ws_.binary(true);
+    // One WebSocket frame per message, written at once: Beast's default
+    // auto-fragment cuts a message into frames of write_buffer_bytes (4 KiB),
+    // each its own write, so a 400x400 render answer (about 4.6 MB with the
+    // per-pixel truth) went out as over a thousand small writes for the
+    // browser to reassemble (bench/web_latency.py).
+    ws_.auto_fragment(false);
     ws_.set_option(websocket::stream_base::decorator(
         [](websocket::response_type& r) { r.set(http::field::server, "ssdfd"); }));
     ws_.async_accept(req, [self = shared_from_this()](beast::error_code ec) {
