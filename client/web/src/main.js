@@ -7,7 +7,7 @@
 // fragment (#cam=...&k=grid&D=1&thr=50&s=128&g=0; a token may come as
 // &token=..., it is never written back into links).
 import { Connection, OUT, encodeRender, encodeSceneInfoRequest, encodeClearance } from './wire.js';
-import { shadeLambert } from './shade.js';
+import { lambertFactors, applyFactors } from './shade.js';
 import { buildBcf } from './bcf.js';
 
 const $ = (id) => document.getElementById(id);
@@ -118,17 +118,30 @@ function tick() {
 
 async function show(m, gen, t0, cam) {
   if (gen < state.shownGeneration) return;  // an older camera's answer arrived late
-  const bitmap = await createImageBitmap(new Blob([m.png], { type: 'image/png' }));
+  // Phase times for bench/web_latency.py (window.ssdf.lastMarks).
+  const marks = { start: performance.now() };
+  state.lastMarks = marks;  // an answer dropped below leaves its later marks unset
+  // The browser decodes the PNG off the main thread; the shading factors
+  // (which need the depth only) are computed meanwhile.
+  const decoding = createImageBitmap(new Blob([m.png], { type: 'image/png' }));
+  const shadeCam = { ...cam, width: m.width, height: m.height };
+  const factors = m.depth ? lambertFactors(m.depth, shadeCam) : null;
+  marks.factors = performance.now();
+  const bitmap = await decoding;
+  marks.bitmap = performance.now();
+  if (gen < state.shownGeneration) return;  // a newer answer was shown while this one decoded
   const canvas = $('image');
   canvas.width = bitmap.width;
   canvas.height = bitmap.height;
   const ctx = canvas.getContext('2d', { willReadFrequently: true });
   ctx.drawImage(bitmap, 0, 0);
-  if (m.depth && m.width === bitmap.width) {
+  if (factors && m.width === bitmap.width) {
     const img = ctx.getImageData(0, 0, m.width, m.height);
-    shadeLambert(img.data, m.depth, { ...cam, width: m.width, height: m.height });
+    applyFactors(img.data, factors);
     ctx.putImageData(img, 0, 0);
   }
+  bitmap.close();
+  marks.shaded = performance.now();
   $('overlay').width = canvas.width;
   $('overlay').height = canvas.height;
   state.frame = { ...m, camera: { ...cam, width: m.width, height: m.height }, generation: gen };
@@ -141,16 +154,30 @@ async function show(m, gen, t0, cam) {
   document.body.dataset.frames = String((Number(document.body.dataset.frames) || 0) + 1);
   viewPairs();
   drawOverlay();
+  marks.end = performance.now();
 }
 
 // One render of the current view, timed from the request to the shaded image
-// on the canvas (bench/web_latency.py compares it with ssdf-client render).
+// on screen: the canvas updated and the next frame drawn (bench/web_latency.py
+// compares it with ssdf-client render). Also the phases, in ms from the
+// request: the answer's arrival and decode, the shading factors, the PNG
+// decoded, the canvas shaded, the rest of show() (read-outs, view pairs).
 state.timedRender = async () => {
   const t0 = performance.now();
   const req = request(false);
   const m = await state.conn.request((id) => encodeRender(id, req));
   await show(m, state.generation, t0, structuredClone(req.camera));
-  return { ms: performance.now() - t0, server_ms: m.renderMs };
+  const shown = performance.now();
+  // requestAnimationFrame runs before the next frame is drawn; the task
+  // after it runs once that frame (with the new canvas) has been produced.
+  await new Promise((resolve) => requestAnimationFrame(() => setTimeout(resolve, 0)));
+  const rel = (x) => x - t0;
+  const mk = state.lastMarks;
+  return {
+    ms: rel(performance.now()), shown_ms: rel(shown), server_ms: m.renderMs, queue_ms: m.queueMs,
+    phases: { received: rel(m.receivedAt), decoded: rel(m.decodedAt), factors: rel(mk.factors), png: rel(mk.bitmap),
+      shaded: rel(mk.shaded), show_end: rel(mk.end) },
+  };
 };
 
 // ---- camera --------------------------------------------------------------------

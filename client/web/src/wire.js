@@ -148,8 +148,12 @@ export function decodeFrame(buf) {
     throw new Error('frame lengths do not add up');
   const bb = new flatbuffers.ByteBuffer(bytes.subarray(HEADER_SIZE, HEADER_SIZE + payloadLength));
   let at = HEADER_SIZE + payloadLength;
+  // Views into the message where they are 4-byte aligned (Float32Array and
+  // Uint32Array need it), copies where not: a 400x400 answer with the
+  // per-pixel truth is about 4.6 MB, and copying it sits on the page's latency.
+  const part = (from, n) => (((bytes.byteOffset + from) & 3) === 0 ? bytes.subarray(from, from + n) : bytes.slice(from, from + n));
   const blobs = blobLen.map((n) => {
-    const s = bytes.slice(at, at + n);  // copied: aligned views for Float32Array
+    const s = part(at, n);
     at += n;
     return s;
   });
@@ -160,7 +164,7 @@ export function decodeFrame(buf) {
     for (let i = 0; i < count; ++i) {
       const kind = v.getUint16(at + 4 + 8 * i, true);
       const n = v.getUint32(at + 8 + 8 * i, true);
-      table[kind] = bytes.slice(data, data + n);
+      table[kind] = part(data, n);
       data += n;
     }
   }
@@ -256,9 +260,12 @@ export class Connection {
   }
 
   receive(data) {
+    const receivedAt = performance.now();
     let m;
     try {
       m = decodeFrame(data);
+      m.receivedAt = receivedAt;
+      m.decodedAt = performance.now();
     } catch (e) {
       this.ws.close(1002, 'bad frame');
       return;
