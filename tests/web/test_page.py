@@ -3,7 +3,8 @@
 headless Chromium driven by Selenium, against a real ssdfd: on the generated
 factory (its cameras/default.json) and on an imported glTF model without a
 camera (the server's view framing the bounds). Checks: a non-blank shaded
-image with the legend within seconds; the hover read-out gives the distance and
+image with the legend within seconds (the surface pixels darker than the
+server's colours, none lighter, the legend rows unchanged); the hover read-out gives the distance and
 nearest object ssdf-client render gives for that camera and pixel; dragging
 changes the camera and the image; a clearance row click moves the camera;
 the BCF download is a valid zip. Screenshots go to the log folder (argv[2]).
@@ -103,6 +104,27 @@ def check_scene(name, scene, expect_camera_source):
         print(f"{name}: first complete frame after {first_s:.1f} s, {st['colours']} colours, legend {st['legend_rows']} rows")
         assert st["colours"] > 20, f"{name}: image looks blank ({st['colours']} colours)"
         assert st["legend_rows"] > 10, f"{name}: no legend rows below the image"
+        # Shaded: the image rows are the server's colours times a factor <= 1
+        # (most surface pixels darker), the legend rows below are the server's own.
+        sh = d.execute_async_script("""
+          const done = arguments[0], f = window.ssdf.frame, c = document.getElementById('image');
+          const shown = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;  // with f, same task
+          createImageBitmap(new Blob([f.png], {type: 'image/png'})).then((b) => {
+            const o = document.createElement('canvas'); o.width = b.width; o.height = b.height;
+            const x = o.getContext('2d'); x.drawImage(b, 0, 0);
+            const raw = x.getImageData(0, 0, b.width, b.height).data, n = f.width * f.height;
+            let darker = 0, lighter = 0, legend_diff = 0, surface = 0;
+            for (let i = 0; i < n; ++i) if (Number.isFinite(f.depth[i])) surface++;
+            for (let i = 0; i < 4 * n; i += 4) {
+              const s = shown[i] + shown[i + 1] + shown[i + 2], r = raw[i] + raw[i + 1] + raw[i + 2];
+              if (s < r) darker++; else if (s > r) lighter++;
+            }
+            for (let i = 4 * n; i < raw.length; ++i) if (raw[i] !== shown[i]) legend_diff++;
+            done({darker, lighter, legend_diff, surface, same_size: raw.length === shown.length});
+          });""")
+        print(f"{name}: shading: {sh}")
+        assert sh["same_size"] and sh["lighter"] == 0 and sh["legend_diff"] == 0, f"{name}: not the server's colours shaded: {sh}"
+        assert sh["surface"] > 1000 and sh["darker"] > sh["surface"] // 2, f"{name}: too few surface pixels shaded: {sh}"
         src = d.execute_script("return window.ssdf.scene.default_camera_source")
         assert src == expect_camera_source, f"{name}: default camera from {src!r}, expected {expect_camera_source!r}"
         d.save_screenshot(f"{LOG}/{name}-loaded.png")
