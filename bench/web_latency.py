@@ -9,13 +9,14 @@ time goes: the server's own time for each client's requests (queue + render,
 from ssdfd's log) and the page's phases.
 
 Measured (2 cores shared with llvmpipe, headless Chromium and other builds,
-load 4-6; N = 12, runs alternated with the code before; docs/architecture.md
-§11): page 1366 / 1655 ms vs ssdf-client 1354 / 1650 ms median, 1.009x /
-1.003x; the page's time beyond its server time 109 / 125 ms, ssdf-client's
-67 / 106 ms. Before (Beast's auto-fragment cut each 4.6 MB answer into 4 KiB
-WebSocket frames, 70-180 ms in transit; the shading took 30-90 ms in
-JavaScript and waited for the PNG decode): 1.122x / 1.064x, 218 / 255 ms
-beyond the server time; 1.106-1.155x on a quieter machine.
+load 4-10; N = 12, four runs alternated with the code before;
+docs/architecture.md §11): page / ssdf-client 1.009, 1.003, 0.965, 1.047x
+median; the page's time beyond its server time 109, 125, 70, 159 ms against
+ssdf-client's 67, 106, 68, 116 ms. Before (Beast's auto-fragment cut each
+4.6 MB answer into 4 KiB WebSocket frames, 70-180 ms in transit; the shading
+took 30-90 ms in JavaScript and waited for the PNG decode): 1.122, 1.064,
+1.213, 1.076x, 218-285 ms beyond the server time; 1.106-1.155x on a quieter
+machine.
 
 Usage: web_latency.py BIN_DIR SCENE [N]   (needs chromium, chromedriver, python3-selenium)"""
 import json, statistics, subprocess, sys, tempfile, time
