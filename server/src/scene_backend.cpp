@@ -155,6 +155,7 @@ class SceneBackend final : public RenderBackend {
     req.deadline_ms = wait_ms;
     req.witness = (r.outputs & protocol::kOutWitness) != 0;
     vgr::RenderResult res;
+    const NoteResidentAfter note(*this);
     try {
       res = renderer_->render(req);
     } catch (const std::invalid_argument& e) {
@@ -164,7 +165,6 @@ class SceneBackend final : public RenderBackend {
       // bug (Internal) but damaged data, named; other requests go on.
       throw BackendError{protocol::ErrorCode::DataError, std::string("scene package: ") + e.what()};
     }
-    note_resident();
     BackendImage img;
     img.width = res.width;
     img.height = res.height;
@@ -194,6 +194,7 @@ class SceneBackend final : public RenderBackend {
     // render).
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<ssdf::PointQueryResult> res;
+    const NoteResidentAfter note(*this);
     try {
       res = renderer_->point_query(pts, q.max_distance_m, q.exclude_object, q.environment_set, scene.time_s,
                                    overrides_of(scene));
@@ -204,7 +205,6 @@ class SceneBackend final : public RenderBackend {
       // bug (Internal) but damaged data, named; other requests go on.
       throw BackendError{protocol::ErrorCode::DataError, std::string("scene package: ") + e.what()};
     }
-    note_resident();
     log_event(LogLevel::Info, "point_query",
               {{"points", pts.size()}, {"objects_moved", scene.transforms.size()},
                {"ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()}});
@@ -299,7 +299,15 @@ class SceneBackend final : public RenderBackend {
   }
 
  private:
-  // Render thread, after each job: what the renderer's caches hold.
+  // Render thread, after each job — failed ones too (a frame may load chunks
+  // and build BVHs before it fails): what the renderer's caches hold.
+  struct NoteResidentAfter {
+    explicit NoteResidentAfter(SceneBackend& b) : backend(b) {}
+    ~NoteResidentAfter() { backend.note_resident(); }
+    NoteResidentAfter(const NoteResidentAfter&) = delete;
+    NoteResidentAfter& operator=(const NoteResidentAfter&) = delete;
+    SceneBackend& backend;
+  };
   void note_resident() {
     const vgr::SceneRenderer::ResidentBytes r = renderer_->resident_bytes();
     std::lock_guard lock(memory_mutex_);
