@@ -108,14 +108,8 @@ ssdf::FragmentBufferData ray_capture(RTCScene top, const std::vector<RayInstance
         for (size_t k = 0; k < hits.size(); ++k) {
           const Hit& h = hits[k];
           const RayInstance& inst = instances[h.instance];
-          glm::vec3 a, b, c;
-          inst.bvh->triangle(h.prim, a, b, c);
-          const glm::vec3 n_obj = glm::cross(b - a, c - a);
-          // Front-facing as GL decides it: counter-clockwise on screen, i.e.
-          // the world-space winding seen against the ray; a mirroring
-          // transform reverses the winding (det < 0).
-          const float facing = inst.det_sign * glm::dot(n_obj, inst.world_to_object * d);
-          const uint32_t id_flags = (inst.object_id & ssdf::kObjectIdMask) | (facing < 0.0f ? ssdf::kFrontFacingBit : 0u);
+          const uint32_t id_flags = (inst.object_id & ssdf::kObjectIdMask) |
+                                    (inst.facing(h.prim, d) < 0.0f ? ssdf::kFrontFacingBit : 0u);
           row.fragments.push_back({h.t, id_flags});
           if (triangle_refs) row.keys.push_back((uint64_t(h.instance) << 32) | h.prim);
           const Hit& best = hits[nearest];

@@ -70,6 +70,17 @@ struct RayInstance {
   glm::mat3 world_to_object{1.0f};
   float det_sign = 1.0f;        // sign of det(model): a mirror flips which side is front
   const UnitBvh* bvh = nullptr;
+
+  // GL's facing rule for triangle `prim` seen along world direction d: < 0
+  // front-facing (counter-clockwise on screen, i.e. the world-space winding
+  // seen against the ray), > 0 back-facing; a mirroring transform reverses
+  // the winding (det < 0). The ray capture's facing bit and the truth's
+  // xray-back exit both read it.
+  float facing(uint32_t prim, const glm::vec3& d) const {
+    glm::vec3 a, b, c;
+    bvh->triangle(prim, a, b, c);
+    return det_sign * glm::dot(glm::cross(b - a, c - a), world_to_object * d);
+  }
 };
 
 struct RaySceneStats {

@@ -30,15 +30,6 @@ struct TruthFilter {
   glm::vec3 dir{0.0f};               // world-space ray direction
 };
 
-// GL's facing rule seen along world direction d: back-facing when the
-// world-space winding turns away from the ray (a mirroring transform
-// reverses the winding, det < 0), as ray_capture.cpp decides front faces.
-bool back_facing(const RayInstance& inst, uint32_t prim, const glm::vec3& d) {
-  glm::vec3 a, b, c;
-  inst.bvh->triangle(prim, a, b, c);
-  return inst.det_sign * glm::dot(glm::cross(b - a, c - a), inst.world_to_object * d) > 0.0f;
-}
-
 void truth_filter(const RTCFilterFunctionNArguments* args) {
   const auto* f = reinterpret_cast<const TruthFilter*>(args->context);
   for (unsigned i = 0; i < args->N; ++i) {
@@ -46,7 +37,7 @@ void truth_filter(const RTCFilterFunctionNArguments* args) {
     const uint32_t k = RTCHitN_instID(args->hit, args->N, i, 0);
     const RayInstance& inst = f->instances[k];
     const bool ok = f->own_back_face
-                        ? inst.object_id == f->object && back_facing(inst, RTCHitN_primID(args->hit, args->N, i), f->dir)
+                        ? inst.object_id == f->object && inst.facing(RTCHitN_primID(args->hit, args->N, i), f->dir) > 0.0f
                         : inst.object_id != f->object && f->allowed[k];
     if (!ok) args->valid[i] = 0;
   }
@@ -176,7 +167,7 @@ ssdf::GroundTruthImage ray_truth(RTCScene top, const std::vector<RayInstance>& i
           }
         } else {
           float t_start = v.t;
-          if (params.kernel == ssdf::KernelType::XRayBack && !back_facing(inst, v.prim, dir)) {
+          if (params.kernel == ssdf::KernelType::XRayBack && !(inst.facing(v.prim, dir) > 0.0f)) {
             // Front-facing visible triangle: the ray leaves A at its next
             // back-facing hit. None: an open sheet, measured from p.
             filt.own_back_face = true;
